@@ -1,0 +1,71 @@
+"""The ``imocap`` command: one typer app, one module per subcommand group.
+
+Each module in ``SUBCOMMANDS`` defines ``register(app: typer.Typer) -> None`` that adds its
+commands (or a sub-typer). Modules are imported lazily only when registering, so a missing
+optional dependency of one group (e.g. torch for ``train``) does not break the others.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+#: Subcommand modules under imocap.cli, in the order they appear in ``imocap --help``.
+SUBCOMMANDS: tuple[str, ...] = ()
+
+app = typer.Typer(
+    name="imocap",
+    help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _root() -> None:
+    """imocap: ingest, fusion, anatomy, pose and store services on a Zenoh bus, plus offline tools.
+
+    Run 'imocap demo' for a live demo, or 'imocap COMMAND --help' for one command.
+    """
+
+
+class CliError(Exception):
+    """An error whose message tells the user what to fix; printed without a traceback."""
+
+
+def _register_all() -> None:
+    for name in SUBCOMMANDS:
+        module = importlib.import_module(f"imocap.cli.{name}")
+        module.register(app)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``imocap`` console script. Returns the exit status."""
+    _register_all()
+    try:
+        app(args=argv, standalone_mode=False)
+    except CliError as e:
+        typer.secho(f"imocap: {e}", err=True, fg=typer.colors.RED)
+        return 2
+    except typer.Exit as e:
+        return e.exit_code
+    except typer.Abort:
+        typer.secho("imocap: aborted", err=True)
+        return 130
+    except KeyboardInterrupt:
+        return 130
+    except Exception as e:  # click usage errors
+        import click
+
+        if isinstance(e, click.ClickException):
+            e.show()
+            return e.exit_code
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
