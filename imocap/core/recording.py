@@ -17,7 +17,7 @@ Optional arrays (ground truth and metadata, present where known):
 |---|---|---|
 | ``q_world_from_sensor`` | float64 [T, S, 4] | true sensor orientation, ENU world, [w, x, y, z] |
 | ``temp`` | float64 [T, S] | °C |
-| any other ``truth_*`` / ``meta_*`` key | any | extra ground truth (segment orientations, joint rotations, calibration) |
+| any other ``truth_*`` / ``meta_*`` key | any | extra ground truth (segment orientations, joint rotations) |
 
 ``meta_json`` (str []) carries free-form JSON metadata (motion name, seed, error models).
 """
@@ -76,9 +76,7 @@ class Recording:
         for name in ("acc", "gyr", "mag"):
             a = getattr(self, name)
             if a.shape != (T, S, 3):
-                raise RecordingError(
-                    f"recording: '{name}' has shape {a.shape}, expected {(T, S, 3)} (T, S, 3)"
-                )
+                raise RecordingError(f"recording: '{name}' has shape {a.shape}, expected {(T, S, 3)} (T, S, 3)")
         if self.q_world_from_sensor is not None and np.shape(self.q_world_from_sensor) != (T, S, 4):
             raise RecordingError(
                 f"recording: 'q_world_from_sensor' has shape {np.shape(self.q_world_from_sensor)}, expected {(T, S, 4)}"
@@ -127,12 +125,8 @@ class Recording:
         with data:
             missing = [k for k in _REQUIRED if k not in data.files]
             if missing:
-                raise RecordingError(
-                    f"recording: {path} lacks {', '.join(missing)} (required: {', '.join(_REQUIRED)})"
-                )
-            extras = {
-                k: data[k] for k in data.files if k.startswith(("truth_", "meta_")) and k != "meta_json"
-            }
+                raise RecordingError(f"recording: {path} lacks {', '.join(missing)} (required: {', '.join(_REQUIRED)})")
+            extras = {k: data[k] for k in data.files if k.startswith(("truth_", "meta_")) and k != "meta_json"}
             meta = json.loads(str(data["meta_json"])) if "meta_json" in data.files else {}
             return cls(
                 t_ns=data["t_ns"],
@@ -141,9 +135,7 @@ class Recording:
                 gyr=data["gyr"],
                 mag=data["mag"],
                 rate_hz=float(data["rate_hz"]),
-                q_world_from_sensor=data["q_world_from_sensor"]
-                if "q_world_from_sensor" in data.files
-                else None,
+                q_world_from_sensor=data["q_world_from_sensor"] if "q_world_from_sensor" in data.files else None,
                 temp=data["temp"] if "temp" in data.files else None,
                 extras=extras,
                 meta=meta,
