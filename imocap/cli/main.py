@@ -12,8 +12,12 @@ import sys
 
 import typer
 
+from imocap.cli.errors import CliError
+
+__all__ = ["CliError", "app", "main"]
+
 #: Subcommand modules under imocap.cli, in the order they appear in ``imocap --help``.
-SUBCOMMANDS: tuple[str, ...] = ()
+SUBCOMMANDS: tuple[str, ...] = ("plot",)
 
 app = typer.Typer(
     name="imocap",
@@ -30,10 +34,6 @@ def _root() -> None:
 
     Run 'imocap demo' for a live demo, or 'imocap COMMAND --help' for one command.
     """
-
-
-class CliError(Exception):
-    """An error whose message tells the user what to fix; printed without a traceback."""
 
 
 def _register_all() -> None:
@@ -57,13 +57,12 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except KeyboardInterrupt:
         return 130
-    except Exception as e:  # click usage errors
-        import click
-
-        if isinstance(e, click.ClickException):
-            e.show()
-            return e.exit_code
-        raise
+    except typer.TyperException as e:  # usage errors (bad option, missing argument)
+        show = getattr(e, "show", None)
+        if show is None:
+            raise
+        show()
+        return getattr(e, "exit_code", 2)
     return 0
 
 

@@ -1,0 +1,58 @@
+"""``imocap plot``: render motions and IMU recordings to PNG."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from imocap.cli.errors import CliError
+
+plot_app = typer.Typer(help="Render a motion or an IMU recording to PNG.", no_args_is_help=True)
+
+
+@plot_app.command("motion")
+def plot_motion(
+    source: str = typer.Argument(..., help="Procedural motion name (e.g. walk) or a mocap file (.amc/.bvh[.xz])."),
+    out: Path = typer.Option(Path("motion.png"), "--out", "-o", help="PNG file to write."),
+    kind: str = typer.Option("skeleton", help="'skeleton' (stick-figure frames) or 'angles' (joint-angle curves)."),
+    seconds: float = typer.Option(5.0, help="Length of a procedural motion, or the part of a file to draw (s)."),
+    frames: int = typer.Option(6, help="Number of stick-figure frames (kind=skeleton)."),
+    seed: int = typer.Option(0, help="Seed of a procedural motion."),
+) -> None:
+    """Draw skeleton frames or joint-angle curves of a motion."""
+    from imocap.core.sources import MotionSourceError, load_motion_source
+    from imocap.viz import plots
+
+    try:
+        motion = load_motion_source(source, seconds=seconds, seed=seed)
+    except MotionSourceError as e:
+        raise CliError(str(e)) from e
+    if kind == "skeleton":
+        path = plots.plot_skeleton_frames(motion, out, n_frames=frames)
+    elif kind == "angles":
+        path = plots.plot_joint_angles(motion, out)
+    else:
+        raise CliError(f"--kind must be 'skeleton' or 'angles', not '{kind}'")
+    typer.echo(f"wrote {path}")
+
+
+@plot_app.command("imu")
+def plot_imu_cmd(
+    recording: Path = typer.Argument(..., help="IMU recording (.npz, see docs/formats.md)."),
+    out: Path = typer.Option(Path("imu.png"), "--out", "-o", help="PNG file to write."),
+    seconds: float = typer.Option(None, help="Draw only the first SECONDS of the recording."),
+) -> None:
+    """Draw every sensor's accelerometer, gyroscope and magnetometer signals."""
+    from imocap.core.recording import Recording, RecordingError
+    from imocap.viz import plots
+
+    try:
+        rec = Recording.load(recording)
+    except RecordingError as e:
+        raise CliError(str(e)) from e
+    typer.echo(f"wrote {plots.plot_imu(rec, out, seconds=seconds)}")
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(plot_app, name="plot")

@@ -1,0 +1,108 @@
+"""Pictures of sequences: skeleton stick figures, joint-angle curves and IMU signals (PNG via matplotlib).
+
+Every function draws into a new figure, saves it to ``out`` and returns the path. The backend is
+Agg (no display needed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from imocap.core import rotations as rot  # noqa: E402
+from imocap.core.body.joints import JOINT_INDEX, JOINT_NAMES, PARENTS  # noqa: E402
+from imocap.core.body.kinematics import motion_kinematics  # noqa: E402
+from imocap.core.body.motion import R_ENU_FROM_SMPL, Motion  # noqa: E402
+from imocap.core.recording import Recording  # noqa: E402
+
+_LEFT, _RIGHT, _MID = "tab:blue", "tab:red", "0.3"
+
+#: Joints whose angle curves are drawn by default: the limbs the six sensors see.
+DEFAULT_ANGLE_JOINTS = ("left_hip", "left_knee", "right_hip", "right_knee", "left_shoulder", "left_elbow", "spine2")
+
+
+def _bone_colour(j: int) -> str:
+    name = JOINT_NAMES[j]
+    return _LEFT if name.startswith("left") else _RIGHT if name.startswith("right") else _MID
+
+
+def _save(fig, out: str | Path) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def plot_skeleton_frames(motion: Motion, out: str | Path, n_frames: int = 6) -> Path:
+    """Stick figures of ``n_frames`` evenly spaced frames, drawn in ENU (z up), one 3D panel each."""
+    _, pos = motion_kinematics(motion)  # [T, 24, 3] SMPL world
+    pos = pos @ R_ENU_FROM_SMPL.T
+    frames = np.linspace(0, motion.n_frames - 1, n_frames).round().astype(int)
+    lo, hi = pos.reshape(-1, 3).min(0), pos.reshape(-1, 3).max(0)
+    half = 0.5 * max(hi - lo) + 0.05
+    mid = 0.5 * (lo + hi)
+    fig = plt.figure(figsize=(2.6 * n_frames, 3.4))
+    for k, f in enumerate(frames):
+        ax = fig.add_subplot(1, n_frames, k + 1, projection="3d")
+        for j in range(1, len(PARENTS)):
+            a, b = pos[f, PARENTS[j]], pos[f, j]
+            ax.plot(*np.stack([a, b]).T, color=_bone_colour(j), lw=2)
+        ax.set(xlim=(mid[0] - half, mid[0] + half), ylim=(mid[1] - half, mid[1] + half), zlim=(lo[2], lo[2] + 2 * half))
+        ax.set_title(f"t = {f / motion.rate_hz:.2f} s", fontsize=9)
+        ax.set_xticklabels([])
+        ax.set_yticklabels([])
+        ax.view_init(elev=12, azim=-60)
+    fig.suptitle(f"{motion.name}: skeleton (ENU, blue = left)", fontsize=10)
+    return _save(fig, out)
+
+
+def plot_joint_angles(motion: Motion, out: str | Path, joints: tuple[str, ...] = DEFAULT_ANGLE_JOINTS) -> Path:
+    """Each joint's parent-relative rotation as exp-map components (deg) over time."""
+    t = motion.times_s
+    fig, axes = plt.subplots(len(joints), 1, figsize=(9, 1.6 * len(joints)), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], joints, strict=True):
+        rv = np.degrees(motion.joint_rotvec[:, JOINT_INDEX[name]])
+        for c, lab in enumerate("xyz"):
+            ax.plot(t, rv[:, c], lw=1, label=lab)
+        ax.plot(t, np.degrees(rot.angle(rot.from_rotvec(np.radians(rv)))), "k", lw=1, label="|angle|")
+        ax.set_ylabel(f"{name}\n(deg)", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(ncol=4, fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(f"{motion.name}: joint rotations (exp-map, SMPL frame)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def plot_imu(recording: Recording, out: str | Path, seconds: float | None = None) -> Path:
+    """Accelerometer, gyroscope and magnetometer of every sensor: one row per sensor, one column per triad."""
+    t = (recording.t_ns - recording.t_ns[0]) * 1e-9
+    keep = slice(None) if seconds is None else t <= seconds
+    S = len(recording.sensors)
+    fig, axes = plt.subplots(S, 3, figsize=(12, 1.7 * S), sharex=True, squeeze=False)
+    triads = (("acc", "m/s²"), ("gyr", "rad/s"), ("mag", "µT"))
+    for s, name in enumerate(recording.sensors):
+        for c, (key, unit) in enumerate(triads):
+            ax = axes[s, c]
+            data = getattr(recording, key)[keep, s]
+            tt = t[keep]
+            finite = np.isfinite(data[:, 0])
+            for k, lab in enumerate("xyz"):
+                ax.plot(tt[finite], data[finite, k], lw=0.7, label=lab)
+            ax.grid(alpha=0.3)
+            if s == 0:
+                ax.set_title(f"{key} ({unit})", fontsize=9)
+            if c == 0:
+                ax.set_ylabel(name, fontsize=8)
+    axes[0, 0].legend(ncol=3, fontsize=7, loc="upper right")
+    for c in range(3):
+        axes[-1, c].set_xlabel("time (s)")
+    fig.suptitle(f"IMU signals, {S} sensors at {recording.rate_hz:g} Hz", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out)
