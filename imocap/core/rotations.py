@@ -8,6 +8,11 @@ Rotation matrices follow the same reading: ``v_a = R_a_from_b @ v_b``. Exponenti
 
 Every function accepts arrays with any number of leading batch dimensions ``[...]`` and
 broadcasts them where two inputs are combined.
+
+Euler angles (:func:`from_euler`, :func:`as_euler`) are intrinsic, named by upper-case orders
+('XYZ', 'ZYX', 'YXY', ...), as scipy's upper-case orders. Learning representations live beside
+this module: :mod:`imocap.core.representations` (thesis 6-parameter and 3-parameter forms, Zhou's
+6D) and :mod:`imocap.core.swing_twist` (the (s1, s2, τ) swing–twist parameterisation of §6.4.1).
 """
 
 from __future__ import annotations
@@ -204,3 +209,127 @@ def integrate_rate(q: np.ndarray, omega_body: np.ndarray, dt: np.ndarray | float
 def relative_rate(q0: np.ndarray, q1: np.ndarray, dt: np.ndarray | float) -> np.ndarray:
     """Constant body-frame angular rate that turns q0 into q1 over dt. [..., 4] → [..., 3] rad/s."""
     return as_rotvec(mul(conj(q0), q1)) / np.asarray(dt, dtype=float)[..., None]
+
+
+# --- quaternion log / exp -------------------------------------------------------------------------
+
+
+def log(q: np.ndarray) -> np.ndarray:
+    """Quaternion logarithm of unit quaternions [..., 4]: the vector part [..., 3] of log(q).
+
+    ``log(q) = ½ as_rotvec(q)`` (half-angle × axis, rad), on the short arc (q and −q give the same).
+    """
+    return 0.5 * as_rotvec(q)
+
+
+def exp(v: np.ndarray) -> np.ndarray:
+    """Quaternion exponential of pure quaternions [0, v], v [..., 3] (rad, half-angle × axis) → [..., 4].
+
+    Inverse of :func:`log`: ``exp(v) = from_rotvec(2 v)``.
+    """
+    return from_rotvec(2.0 * np.asarray(v, dtype=float))
+
+
+# --- Euler angles ---------------------------------------------------------------------------------
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _parse_order(order: str) -> tuple[int, int, int, bool]:
+    """(i, j, k, proper) of an intrinsic Euler order; k is the third axis (Tait–Bryan) or the unused one."""
+    if not isinstance(order, str) or len(order) != 3 or any(c not in _AXES for c in order):
+        hint = ""
+        if isinstance(order, str) and len(order) == 3 and set(order) <= set("xyz"):
+            hint = (
+                f"; lower-case (extrinsic) orders are not accepted: extrinsic '{order}' equals intrinsic "
+                f"'{order[::-1].upper()}' with the angles reversed"
+            )
+        raise ValueError(
+            f"Euler order {order!r} is not valid: use three upper-case axes such as 'XYZ', 'ZYX' or 'YXY' "
+            f"(intrinsic, consecutive axes differ){hint}"
+        )
+    i, j, k = (_AXES[c] for c in order)
+    if i == j or j == k:
+        raise ValueError(f"Euler order {order!r}: consecutive axes must differ (e.g. 'XYZ', 'YXY')")
+    proper = i == k
+    if proper:
+        k = 3 - i - j
+    return i, j, k, proper
+
+
+def _axis_quat(axis: int, a: np.ndarray) -> np.ndarray:
+    """Quaternions [..., 4] of rotations by angles a [...] (rad) about coordinate axis 0/1/2."""
+    a = np.asarray(a, dtype=float)
+    q = np.zeros((*a.shape, 4))
+    q[..., 0] = np.cos(0.5 * a)
+    q[..., 1 + axis] = np.sin(0.5 * a)
+    return q
+
+
+def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
+    """Quaternion [..., 4] of intrinsic Euler angles [..., 3] (rad) in the named order.
+
+    Intrinsic (rotating axes), as scipy's upper-case orders: ``order='XYZ'`` with angles
+    (a, b, c) is a rotation by a about X, then by b about the once-rotated Y, then by c about the
+    twice-rotated Z, i.e. ``R = R_X(a) · R_Y(b) · R_Z(c)`` and ``q = q_X(a) ⊗ q_Y(b) ⊗ q_Z(c)``.
+    Any of the 6 Tait–Bryan orders (three different axes: 'XYZ', 'ZXY', 'ZYX', ...) and the 6
+    proper Euler orders (first axis repeated: 'YXY' of the ISB shoulder, 'ZYZ', ...) is accepted.
+    For a joint, ``q_parent_from_child = from_euler(angles, order)``: the first angle turns about
+    the parent's axis, the last about the child's.
+    """
+    i, j, k, proper = _parse_order(order)
+    angles = np.asarray(angles, dtype=float)
+    if angles.shape[-1:] != (3,):
+        raise ValueError(f"Euler angles must have shape [..., 3], got {angles.shape}")
+    third = i if proper else k
+    return mul(mul(_axis_quat(i, angles[..., 0]), _axis_quat(j, angles[..., 1])), _axis_quat(third, angles[..., 2]))
+
+
+def _parity(i: int, j: int, k: int) -> float:
+    """+1 when (i, j, k) is a cyclic permutation of (0, 1, 2), −1 otherwise."""
+    return 1.0 if (j - i) % 3 == 1 and (k - j) % 3 == 1 else -1.0
+
+
+#: Below this |cos b| (Tait–Bryan) or |sin b| (proper Euler), the first and third axes are treated
+#: as aligned (gimbal lock): the first angle is set to 0 and the third takes the whole rotation.
+GIMBAL_TOL = 1e-7
+
+
+def as_euler(q: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles [..., 3] (rad) of unit quaternions [..., 4] in the named order.
+
+    Inverse of :func:`from_euler` (see there for the convention). Ranges: first and third angle in
+    (−π, π]; middle angle in [−π/2, π/2] for Tait–Bryan orders ('XYZ', 'ZYX', ...) and in [0, π]
+    for proper Euler orders ('YXY', 'ZYZ', ...), which makes the decomposition unique away from
+    gimbal lock. At gimbal lock (middle angle ±π/2 Tait–Bryan, 0 or π proper; tolerance
+    ``GIMBAL_TOL``) only the sum or difference of first and third angle is defined: the first is set
+    to 0 and the third absorbs the rotation, so ``from_euler(as_euler(q))`` is still ``q`` (±q).
+
+    The third angle is computed from the residual rotation once the first two are known, so the
+    reconstruction stays accurate near gimbal lock where the first angle is ill-conditioned.
+    """
+    i, j, k, proper = _parse_order(order)
+    R = to_matrix(normalize(q))
+    e = _parity(i, j, k)
+    if proper:
+        # R = R_i(a) R_j(b) R_i(c); k is the unused axis.
+        sb = np.hypot(R[..., i, j], R[..., i, k])
+        b = np.arctan2(sb, R[..., i, i])
+        a = np.arctan2(R[..., j, i], -e * R[..., k, i])
+        locked = sb < GIMBAL_TOL
+        third = i
+    else:
+        # R = R_i(a) R_j(b) R_k(c).
+        cb = np.hypot(R[..., i, i], R[..., i, j])
+        b = np.arctan2(e * R[..., i, k], cb)
+        a = np.arctan2(-e * R[..., j, k], R[..., k, k])
+        locked = cb < GIMBAL_TOL
+        third = k
+    a = np.where(locked, 0.0, a)
+    # Residual M = R_j(b)^T R_i(a)^T R must be a rotation about the third axis: read its angle.
+    Ri = to_matrix(_axis_quat(i, a))
+    Rj = to_matrix(_axis_quat(j, b))
+    M = np.swapaxes(Rj, -1, -2) @ np.swapaxes(Ri, -1, -2) @ R
+    l, m = (third + 1) % 3, (third + 2) % 3
+    c = np.arctan2(M[..., m, l], M[..., l, l])
+    return np.stack([a, b, c], axis=-1)
