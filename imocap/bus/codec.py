@@ -1,0 +1,378 @@
+"""Protobuf payloads of the bus to and from numpy arrays.
+
+Each array message has a dataclass here with arrays in their natural shapes (batch-first, SI
+units, see docs/conventions.md) and an ``encode_*``/``decode_*`` pair; ``decode(key, payload)``
+picks the decoder from the key (see :mod:`imocap.bus.keys`), which is what ``imocap echo`` uses.
+Event and Status have no arrays: their protobuf classes are used as they are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from imocap.bus import keys
+from imocap.bus.proto_gen import body_pb2, event_pb2, imu_pb2, orientation_pb2, pose_pb2, status_pb2
+
+ImuBatch = imu_pb2.ImuBatch
+OrientationBatch = orientation_pb2.OrientationBatch
+SegmentFrames = body_pb2.SegmentFrames
+JointAngles = body_pb2.JointAngles
+PoseFrame = pose_pb2.PoseFrame
+Event = event_pb2.Event
+Status = status_pb2.Status
+
+N_SMPL_JOINTS = 24
+
+
+class CodecError(ValueError):
+    """A payload cannot be encoded or decoded; the message says which field is wrong."""
+
+
+def _arr(values, dtype, shape, what: str) -> np.ndarray:
+    a = np.asarray(values, dtype=dtype)
+    try:
+        return a.reshape(shape)
+    except ValueError:
+        raise CodecError(f"{what}: {a.size} values do not make shape {shape}") from None
+
+
+def _flat(a: np.ndarray | None, dtype, shape: tuple[int, ...], what: str) -> list:
+    if a is None:
+        return []
+    a = np.asarray(a, dtype=dtype)
+    if a.shape != shape:
+        raise CodecError(f"{what}: shape {a.shape}, expected {shape}")
+    return a.ravel().tolist()
+
+
+@dataclass
+class ImuSamples:
+    """T samples of one sensor (ImuBatch). Shapes: t_ns, rx_ns, seq, temp, status [T]; acc, gyr, mag [T, 3]."""
+
+    subject: str
+    sensor: str
+    t_ns: np.ndarray  # int64 ns, hub time
+    acc: np.ndarray  # m/s², specific force, sensor frame
+    gyr: np.ndarray  # rad/s
+    mag: np.ndarray  # µT, NaN where absent
+    temp: np.ndarray | None = None  # °C, NaN where absent
+    status: np.ndarray | None = None  # uint32 hub node status bits
+    rx_ns: np.ndarray | None = None  # int64 ns, host wall clock at receive
+    seq: np.ndarray | None = None  # uint64 hub frame sequence, unwrapped
+    node_id: int = 0
+    hub_id: int = 0
+    part: str = ""
+    calibrated: bool = False
+
+    def __len__(self) -> int:
+        return int(np.shape(self.t_ns)[0])
+
+
+def encode_imu(s: ImuSamples) -> bytes:
+    T = len(s)
+    m = ImuBatch(
+        subject=s.subject,
+        sensor=s.sensor,
+        node_id=s.node_id,
+        hub_id=s.hub_id,
+        part=s.part,
+        calibrated=s.calibrated,
+        t_ns=_flat(s.t_ns, np.int64, (T,), "ImuBatch.t_ns"),
+        rx_ns=_flat(s.rx_ns, np.int64, (T,), "ImuBatch.rx_ns"),
+        seq=_flat(s.seq, np.uint64, (T,), "ImuBatch.seq"),
+        acc=_flat(s.acc, float, (T, 3), "ImuBatch.acc"),
+        gyr=_flat(s.gyr, float, (T, 3), "ImuBatch.gyr"),
+        mag=_flat(s.mag, float, (T, 3), "ImuBatch.mag"),
+        temp=_flat(s.temp, float, (T,), "ImuBatch.temp"),
+        status=_flat(s.status, np.uint32, (T,), "ImuBatch.status"),
+    )
+    return m.SerializeToString()
+
+
+def decode_imu(payload: bytes) -> ImuSamples:
+    m = ImuBatch.FromString(bytes(payload))
+    T = len(m.t_ns)
+    return ImuSamples(
+        subject=m.subject,
+        sensor=m.sensor,
+        t_ns=np.array(m.t_ns, dtype=np.int64),
+        acc=_arr(m.acc, float, (T, 3), "ImuBatch.acc"),
+        gyr=_arr(m.gyr, float, (T, 3), "ImuBatch.gyr"),
+        mag=_arr(m.mag, float, (T, 3), "ImuBatch.mag") if len(m.mag) else np.full((T, 3), np.nan),
+        temp=_arr(m.temp, float, (T,), "ImuBatch.temp") if len(m.temp) else np.full(T, np.nan),
+        status=_arr(m.status, np.uint32, (T,), "ImuBatch.status") if len(m.status) else np.zeros(T, np.uint32),
+        rx_ns=_arr(m.rx_ns, np.int64, (T,), "ImuBatch.rx_ns") if len(m.rx_ns) else None,
+        seq=_arr(m.seq, np.uint64, (T,), "ImuBatch.seq") if len(m.seq) else None,
+        node_id=m.node_id,
+        hub_id=m.hub_id,
+        part=m.part,
+        calibrated=m.calibrated,
+    )
+
+
+@dataclass
+class Orientations:
+    """T orientations of one sensor (OrientationBatch).
+
+    q_world_from_sensor [T, 4] [w, x, y, z]; cov [T, 3, 3] rad²; gyr_bias [T, 3] rad/s; flags [T].
+    """
+
+    subject: str
+    sensor: str
+    t_ns: np.ndarray
+    q_world_from_sensor: np.ndarray
+    cov: np.ndarray | None = None
+    gyr_bias: np.ndarray | None = None
+    flags: np.ndarray | None = None
+    rx_ns: np.ndarray | None = None
+    filter: str = ""
+
+    def __len__(self) -> int:
+        return int(np.shape(self.t_ns)[0])
+
+
+def encode_orientation(o: Orientations) -> bytes:
+    T = len(o)
+    return OrientationBatch(
+        subject=o.subject,
+        sensor=o.sensor,
+        filter=o.filter,
+        t_ns=_flat(o.t_ns, np.int64, (T,), "OrientationBatch.t_ns"),
+        q_world_from_sensor=_flat(o.q_world_from_sensor, float, (T, 4), "OrientationBatch.q_world_from_sensor"),
+        cov=_flat(o.cov, float, (T, 3, 3), "OrientationBatch.cov"),
+        gyr_bias=_flat(o.gyr_bias, float, (T, 3), "OrientationBatch.gyr_bias"),
+        flags=_flat(o.flags, np.uint32, (T,), "OrientationBatch.flags"),
+        rx_ns=_flat(o.rx_ns, np.int64, (T,), "OrientationBatch.rx_ns"),
+    ).SerializeToString()
+
+
+def decode_orientation(payload: bytes) -> Orientations:
+    m = OrientationBatch.FromString(bytes(payload))
+    T = len(m.t_ns)
+    return Orientations(
+        subject=m.subject,
+        sensor=m.sensor,
+        filter=m.filter,
+        t_ns=np.array(m.t_ns, dtype=np.int64),
+        q_world_from_sensor=_arr(m.q_world_from_sensor, float, (T, 4), "OrientationBatch.q_world_from_sensor"),
+        cov=_arr(m.cov, float, (T, 3, 3), "OrientationBatch.cov") if len(m.cov) else None,
+        gyr_bias=_arr(m.gyr_bias, float, (T, 3), "OrientationBatch.gyr_bias") if len(m.gyr_bias) else None,
+        flags=_arr(m.flags, np.uint32, (T,), "OrientationBatch.flags") if len(m.flags) else np.zeros(T, np.uint32),
+        rx_ns=_arr(m.rx_ns, np.int64, (T,), "OrientationBatch.rx_ns") if len(m.rx_ns) else None,
+    )
+
+
+@dataclass
+class Segments:
+    """T frames of K body segments (SegmentFrames): q_world_from_segment [T, K, 4]; sigma, stale [T, K]."""
+
+    subject: str
+    segments: list[str]
+    t_ns: np.ndarray
+    q_world_from_segment: np.ndarray
+    sigma: np.ndarray | None = None  # rad
+    stale: np.ndarray | None = None  # bool
+    sensors: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return int(np.shape(self.t_ns)[0])
+
+
+def encode_segments(s: Segments) -> bytes:
+    T, K = len(s), len(s.segments)
+    return SegmentFrames(
+        subject=s.subject,
+        segments=list(s.segments),
+        sensors=list(s.sensors),
+        t_ns=_flat(s.t_ns, np.int64, (T,), "SegmentFrames.t_ns"),
+        q_world_from_segment=_flat(s.q_world_from_segment, float, (T, K, 4), "SegmentFrames.q_world_from_segment"),
+        sigma=_flat(s.sigma, float, (T, K), "SegmentFrames.sigma"),
+        stale=_flat(s.stale, bool, (T, K), "SegmentFrames.stale"),
+    ).SerializeToString()
+
+
+def decode_segments(payload: bytes) -> Segments:
+    m = SegmentFrames.FromString(bytes(payload))
+    T, K = len(m.t_ns), len(m.segments)
+    return Segments(
+        subject=m.subject,
+        segments=list(m.segments),
+        sensors=list(m.sensors),
+        t_ns=np.array(m.t_ns, dtype=np.int64),
+        q_world_from_segment=_arr(m.q_world_from_segment, float, (T, K, 4), "SegmentFrames.q_world_from_segment"),
+        sigma=_arr(m.sigma, float, (T, K), "SegmentFrames.sigma") if len(m.sigma) else None,
+        stale=_arr(m.stale, bool, (T, K), "SegmentFrames.stale") if len(m.stale) else np.zeros((T, K), bool),
+    )
+
+
+@dataclass
+class Joints:
+    """T frames of J joint angles (JointAngles): angles, sigma [T, J, 3] rad in each joint's sequence."""
+
+    subject: str
+    joints: list[str]
+    sequences: list[str]
+    t_ns: np.ndarray
+    angles: np.ndarray
+    sigma: np.ndarray | None = None
+    convention: str = "ISB"
+
+    def __len__(self) -> int:
+        return int(np.shape(self.t_ns)[0])
+
+
+def encode_joints(j: Joints) -> bytes:
+    T, J = len(j), len(j.joints)
+    if len(j.sequences) != J:
+        raise CodecError(f"JointAngles.sequences: {len(j.sequences)} sequences for {J} joints")
+    return JointAngles(
+        subject=j.subject,
+        joints=list(j.joints),
+        sequences=list(j.sequences),
+        convention=j.convention,
+        t_ns=_flat(j.t_ns, np.int64, (T,), "JointAngles.t_ns"),
+        angles=_flat(j.angles, float, (T, J, 3), "JointAngles.angles"),
+        sigma=_flat(j.sigma, float, (T, J, 3), "JointAngles.sigma"),
+    ).SerializeToString()
+
+
+def decode_joints(payload: bytes) -> Joints:
+    m = JointAngles.FromString(bytes(payload))
+    T, J = len(m.t_ns), len(m.joints)
+    return Joints(
+        subject=m.subject,
+        joints=list(m.joints),
+        sequences=list(m.sequences),
+        convention=m.convention,
+        t_ns=np.array(m.t_ns, dtype=np.int64),
+        angles=_arr(m.angles, float, (T, J, 3), "JointAngles.angles"),
+        sigma=_arr(m.sigma, float, (T, J, 3), "JointAngles.sigma") if len(m.sigma) else None,
+    )
+
+
+@dataclass
+class Pose:
+    """One full-body pose (PoseFrame): joint_rotvec, sigma_* [24, 3] rad; root_position [3] m or None."""
+
+    subject: str
+    t_ns: int
+    joint_rotvec: np.ndarray
+    sigma_aleatoric: np.ndarray | None = None
+    sigma_epistemic: np.ndarray | None = None
+    mode: str = ""
+    model_id: str = ""
+    latency_ns: int = 0
+    flags: int = 0
+    root_position: np.ndarray | None = None
+
+
+def encode_pose(p: Pose) -> bytes:
+    J = (N_SMPL_JOINTS, 3)
+    return PoseFrame(
+        subject=p.subject,
+        t_ns=int(p.t_ns),
+        joint_rotvec=_flat(p.joint_rotvec, float, J, "PoseFrame.joint_rotvec"),
+        sigma_aleatoric=_flat(p.sigma_aleatoric, float, J, "PoseFrame.sigma_aleatoric"),
+        sigma_epistemic=_flat(p.sigma_epistemic, float, J, "PoseFrame.sigma_epistemic"),
+        mode=p.mode,
+        model_id=p.model_id,
+        latency_ns=int(p.latency_ns),
+        flags=int(p.flags),
+        root_position=_flat(p.root_position, float, (3,), "PoseFrame.root_position"),
+    ).SerializeToString()
+
+
+def decode_pose(payload: bytes) -> Pose:
+    m = PoseFrame.FromString(bytes(payload))
+    J = (N_SMPL_JOINTS, 3)
+    return Pose(
+        subject=m.subject,
+        t_ns=m.t_ns,
+        joint_rotvec=_arr(m.joint_rotvec, float, J, "PoseFrame.joint_rotvec"),
+        sigma_aleatoric=_arr(m.sigma_aleatoric, float, J, "PoseFrame.sigma_aleatoric") if m.sigma_aleatoric else None,
+        sigma_epistemic=_arr(m.sigma_epistemic, float, J, "PoseFrame.sigma_epistemic") if m.sigma_epistemic else None,
+        mode=m.mode,
+        model_id=m.model_id,
+        latency_ns=m.latency_ns,
+        flags=m.flags,
+        root_position=_arr(m.root_position, float, (3,), "PoseFrame.root_position") if m.root_position else None,
+    )
+
+
+def encode_event(e: Event) -> bytes:
+    return e.SerializeToString()
+
+
+def decode_event(payload: bytes) -> Event:
+    return Event.FromString(bytes(payload))
+
+
+def encode_status(s: Status) -> bytes:
+    return s.SerializeToString()
+
+
+def decode_status(payload: bytes) -> Status:
+    return Status.FromString(bytes(payload))
+
+
+#: message name → (decoder, protobuf class); the key table names the message of each key.
+DECODERS: dict[str, tuple[Callable[[bytes], Any], Any]] = {
+    "ImuBatch": (decode_imu, ImuBatch),
+    "OrientationBatch": (decode_orientation, OrientationBatch),
+    "SegmentFrames": (decode_segments, SegmentFrames),
+    "JointAngles": (decode_joints, JointAngles),
+    "PoseFrame": (decode_pose, PoseFrame),
+    "Event": (decode_event, Event),
+    "Status": (decode_status, Status),
+}
+
+_ENCODERS: dict[type, Callable[[Any], bytes]] = {
+    ImuSamples: encode_imu,
+    Orientations: encode_orientation,
+    Segments: encode_segments,
+    Joints: encode_joints,
+    Pose: encode_pose,
+}
+
+
+def encode(obj: Any) -> bytes:
+    """Encode any of the dataclasses above, or a protobuf message, to bytes."""
+    enc = _ENCODERS.get(type(obj))
+    if enc is not None:
+        return enc(obj)
+    if hasattr(obj, "SerializeToString"):
+        return obj.SerializeToString()
+    raise CodecError(f"cannot encode {type(obj).__name__}: not a bus message")
+
+
+def decode(key: str, payload: bytes) -> Any:
+    """Decode a payload by its key: a dataclass for array messages, the protobuf message otherwise.
+
+    Raises CodecError for keys that carry no message of ours or payloads that do not parse.
+    """
+    name = keys.message_for_key(str(key))
+    if name is None:
+        raise CodecError(f"no message is defined for key {key!r} (see docs/keys.md)")
+    decoder, _ = DECODERS[name]
+    try:
+        return decoder(payload)
+    except CodecError:
+        raise
+    except Exception as e:  # protobuf's DecodeError and friends
+        raise CodecError(f"{key}: payload is not a valid {name} ({e})") from e
+
+
+def decode_message(key: str, payload: bytes) -> Any:
+    """The raw protobuf message for a key (no numpy conversion); for text printing."""
+    name = keys.message_for_key(str(key))
+    if name is None:
+        raise CodecError(f"no message is defined for key {key!r} (see docs/keys.md)")
+    cls = DECODERS[name][1]
+    try:
+        return cls.FromString(bytes(payload))
+    except Exception as e:
+        raise CodecError(f"{key}: payload is not a valid {name} ({e})") from e

@@ -1,0 +1,1 @@
+"""Generated protobuf code (proto/generate.py); do not edit by hand."""

@@ -1,0 +1,45 @@
+from google.protobuf.internal import containers as _containers
+from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Iterable as _Iterable
+from typing import ClassVar as _ClassVar, Optional as _Optional
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class OrientationFlag(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    ORIENTATION_FLAG_NONE: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_INITIALIZING: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_ACC_REJECTED: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_MAG_REJECTED: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_MAG_ABSENT: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_GAP: _ClassVar[OrientationFlag]
+ORIENTATION_FLAG_NONE: OrientationFlag
+ORIENTATION_FLAG_INITIALIZING: OrientationFlag
+ORIENTATION_FLAG_ACC_REJECTED: OrientationFlag
+ORIENTATION_FLAG_MAG_REJECTED: OrientationFlag
+ORIENTATION_FLAG_MAG_ABSENT: OrientationFlag
+ORIENTATION_FLAG_GAP: OrientationFlag
+
+class OrientationBatch(_message.Message):
+    __slots__ = ("subject", "sensor", "filter", "t_ns", "q_world_from_sensor", "cov", "gyr_bias", "flags", "rx_ns")
+    SUBJECT_FIELD_NUMBER: _ClassVar[int]
+    SENSOR_FIELD_NUMBER: _ClassVar[int]
+    FILTER_FIELD_NUMBER: _ClassVar[int]
+    T_NS_FIELD_NUMBER: _ClassVar[int]
+    Q_WORLD_FROM_SENSOR_FIELD_NUMBER: _ClassVar[int]
+    COV_FIELD_NUMBER: _ClassVar[int]
+    GYR_BIAS_FIELD_NUMBER: _ClassVar[int]
+    FLAGS_FIELD_NUMBER: _ClassVar[int]
+    RX_NS_FIELD_NUMBER: _ClassVar[int]
+    subject: str
+    sensor: str
+    filter: str
+    t_ns: _containers.RepeatedScalarFieldContainer[int]
+    q_world_from_sensor: _containers.RepeatedScalarFieldContainer[float]
+    cov: _containers.RepeatedScalarFieldContainer[float]
+    gyr_bias: _containers.RepeatedScalarFieldContainer[float]
+    flags: _containers.RepeatedScalarFieldContainer[int]
+    rx_ns: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, subject: _Optional[str] = ..., sensor: _Optional[str] = ..., filter: _Optional[str] = ..., t_ns: _Optional[_Iterable[int]] = ..., q_world_from_sensor: _Optional[_Iterable[float]] = ..., cov: _Optional[_Iterable[float]] = ..., gyr_bias: _Optional[_Iterable[float]] = ..., flags: _Optional[_Iterable[int]] = ..., rx_ns: _Optional[_Iterable[int]] = ...) -> None: ...

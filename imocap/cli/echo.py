@@ -1,0 +1,175 @@
+"""``imocap echo KEYEXPR``: print live bus messages, decoded by key; ``imocap health``: is a service alive."""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+
+import numpy as np
+import typer
+
+from imocap.cli.errors import CliError
+
+
+def _fmt(a, n: int = 3) -> str:
+    a = np.asarray(a, dtype=float).ravel()[:n]
+    return "(" + ", ".join(f"{v:.3g}" for v in a) + ")"
+
+
+def summary(key: str, payload: bytes) -> str:
+    """One line that says what a message holds."""
+    from imocap.bus import codec
+
+    try:
+        m = codec.decode(key, payload)
+    except codec.CodecError as e:
+        return f"{key}  <{len(payload)} bytes: {e}>"
+    if isinstance(m, codec.ImuSamples):
+        T = len(m)
+        if T == 0:
+            return f"{key}  ImuBatch T=0"
+        seq = f" seq {int(m.seq[0])}..{int(m.seq[-1])}" if m.seq is not None else ""
+        return (
+            f"{key}  ImuBatch T={T} t={m.t_ns[0] / 1e9:.3f}..{m.t_ns[-1] / 1e9:.3f} s{seq} "
+            f"acc={_fmt(m.acc[0])} m/s² gyr={_fmt(m.gyr[0])} rad/s mag={_fmt(m.mag[0])} µT"
+        )
+    if isinstance(m, codec.Orientations):
+        return f"{key}  OrientationBatch T={len(m)} q={_fmt(m.q_world_from_sensor[0], 4)}" if len(m) else key
+    if isinstance(m, codec.Segments):
+        return f"{key}  SegmentFrames T={len(m)} segments={','.join(m.segments)}"
+    if isinstance(m, codec.Joints):
+        return f"{key}  JointAngles T={len(m)} joints={','.join(m.joints)}"
+    if isinstance(m, codec.Pose):
+        lat = m.latency_ns / 1e6
+        return f"{key}  PoseFrame t={m.t_ns / 1e9:.3f} s mode={m.mode} model={m.model_id} latency={lat:.1f} ms"
+    if isinstance(m, codec.Event):
+        return f"{key}  Event {codec.Event.Kind.Name(m.kind)}: {m.message}"
+    if isinstance(m, codec.Status):
+        counters = " ".join(f"{k}={v}" for k, v in sorted(m.counters.items()) if not k.startswith(("node.", "ble.")))
+        return (
+            f"{key}  Status {codec.Status.State.Name(m.state)} up {m.uptime_s:.0f} s errors={m.error_count} {counters}"
+        )
+    return f"{key}  {type(m).__name__}"
+
+
+def full(key: str, payload: bytes) -> str:
+    from google.protobuf.json_format import MessageToDict
+
+    from imocap.bus import codec
+
+    try:
+        m = codec.decode_message(key, payload)
+    except codec.CodecError as e:
+        return json.dumps({"key": key, "error": str(e)})
+    return json.dumps({"key": key, "message": MessageToDict(m, preserving_proto_field_name=True)})
+
+
+def echo(
+    keyexpr: str = typer.Argument(..., help="Key expression, e.g. 'mocap/**' or 'imocap/status/**'."),
+    count: int = typer.Option(None, "--count", "-n", help="Stop after this many messages."),
+    seconds: float = typer.Option(None, "--seconds", help="Stop after this long."),
+    as_json: bool = typer.Option(False, "--json", help="Print each whole message as one JSON line."),
+    router: str = typer.Option(None, "--router", help="Router endpoint (default IMOCAP_ROUTER or tcp/127.0.0.1:7447)."),
+    config: str = typer.Option(None, "--config", "-c", help="json5 configuration file."),
+) -> None:
+    """Print live messages on KEYEXPR, decoded by key (like mosquitto_sub or ros2 topic echo).
+
+    Liveliness tokens under imocap/alive/** are shown as '+' (appeared) and '-' (gone).
+    """
+    import zenoh
+
+    from imocap.bus.config import ConfigError, bus_config, load_document
+    from imocap.bus.session import BusError, Stopped, open_session
+    from imocap.cli._proc import setup_logging
+
+    setup_logging()
+    try:
+        ke = zenoh.KeyExpr(keyexpr)
+    except zenoh.ZError as e:
+        raise CliError(f"'{keyexpr}' is not a key expression ({e}); e.g. 'mocap/**'") from None
+    stop = threading.Event()
+    n = [0]
+    lock = threading.Lock()
+    fmt = full if as_json else summary
+
+    def out(line: str) -> None:
+        with lock:
+            if stop.is_set():
+                return
+            try:
+                print(line, flush=True)
+            except BrokenPipeError:
+                stop.set()
+                return
+            n[0] += 1
+            if count is not None and n[0] >= count:
+                stop.set()
+
+    def on_sample(s) -> None:
+        key = str(s.key_expr)
+        out(fmt(key, s.payload.to_bytes()))
+
+    def on_token(s) -> None:
+        sign = "+" if s.kind == zenoh.SampleKind.PUT else "-"
+        out(f"{s.key_expr}  alive {sign}")
+
+    try:
+        cfg = bus_config(load_document(config), router=router)
+        deadline = None if seconds is None else time.monotonic() + seconds
+        import signal
+
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+        session = open_session(cfg, stop=stop, who="echo")
+    except (ConfigError, BusError) as e:
+        raise CliError(str(e)) from None
+    except Stopped:
+        return
+    try:
+        session.declare_subscriber(ke, on_sample)
+        if ke.intersects(zenoh.KeyExpr("imocap/alive/**")):
+            session.liveliness().declare_subscriber(ke, on_token, history=True)
+        print(f"echo: listening on {keyexpr} via {', '.join(cfg.connect)}", file=sys.stderr, flush=True)
+        while not stop.wait(0.1):
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        stop.set()
+        session.close()
+
+
+def health(
+    service: str = typer.Argument(..., help="Service name, e.g. ingest."),
+    instance: str = typer.Option("*", "--instance", help="Instance name (default: any)."),
+    timeout: float = typer.Option(3.0, "--timeout", help="Seconds to wait for the router and the answer."),
+    router: str = typer.Option(None, "--router", help="Router endpoint."),
+) -> None:
+    """Exit 0 if a liveliness token imocap/alive/SERVICE/INSTANCE exists (container healthchecks)."""
+    from dataclasses import replace
+
+    from imocap.bus import keys
+    from imocap.bus.config import ConfigError, bus_config, load_document
+    from imocap.bus.session import BusError, open_session
+
+    try:
+        cfg = replace(bus_config(load_document(None), router=router), open_timeout_s=timeout)
+        key = keys.pattern("alive", service=service, instance=instance)
+        session = open_session(cfg, who="health")
+    except (ConfigError, BusError) as e:
+        raise CliError(str(e)) from None
+    try:
+        found = [str(r.ok.key_expr) for r in session.liveliness().get(key, timeout=timeout) if r.ok is not None]
+    finally:
+        session.close()
+    if not found:
+        raise CliError(f"no live {service} (no token on {key})")
+    for k in found:
+        print(k)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("echo")(echo)
+    app.command("health")(health)

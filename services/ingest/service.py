@@ -1,0 +1,276 @@
+"""The ingest adapter: port bytes → HubDecoder → IngestPipeline → lossless publishers.
+
+Start-up stops with a message that says what to fix when the configuration is wrong (unknown part,
+bad key chunk, unreadable calibration), when the port cannot be opened, or when the first frames
+carry a node that is not configured. Running, an unplugged port is reopened with back-off (events
+PORT_LOST / PORT_RESTORED), a node that falls silent is reported (SENSOR_LOST, the others go on).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from imocap.bus import keys
+from imocap.bus.codec import Event, encode_imu
+from imocap.bus.config import BusConfig, ConfigError
+from imocap.bus.lossless import declare_lossless_publisher
+from imocap.bus.service import DEGRADED, RUNNING, Service
+from imocap.core.hub.decoder import HubDecoder
+from imocap.core.hub.protocol import Command, encode_command
+from services.ingest.config import IngestConfig
+from services.ingest.pipeline import IngestPipeline
+from services.ingest.port import PortError, SerialPort, check_port_url
+
+log = logging.getLogger("imocap.ingest")
+
+#: Unknown nodes seen within this long after the first frame stop the start-up.
+STARTUP_S = 1.0
+
+
+class StartupError(ConfigError):
+    """Start-up cannot go on; the message says what to fix."""
+
+
+def load_calibrations(cfg: IngestConfig):
+    if not cfg.calibration:
+        return {}
+    from imocap.core.calibration.triad import CalibrationError, load_calibration
+
+    try:
+        cals = load_calibration(cfg.calibration)
+    except CalibrationError as e:
+        raise StartupError(f"ingest: {e}") from None
+    sensors = {n.sensor for n in cfg.nodes.values()}
+    unused = sorted(set(cals) - sensors)
+    if unused:
+        log.warning("ingest: calibration %s has sensors no node uses: %s", cfg.calibration, ", ".join(unused))
+    missing = sorted(sensors - set(cals))
+    if missing:
+        log.warning("ingest: no stored calibration for %s (published uncalibrated)", ", ".join(missing))
+    return cals
+
+
+class Ingest:
+    """One ingest process. ``run()`` returns when stopped (SIGTERM/SIGINT) or ``seconds`` have passed."""
+
+    def __init__(self, cfg: IngestConfig, bus: BusConfig, *, instance: str | None = None) -> None:
+        self.cfg = cfg
+        self.bus = bus
+        self.instance = instance
+        self.pipeline = IngestPipeline(cfg, load_calibrations(cfg))
+        self.decoder = HubDecoder(hub_id=cfg.hub_id)
+        self.port = SerialPort(cfg.port, cfg.baudrate) if cfg.port else None
+        self.svc: Service | None = None
+        self._pubs: dict[tuple[str, str], object] = {}
+        self._first_frame_mono: float | None = None
+        self._warned_unknown: set[int] = set()
+        self._lost = [False] * len(self.pipeline.nodes)
+        self._last_frame_rx = 0
+        self._next_check = 0.0
+        self.ble = None
+
+    # --- start-up
+
+    def _open_port_first_time(self) -> None:
+        try:
+            self.port.open()
+        except PortError as e:
+            raise StartupError(f"ingest: {e}") from None
+        log.info("ingest: reading hub port %s", self.cfg.port)
+        self._send_start()
+
+    def _send_start(self) -> None:
+        if self.cfg.send_start:
+            try:
+                self.port.write(encode_command(Command.START))
+            except PortError as e:
+                log.warning("ingest: could not send START to the hub (%s); reading anyway", e)
+
+    def run(self, seconds: float | None = None) -> int:
+        if self.port is not None:
+            problem = check_port_url(self.cfg.port)
+            if problem:
+                raise StartupError(f"ingest: {problem}")
+        with Service("ingest", bus=self.bus, instance=self.instance) as svc:
+            self.svc = svc
+            svc.info.update({"port": str(self.cfg.port), "subjects": ",".join(self.cfg.subjects)})
+            if self.cfg.source_file:
+                svc.info["config"] = self.cfg.source_file
+            svc.status_hooks.append(self._status_hook)
+            for n in self.pipeline.nodes:
+                key = keys.imu_raw(n.subject, n.sensor)
+                self._pubs[(n.subject, n.sensor)] = declare_lossless_publisher(svc.session, key)
+            if self.cfg.ble:
+                from services.ingest.ble_source import BleSource
+
+                self.ble = BleSource(self.cfg.ble, svc.stop_event)
+                self.ble.start()
+            if self.port is not None:
+                self._open_port_first_time()
+            svc.info["port_state"] = "open"
+            log.info(
+                "ingest: publishing %d sensor(s) on %s",
+                len(self._pubs),
+                ", ".join(keys.pattern("raw", subject=s) for s in self.cfg.subjects),
+            )
+            deadline = None if seconds is None else time.monotonic() + seconds
+            try:
+                self._loop(deadline)
+            finally:
+                for b in self.pipeline.flush_all():
+                    self._publish(b)
+                if self.port is not None:
+                    self.port.close()
+                self._status_hook(svc)
+        return 0
+
+    # --- the loop
+
+    def _loop(self, deadline: float | None) -> None:
+        svc = self.svc
+        while not svc.stopping and (deadline is None or time.monotonic() < deadline):
+            if self.port is not None:
+                try:
+                    data = self.port.read(self.cfg.read_size, 0.01)
+                except PortError as e:
+                    self._port_lost(str(e))
+                    if not self._reopen(deadline):
+                        return
+                    continue
+                if data:
+                    now = time.time_ns()
+                    self._handle(self.decoder.feed(data, now))
+            if self.ble is not None:
+                fr = self.ble.drain(wait_s=0.01 if self.port is None else 0.0)
+                if fr.n_frames:
+                    self._handle(fr)
+            now = time.time_ns()
+            for b in self.pipeline.flush_due(now):
+                self._publish(b)
+            if time.monotonic() >= self._next_check:
+                self._next_check = time.monotonic() + 0.1
+                self._check_nodes(now)
+
+    def _handle(self, fr) -> None:
+        if fr.n_frames == 0:
+            return
+        self._last_frame_rx = int(fr.rx_ns[-1])
+        if self._first_frame_mono is None:
+            self._first_frame_mono = time.monotonic()
+        batches = self.pipeline.process(fr)
+        new_unknown = self.pipeline.unknown_nodes - self._warned_unknown
+        if new_unknown:
+            self._unknown_nodes(sorted(new_unknown))
+        for b in batches:
+            self._publish(b)
+
+    def _unknown_nodes(self, ids: list[int]) -> None:
+        known = sorted(self.cfg.nodes)
+        where = self.cfg.source_file or "the ingest configuration"
+        msg = (
+            f"ingest: node {', '.join(map(str, ids))} in hub frames is not in {where} (known: "
+            f'{", ".join(map(str, known))}); add it under "nodes" (or --nodes) or remove it from the hub'
+        )
+        if time.monotonic() - (self._first_frame_mono or 0) <= STARTUP_S:
+            raise StartupError(msg)
+        self._warned_unknown.update(ids)
+        self.svc.error(msg + " (its records are dropped)")
+
+    def _publish(self, batch) -> None:
+        self._pubs[(batch.subject, batch.sensor)].put(encode_imu(batch))
+        c = self.svc.counters
+        c.inc("messages_published")
+        c.inc("samples_published", len(batch))
+
+    # --- port loss and node silence
+
+    def _port_lost(self, why: str) -> None:
+        svc = self.svc
+        svc.error(f"ingest: {why}; reopening with back-off")
+        svc.counters.inc("port_lost")
+        svc.info["port_state"] = "lost"
+        svc.set_state(DEGRADED)
+        for b in self.pipeline.flush_all():
+            self._publish(b)
+        self.port.close()
+        self.decoder.reset_buffer()
+        for s in self.cfg.subjects:
+            svc.publish_event(s, Event.PORT_LOST, why, labels={"port": str(self.cfg.port)}, log_it=False)
+
+    def _reopen(self, deadline: float | None) -> bool:
+        svc = self.svc
+        delay = self.cfg.reopen_initial_s
+        t0 = time.monotonic()
+        while not svc.stopping and (deadline is None or time.monotonic() < deadline):
+            if svc.wait(delay):
+                return False
+            try:
+                self.port.open()
+            except PortError as e:
+                svc.counters.inc("port_open_failures")
+                log.debug("ingest: reopen failed: %s", e)
+                delay = min(delay * 2, self.cfg.reopen_max_s)
+                continue
+            svc.counters.inc("port_reopens")
+            svc.info["port_state"] = "open"
+            svc.set_state(RUNNING)
+            self._send_start()
+            outage = time.monotonic() - t0
+            for s in self.cfg.subjects:
+                svc.publish_event(
+                    s,
+                    Event.PORT_RESTORED,
+                    f"ingest: hub port {self.cfg.port} reopened after {outage:.1f} s",
+                    values={"outage_s": outage},
+                    labels={"port": str(self.cfg.port)},
+                )
+            return True
+        return False
+
+    def _check_nodes(self, now_ns: int) -> None:
+        if self._first_frame_mono is None:
+            return
+        timeout_ns = int(self.cfg.node_timeout_s * 1e9)
+        hub_alive = now_ns - self._last_frame_rx < timeout_ns
+        if not hub_alive or time.monotonic() - self._first_frame_mono < self.cfg.node_timeout_s:
+            return
+        svc = self.svc
+        for k, node in enumerate(self.pipeline.nodes):
+            silent_ns = now_ns - int(self.pipeline.last_rx[k]) if self.pipeline.last_rx[k] else None
+            silent = silent_ns is None or silent_ns > timeout_ns
+            if silent and not self._lost[k]:
+                self._lost[k] = True
+                svc.counters.inc("sensors_lost")
+                what = "sends nothing" if silent_ns is None else f"silent for {silent_ns / 1e9:.1f} s"
+                svc.publish_event(
+                    node.subject,
+                    Event.SENSOR_LOST,
+                    f"ingest: node {node.node_id} ({node.subject} {node.sensor}) {what}",
+                    sensor=node.sensor,
+                    values={"node_id": node.node_id},
+                )
+            elif not silent and self._lost[k]:
+                self._lost[k] = False
+                svc.counters.inc("sensors_recovered")
+                svc.publish_event(
+                    node.subject,
+                    Event.SENSOR_RECOVERED,
+                    f"ingest: node {node.node_id} ({node.subject} {node.sensor}) is back",
+                    sensor=node.sensor,
+                    values={"node_id": node.node_id},
+                )
+        if svc.info.get("port_state") == "open":
+            svc.set_state(DEGRADED if any(self._lost) else RUNNING)
+        svc.info["lost_sensors"] = ",".join(n.sensor for k, n in enumerate(self.pipeline.nodes) if self._lost[k])
+
+    def _status_hook(self, svc: Service) -> None:
+        stats = self.decoder.stats.as_dict()
+        if self.ble is not None:
+            for nid, d in self.ble.decoders.items():
+                for k, v in vars(d.stats).items():
+                    stats[f"ble.{nid}.{k}"] = v
+        stats["unknown_records"] = self.pipeline.unknown_records
+        for k, node in enumerate(self.pipeline.nodes):
+            stats[f"node.{node.node_id}.samples"] = int(self.pipeline.samples_in[k])
+        svc.counters.update(stats)
