@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from imocap.core.body.joints import JOINT_INDEX, N_JOINTS
+from imocap.core.body.joints import JOINT_INDEX, JOINT_NAMES, N_JOINTS, PARENTS
 
 #: Offset of each joint from its parent in the T-pose, as fractions of stature, for the LEFT side
 #: and the midline; right-side joints mirror x. Keys are SMPL joint names.
@@ -53,3 +53,42 @@ def rest_offsets(height_m: float = DEFAULT_HEIGHT_M) -> np.ndarray:
 def pelvis_height(height_m: float = DEFAULT_HEIGHT_M) -> float:
     """m, pelvis joint height above the floor when standing in the rest pose."""
     return PELVIS_HEIGHT_RATIO * height_m
+
+
+#: The child joint whose rest offset gives the direction of the segment a joint rotates, for the
+#: joints with several children (pelvis, spine3); joints with one child use it.
+SEGMENT_CHILD: dict[str, str] = {"pelvis": "spine1", "spine3": "neck"}
+
+#: Rest (T-pose) direction of the segment of each leaf joint, SMPL frame (x left, y up, z forward):
+#: toes point forward, the head up, the hands outward along the arms.
+LEAF_DIRECTIONS: dict[str, tuple[float, float, float]] = {
+    "left_foot": (0.0, 0.0, 1.0),
+    "right_foot": (0.0, 0.0, 1.0),
+    "head": (0.0, 1.0, 0.0),
+    "left_hand": (1.0, 0.0, 0.0),
+    "right_hand": (-1.0, 0.0, 0.0),
+}
+
+
+def segment_child(joint: int) -> int | None:
+    """Index of the child joint that defines the direction of joint ``joint``'s segment (None for leaves)."""
+    name = JOINT_NAMES[joint]
+    if name in SEGMENT_CHILD:
+        return JOINT_INDEX[SEGMENT_CHILD[name]]
+    kids = [j for j, p in enumerate(PARENTS) if p == joint]
+    return kids[0] if len(kids) == 1 else None
+
+
+def rest_directions() -> np.ndarray:
+    """[24, 3] unit vectors: direction of the segment each joint rotates, in the T-pose (SMPL frame).
+
+    The direction of the offset to :func:`segment_child`, or ``LEAF_DIRECTIONS`` for leaf joints.
+    Independent of stature. Mocap mapping derives its rest-pose corrections from these.
+    """
+    off = rest_offsets()
+    out = np.zeros((N_JOINTS, 3))
+    for j, name in enumerate(JOINT_NAMES):
+        c = segment_child(j)
+        v = np.asarray(LEAF_DIRECTIONS[name]) if c is None else off[c]
+        out[j] = v / np.linalg.norm(v)
+    return out
