@@ -91,7 +91,9 @@ def synth(
             raise CliError(str(e)) from e
     path = rec.save(out)
     elapsed = time.perf_counter() - t_start
-    n_mag = int((~(rec.mag[:, 0, 0] != rec.mag[:, 0, 0])).sum())
+    import numpy as np
+
+    n_mag = int(np.count_nonzero(~np.isnan(rec.mag[:, 0, 0])))
     typer.echo(
         f"wrote {path}: {rec.n_samples} samples × {len(rec.sensors)} sensors at {rec.rate_hz:g} Hz "
         f"({n_mag} magnetometer samples), part {rec.meta['part']['name']}, environment {environment}, "
