@@ -74,9 +74,14 @@ class PtyOut:
         return struct.unpack("i", buf)[0]
 
     def drain(self, timeout: float = 2.0) -> None:
+        """Wait until the reader took everything (or stops taking: nobody reads)."""
         t0 = time.monotonic()
-        while self.pending() and time.monotonic() - t0 < timeout:
+        last, since = self.pending(), time.monotonic()
+        while last and time.monotonic() - t0 < timeout and time.monotonic() - since < 0.3:
             time.sleep(0.005)
+            now = self.pending()
+            if now != last:
+                last, since = now, time.monotonic()
 
     def unplug(self) -> None:
         self.drain()
@@ -384,7 +389,6 @@ def run_hub(
         if Command.STOP in find_commands(out.read_commands()):
             pass  # a STOP from the host is acknowledged by carrying on: the real hub keeps its clock running
         i += n
-    out.drain()
     out.close()
     rep.faults = flog.as_dict()
     rep.wall_s = time.monotonic() - t_start

@@ -276,3 +276,15 @@ def recording_file(tmp_path):
 def collector(bus_session):
     """``collector(keyexpr, lossless=True)`` → a :class:`Collector` on the test's own session."""
     return lambda keyexpr, lossless=True: Collector(bus_session, keyexpr, lossless)
+
+
+@pytest.fixture
+def make_router(processes):
+    """``make_router(port=None)`` starts another router (e.g. late, or on a port chosen in advance)."""
+    return lambda port=None: start_router(processes, port)
+
+
+@pytest.fixture
+def port_number():
+    """A free loopback TCP port number."""
+    return free_port()

@@ -6,8 +6,9 @@ Per frame (in stream order), with ``d = (seq − last_seq) mod 2¹⁶``:
   dropped and counted.
 - ``1 ≤ d < 2¹⁵``: forward; ``d − 1`` frames are missing (a gap), counted. The unwrapped
   sequence advances by ``d``.
-- otherwise (far behind): the hub restarted; the unwrapped sequence goes on at last + 1 and the
-  time base is re-anchored on the host receive time elapsed.
+- otherwise (far behind), or forward by more than one while the hub clock went back: the hub
+  restarted; the unwrapped sequence goes on at last + 1 and the time base is re-anchored on the
+  host receive time elapsed.
 
 The hub clock (µs, wraps at 2³²) is unwrapped as a signed 32-bit difference. The frame period is
 learnt from consecutive frames (integer µs). A step that is not positive or is off the expected
@@ -67,7 +68,8 @@ class Timeline:
         if d == 0 or d > 0xFFFF - DUPLICATE_WINDOW:
             st.duplicates += 1
             return False, self._useq, self._ut * 1000
-        if d >= 0x8000:
+        dtime = ((time_us - self._time + 0x80000000) & 0xFFFFFFFF) - 0x80000000
+        if d >= 0x8000 or (d > 1 and dtime <= 0):  # far behind, or a "gap" while the clock went back
             st.hub_restarts += 1
             if rx_ns and self._rx and rx_ns > self._rx:
                 dt = max(1, (rx_ns - self._rx) // 1000)
@@ -81,7 +83,6 @@ class Timeline:
         if d > 1:
             st.gap_events += 1
             st.missing_frames += d - 1
-        dtime = ((time_us - self._time + 0x80000000) & 0xFFFFFFFF) - 0x80000000
         if self._period is None:
             if dtime > 0:
                 used = dtime

@@ -1,0 +1,94 @@
+"""Every message round-trips through protobuf with its arrays intact; decode picks the type by key."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from imocap.bus import codec, keys
+
+rng = np.random.default_rng(0)
+
+
+def test_imu_batch_round_trips_with_nan_for_absent_magnetometer():
+    T = 10
+    mag = rng.normal(size=(T, 3))
+    mag[1::2] = np.nan
+    s = codec.ImuSamples(
+        "demo/s01",
+        "left_wrist",
+        np.arange(T) * 1_000_000,
+        rng.normal(size=(T, 3)),
+        rng.normal(size=(T, 3)),
+        mag,
+        temp=np.full(T, 30.5),
+        status=np.arange(T),
+        rx_ns=np.arange(T) + 7,
+        seq=np.arange(T) + 2**40,
+        node_id=3,
+        hub_id=1,
+        part="mpu9150",
+        calibrated=True,
+    )
+    back = codec.decode(keys.imu_raw("demo/s01", "left_wrist"), codec.encode(s))
+    for f in ("t_ns", "acc", "gyr", "temp", "status", "rx_ns", "seq"):
+        assert np.array_equal(getattr(back, f), getattr(s, f)), f
+    assert np.array_equal(np.isnan(back.mag), np.isnan(mag)) and np.allclose(back.mag[::2], mag[::2])
+    assert (back.node_id, back.part, back.calibrated, len(back)) == (3, "mpu9150", True, T)
+
+
+def test_orientation_segments_joints_pose_round_trip():
+    T = 4
+    o = codec.Orientations(
+        "a/b",
+        "head",
+        np.arange(T),
+        rng.normal(size=(T, 4)),
+        cov=rng.normal(size=(T, 3, 3)),
+        gyr_bias=rng.normal(size=(T, 3)),
+        flags=np.ones(T),
+        filter="ekf2/1",
+    )
+    b = codec.decode(keys.imu_orientation("a/b", "head"), codec.encode(o))
+    assert np.array_equal(b.cov, o.cov) and b.filter == "ekf2/1"
+    s = codec.Segments(
+        "a/b",
+        ["pelvis", "head"],
+        np.arange(T),
+        rng.normal(size=(T, 2, 4)),
+        sigma=rng.random((T, 2)),
+        stale=rng.random((T, 2)) > 0.5,
+    )
+    b = codec.decode(keys.segments("a/b"), codec.encode(s))
+    assert np.array_equal(b.q_world_from_segment, s.q_world_from_segment) and np.array_equal(b.stale, s.stale)
+    j = codec.Joints("a/b", ["left_knee"], ["ZXY"], np.arange(T), rng.normal(size=(T, 1, 3)))
+    b = codec.decode(keys.joints("a/b"), codec.encode(j))
+    assert np.array_equal(b.angles, j.angles) and b.sigma is None
+    p = codec.Pose(
+        "a/b",
+        123,
+        rng.normal(size=(24, 3)),
+        sigma_aleatoric=rng.random((24, 3)),
+        mode="full",
+        model_id="birae/1",
+        latency_ns=5,
+    )
+    b = codec.decode(keys.pose("a/b"), codec.encode(p))
+    assert np.array_equal(b.joint_rotvec, p.joint_rotvec) and b.sigma_epistemic is None and b.model_id == "birae/1"
+
+
+def test_event_and_status_are_plain_protobuf():
+    e = codec.Event(subject="a/b", kind=codec.Event.SENSOR_LOST, message="gone", values={"silent_s": 1.5})
+    assert codec.decode(keys.events("a/b"), codec.encode(e)).values["silent_s"] == 1.5
+    s = codec.Status(service="ingest", state=codec.Status.RUNNING, counters={"frames": 7})
+    assert codec.decode(keys.status("ingest", "x"), codec.encode(s)).counters["frames"] == 7
+
+
+def test_wrong_shapes_and_bad_payloads_raise_codec_errors_that_name_the_field():
+    s = codec.ImuSamples("a/b", "x", np.arange(3), np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+    with pytest.raises(codec.CodecError, match="ImuBatch.acc"):
+        codec.encode(s)
+    with pytest.raises(codec.CodecError, match="not a valid ImuBatch"):
+        codec.decode(keys.imu_raw("a/b", "x"), b"\xff\xff\xff")
+    with pytest.raises(codec.CodecError, match="no message"):
+        codec.decode("some/other/key", b"")

@@ -1,0 +1,134 @@
+"""hub-sim with corrupted bytes, a node dropping out and a clock jump: ingest delivers every intact
+frame's samples, reports the silent node, keeps hub time increasing; echo and demo end to end."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from imocap.bus import codec, keys
+
+pytestmark = pytest.mark.integration
+
+SUBJECT = "demo/s01"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_corruption_dropout_and_clock_jump_lose_only_damaged_frames(
+    router, processes, collector, tmp_path, recording_file
+):
+    pty = tmp_path / "hub"
+    report = tmp_path / "report.json"
+    got = collector(keys.pattern("raw", subject=SUBJECT))
+    events = collector(keys.events(SUBJECT), lossless=False)
+    hub = processes.start(
+        "hub-sim",
+        "hub-sim",
+        "--recording",
+        recording_file(rate_hz=500.0),
+        "--pty",
+        str(pty),
+        "--rate",
+        "500",
+        "--seconds",
+        "5",
+        "--wait-start",
+        "--report",
+        str(report),
+        "--flip-rate",
+        "0.01",
+        "--drop-rate",
+        "0.01",
+        "--garbage-rate",
+        "0.02",
+        "--truncate-rate",
+        "0.005",
+        "--dropout",
+        "3:1.5:1.5",
+        "--clock-jump",
+        "3.5:-0.4",
+        "--seed",
+        "4",
+    )
+    hub.wait_for("waiting for START")
+    ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint)
+    ing.wait_for("ingest: publishing")
+    assert hub.wait(timeout=30) == 0
+    rep = json.loads(report.read_text())
+    assert rep["faults"]["damaged"] > 20 and rep["frames_dropped_no_reader"] == 0
+    want = {int(k): v for k, v in rep["records_intact_written"].items()}
+    assert want[3] < want[1]  # node 3 dropped out for 1.5 s
+    got.wait(lambda c: c.n_samples() >= sum(want.values()), timeout=15)
+    msgs = got.snapshot()
+    names = dict(
+        zip(
+            range(1, 7),
+            ("left_wrist", "right_wrist", "left_lower_leg", "right_lower_leg", "head", "pelvis"),
+            strict=True,
+        )
+    )
+    for nid, sensor in names.items():
+        ms = msgs[keys.imu_raw(SUBJECT, sensor)]
+        seq = np.concatenate([m.seq for m in ms]).astype(np.int64)
+        t = np.concatenate([m.t_ns for m in ms])
+        assert seq.shape[0] == want[nid], f"{sensor}: {seq.shape[0]} samples, {want[nid]} intact records written"
+        assert np.all(np.diff(seq) > 0) and np.all(np.diff(t) > 0)
+    kinds = [(codec.Event.Kind.Name(e.kind), e.sensor) for ms in events.snapshot().values() for e in ms]
+    assert ("SENSOR_LOST", "left_lower_leg") in kinds and ("SENSOR_RECOVERED", "left_lower_leg") in kinds
+
+
+def test_echo_prints_decoded_messages(router, processes, tmp_path, recording_file):
+    pty = tmp_path / "hub"
+    hub = processes.start(
+        "hub-sim", "hub-sim", "--recording", recording_file(), "--pty", str(pty), "--rate", "200", "--wait-start"
+    )
+    hub.wait_for("waiting for START")
+    echo = processes.start("echo", "echo", "mocap/**", "--count", "5", "--router", router.endpoint)
+    echo.wait_for("echo: listening")
+    processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint).wait_for("publishing")
+    assert echo.wait(timeout=20) == 0
+    lines = [ln for ln in echo.output.splitlines() if "ImuBatch" in ln]
+    assert len(lines) == 5 and "mocap/demo/s01/imu/" in lines[0] and "acc=(" in lines[0]
+
+
+def test_demo_runs_its_processes_prints_how_to_watch_and_stops_by_itself(
+    processes, collector, tmp_path, recording_file, port_number
+):
+    ep = f"tcp/127.0.0.1:{port_number}"
+    demo = processes.start(
+        "demo",
+        "demo",
+        "--seconds",
+        "6",
+        "--recording",
+        recording_file(),
+        "--router",
+        ep,
+        "--workdir",
+        str(tmp_path / "demo"),
+    )
+    demo.wait_for("imocap echo 'mocap/\\*\\*'", timeout=60)
+    from imocap.bus.config import BusConfig
+    from imocap.bus.session import open_session
+
+    s = open_session(BusConfig(connect=(ep,), open_timeout_s=10), who="test")
+    try:
+        n = []
+        s.declare_subscriber(keys.pattern("raw"), lambda smp: n.append(str(smp.key_expr)))
+        assert demo.wait(timeout=40) == 0
+    finally:
+        s.close()
+    assert len(set(n)) == 6 and "demo: stopped" in demo.output
+
+
+@pytest.mark.skipif(shutil.which("docker-compose") is None, reason="docker-compose is not installed")
+def test_compose_file_is_valid():
+    r = subprocess.run(
+        ["docker-compose", "-f", str(ROOT / "compose.yaml"), "config", "-q"], capture_output=True, text=True, cwd=ROOT
+    )
+    assert r.returncode == 0, r.stderr
