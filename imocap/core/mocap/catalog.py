@@ -3,13 +3,12 @@
 ``catalog()`` lists the clips (ASF skeleton files are not clips); ``split_minutes()`` sums the
 minutes of motion per split. Minutes here count *motion* frames: the dance files' added T-pose
 frame is excluded (the README's and MANIFEST's minutes include it), at each file's true rate
-(salsa 60 Hz). ``python -m imocap.core.mocap.catalog`` prints the table of docs/data.md;
+(salsa 60 Hz). ``python -m imocap.core.mocap catalog`` prints the table of docs/data.md;
 ``--verify`` also loads every clip and checks its frame count against the MANIFEST.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 from collections import defaultdict
 from dataclasses import dataclass
@@ -117,28 +116,3 @@ def verify(clips: list[Clip], root: str | Path | None = None) -> list[str]:
         if m.n_frames != c.motion_frames:
             problems.append(f"{c.rel}: {m.n_frames} motion frames loaded, MANIFEST says {c.motion_frames}")
     return problems
-
-
-def _main() -> None:  # pragma: no cover - maintenance command
-    ap = argparse.ArgumentParser(description="Minutes of mocap per split (docs/data.md table).")
-    ap.add_argument("--root", help="mocap folder (default: <data dir>/mocap)")
-    ap.add_argument("--verify", action="store_true", help="load every clip and check its frame count")
-    args = ap.parse_args()
-    clips = catalog(args.root)
-    print("| split | data set | subject | clips | minutes |\n|---|---|---|---|---|")
-    for s, d, sub, n, m in summary_rows(clips):
-        print(f"| {s} | {d} | {sub} | {n} | {m:.2f} |")
-    mins = split_minutes(clips)
-    counts = {s: sum(c.split == s for c in clips) for s in SPLITS}
-    for s in SPLITS:
-        print(f"{s}: {counts[s]} clips, {mins[s]:.2f} min")
-    print(f"total: {len(clips)} clips, {sum(mins.values()):.2f} min")
-    if args.verify:
-        problems = verify(clips, args.root)
-        print(
-            "\n".join(problems) if problems else f"verified: all {len(clips)} clips load with the MANIFEST frame counts"
-        )
-
-
-if __name__ == "__main__":  # pragma: no cover
-    _main()

@@ -37,7 +37,7 @@ limb and our limb point the same way: the ASF legs stand 20° outward in its zer
 get K = 20° about z and the ASF zero pose becomes 20° hip abduction on our body. When ``aim`` is
 set, K is derived from each file's own skeleton at load time (subjects differ: foot angles,
 spine curvature) and the stored value, derived from the reference skeleton by
-``python -m imocap.core.mocap.mapping derive <mapping.json>``, is the check: a derived K more than
+``python -m imocap.core.mocap derive <mapping.json>``, is the check: a derived K more than
 ``correction_check_deg`` from it means the mapping does not fit the file. Without ``aim``, the
 stored K is used as given (identity for a rest pose that already is our T-pose).
 
@@ -51,7 +51,6 @@ Retargeting (:mod:`imocap.core.mocap.retarget`) then swaps in our segment length
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -364,7 +363,7 @@ def position_residual(source: SourceMotion, motion: Motion, mapping: Mapping) ->
 def derive_file(path: str | Path, data_dir: str | Path | None = None) -> dict[str, list[float]]:
     """Re-derive the stored corrections of a mapping file from its reference skeleton; rewrite the file.
 
-    Returns the new corrections by SMPL joint name. Used by ``python -m imocap.core.mocap.mapping
+    Returns the new corrections by SMPL joint name. Used by ``python -m imocap.core.mocap
     derive <mapping.json>``; needs the shared data.
     """
     from imocap.core.mocap.datasets import data_dir as default_data_dir
@@ -401,11 +400,3 @@ def _dump(doc: dict) -> str:
     lines.append("  }")
     lines.append("}")
     return "\n".join(lines) + "\n"
-
-
-if __name__ == "__main__":  # pragma: no cover - maintenance command
-    if len(sys.argv) < 3 or sys.argv[1] != "derive":
-        print("usage: python -m imocap.core.mocap.mapping derive <mapping.json> [...]")
-        sys.exit(2)
-    for f in sys.argv[2:]:
-        print(f, derive_file(f))

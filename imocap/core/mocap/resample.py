@@ -78,23 +78,29 @@ def filter_positions(x: np.ndarray, taps: np.ndarray) -> np.ndarray:
     return y[M : M + T]
 
 
-def filter_rotations(q: np.ndarray, taps: np.ndarray) -> np.ndarray:
-    """Tangent-space FIR of rotations [T, ..., 4] along axis 0 (see module docstring). Returns [T, ..., 4]."""
+def filter_rotations(q: np.ndarray, taps: np.ndarray, centers: np.ndarray | None = None) -> np.ndarray:
+    """Tangent-space FIR of rotations [T, ..., 4] along axis 0 (see module docstring).
+
+    centers: frame indices [N] at which to evaluate the filter (None: every frame). Returns
+    [N, ..., 4] (or [T, ..., 4]).
+    """
     q = continuous_quats(rot.normalize(q))
     M = len(taps) // 2
     T = q.shape[0]
+    c = np.arange(T) if centers is None else np.asarray(centers, dtype=int)
     if T < 2 or M == 0:
-        return q.copy()
+        return q[c].copy()
     lo = np.clip(np.arange(M, 0, -1), 0, T - 1)
     hi = np.clip(np.arange(T - 2, T - 2 - M, -1), 0, T - 1)
     before = rot.mul(rot.mul(q[:1], rot.conj(q[lo])), q[:1])
     after = rot.mul(rot.mul(q[-1:], rot.conj(q[hi])), q[-1:])
     ext = np.concatenate([before, q, after], axis=0)
-    qc_inv = rot.conj(q)
-    acc = np.zeros(q.shape[:-1] + (3,))
+    qc = q[c]
+    qc_inv = rot.conj(qc)
+    acc = np.zeros(qc.shape[:-1] + (3,))
     for k, h in enumerate(taps):
-        acc += h * rot.as_rotvec(rot.mul(qc_inv, ext[k : k + T]))
-    return rot.normalize(rot.mul(q, rot.from_rotvec(acc)))
+        acc += h * rot.as_rotvec(rot.mul(qc_inv, ext[c + k]))
+    return rot.normalize(rot.mul(qc, rot.from_rotvec(acc)))
 
 
 def output_frame_positions(n_in: int, rate_in: float, rate_out: float) -> np.ndarray:
@@ -134,13 +140,19 @@ def resample_motion(motion: Motion, rate_hz: float, params: ResampleParams = Res
         return replace(motion, meta=meta)
     q = motion.joint_quats()
     pos = motion.root_pos
+    u = output_frame_positions(motion.n_frames, motion.rate_hz, rate_hz)
     if rate_hz < motion.rate_hz:
         taps = lowpass_taps(motion.rate_hz, rate_hz, params)
-        q = filter_rotations(q, taps)
+        # Filter rotations only at the input frames the output samples from (half the work at 2:1).
+        i0 = np.clip(np.floor(u + 1e-9).astype(int), 0, motion.n_frames - 1)
+        exact = np.all(np.abs(u - i0) < 1e-9)  # then sample_rotations reads q[i0] only
+        need = np.unique(i0 if exact else np.concatenate([i0, np.minimum(i0 + 1, motion.n_frames - 1)]))
+        filtered = filter_rotations(q, taps, need)
+        q = rot.identity(q.shape[:-1])
+        q[need] = filtered
         pos = filter_positions(pos, taps)
     else:
         q = continuous_quats(q)
-    u = output_frame_positions(motion.n_frames, motion.rate_hz, rate_hz)
     return replace(
         motion,
         rate_hz=float(rate_hz),

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 from mocap_helpers import smooth_motion
+from synthetic_asf import amc_text, asf_text
 
 from imocap.core import rotations as rot
 from imocap.core.body.joints import JOINT_INDEX, JOINT_NAMES, PARENTS
@@ -46,6 +47,23 @@ def test_cmu_clip_on_our_kinematics_matches_the_asf_kinematics_within_1mm(mocap_
             err = np.linalg.norm(pos[:, j] - ref * asf.units_to_m, axis=-1).max()
             assert err < 1e-3, (rel, n, err)  # the 1 mm; measured ~1e-14 m
     assert m.n_frames == amc.n_frames and m.rate_hz == 120.0
+
+
+def test_synthetic_cmu_layout_on_our_kinematics_matches_the_asf_kinematics(tmp_path):
+    # The same check without the shared data: a CMU-layout skeleton with random poses (±50° on
+    # every dof, root angles up to ±700°) through the shipped cmu_asf mapping.
+    (tmp_path / "99.asf").write_text(asf_text(), newline="")
+    (tmp_path / "99_01.amc").write_text(amc_text(T=30), newline="")
+    asf = read_asf(tmp_path / "99.asf")
+    _, start, end = amc_mod.forward_kinematics(asf, amc_mod.read_amc(tmp_path / "99_01.amc", asf))
+    m = load_motion(tmp_path / "99_01.amc", rate_hz=None)
+    assert m.meta["mapping"] == "cmu_asf"
+    mapping = load_mapping("cmu_asf")
+    _, pos = motion_kinematics(m)
+    for j, n in enumerate(JOINT_NAMES):
+        p = mapping.joints[n].pos
+        ref = end[p[:-4]] if p.endswith(".end") else start[p]
+        assert np.linalg.norm(pos[:, j] - ref * asf.units_to_m, axis=-1).max() < 1e-9, n
 
 
 @pytest.mark.parametrize("rel", ["cmu_bvh/09/09_12.bvh.xz", "cmu_dance_bvh/martial/03.bvh.xz"])
@@ -169,7 +187,7 @@ def test_shipped_mappings_are_picked_by_joint_names_and_their_corrections_are_re
         if m.reference_skeleton is None:
             continue
         K = derive_corrections(m, read_skeleton(data_dir() / m.reference_skeleton))
-        # Stored with 6 decimals by `python -m imocap.core.mocap.mapping derive`.
+        # Stored with 6 decimals by `python -m imocap.core.mocap derive`.
         assert np.degrees(rot.angle_between(K, m.stored_corrections())).max() < 1e-3, m.name
 
 

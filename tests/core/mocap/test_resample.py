@@ -48,9 +48,9 @@ def test_resampling_suppresses_jitter_that_plain_subsampling_would_alias():
     r = resample_motion(noisy, 60.0)
     err = np.degrees(rot.angle_between(r.joint_quats()[inner], clean))
     # Subsampled, the jitter folds into 5–25 Hz at full size; the filter's stop band (60 dB from
-    # 30 Hz, less at the 35 Hz edge of the transition band) leaves a few per cent of it.
+    # 30 Hz; −69 dB at 35 Hz) leaves well under 1 % of it.
     rms_naive, rms = np.sqrt(np.mean(naive**2)), np.sqrt(np.mean(err**2))
-    assert rms_naive > 1.0 and rms < 0.05 * rms_naive, (rms_naive, rms)
+    assert rms_naive > 1.0 and rms < 0.01 * rms_naive, (rms_naive, rms)  # measured 1.22° → 0.0013°
     root_err = np.abs(r.root_pos[inner] - m.root_pos[::2][inner]).max()
     assert root_err < 3e-5, root_err  # 3 mm at 47 Hz attenuated by ≥ 40 dB
 
