@@ -300,7 +300,12 @@ def load_source(recording: str | None, motion: str, seconds: float, rate_hz: flo
             "the procedural source (imocap.core.sim.synthesize_recording) is not available in this version; "
             "give --recording FILE.npz"
         ) from None
-    return synthesize_recording(motion, seconds, rate_hz, seed=seed)
+    from imocap.core.sim import SynthError
+
+    try:
+        return synthesize_recording(motion, seconds, rate_hz, seed=seed)
+    except SynthError as e:
+        raise CliError(f"hub-sim: {e}; or give --recording FILE.npz") from None
 
 
 def run_hub(

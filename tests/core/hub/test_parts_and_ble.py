@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from imocap.core.hub import ble
-from imocap.core.hub.parts import G, PartError, part_model
+from imocap.core.hub.parts import PartError, part_model
+from imocap.core.sim.parts import G0 as G
 
 
 def test_one_g_reads_2048_counts_at_16g_and_one_degree_per_second_reads_16_4_counts_at_2000dps():
@@ -38,9 +39,9 @@ def test_counts_round_trip_to_si_within_half_an_lsb():
 
 
 def test_unknown_part_or_range_says_what_is_known():
-    with pytest.raises(PartError, match="known: mpu9150"):
+    with pytest.raises(PartError, match="known: icm20602_mmc3416, mpu9150"):
         part_model("bmi160")
-    with pytest.raises(PartError, match="not a setting"):
+    with pytest.raises(PartError, match="not offered"):
         part_model("mpu9150", acc_range_g=3)
 
 
@@ -84,3 +85,9 @@ def test_ble_sequence_gap_and_duplicate_are_detected():
     d.feed(_packet(3, 60_000))
     assert d.feed(_packet(3, 60_000)).t_ns.shape == (0,)
     assert d.timeline.stats.missing_frames == 2 and d.timeline.stats.duplicates == 1
+
+
+def test_mpu9150_magnetometer_saturates_at_its_13_bit_range():
+    p = part_model("mpu9150")
+    _, _, mag, _, sat = p.counts([[0, 0, 0]], [[0, 0, 0]], [[2000.0, 0, 0]])
+    assert mag[0, 0] == 4095 and sat[2][0]
