@@ -272,7 +272,7 @@ def experiment4_events(
     n_sensors: int,
     seed: int,
     peak_ut: tuple[float, float] = (100.0, 500.0),
-    ferrous_closest_m: tuple[float, float] = (0.045, 0.08),
+    ferrous_closest_m: tuple[float, float] = (0.06, 0.10),
 ) -> list[ApproachEvent]:
     """Alternating ferrous-block and magnet approaches spread over the recording, cycling through sensors.
 

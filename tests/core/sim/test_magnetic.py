@@ -122,7 +122,7 @@ def test_magnet_events_peak_within_the_thesis_range():
         if ev["kind"] == "magnet":
             assert 95.0 < dist.max() < 510.0  # 100–500 µT (thesis §4.6), sampled near the peak
         else:
-            assert 0.03 * 48.6 < dist.max() < 0.5 * 48.6  # a "slight change" of the norm
+            assert 0.025 * 48.6 < dist.max() < 0.3 * 48.6  # 3–28 % of the Earth field: a "slight change"
         assert dist.max() > 10 * np.percentile(outside, 50)
 
 
