@@ -226,19 +226,19 @@ def bias_trajectory(
     """True bias b(t) [T, S, 3] (unit): b0 + c_T (T − 25 °C) + Gauss–Markov + random walk."""
     n, n_s = temp_c.shape
     b = truth.b0[None] + truth.tempco[None] * (temp_c - T_REF_C)[..., None]
-    rng = stream(seed, f"bias_drift/{triad}")
-    gm = gauss_markov(n, (n_s, 3), dt_s, spec.bias_instability / GM_ALLAN_PEAK * cfg.severity, spec.bias_tau_s, rng)
-    rw = random_walk(n, (n_s, 3), dt_s, spec.rate_random_walk * cfg.severity, rng)
-    if cfg.bias_drift:
-        b = b + gm + rw
+    if cfg.bias_drift:  # its own stream: skipping it changes no other draw
+        rng = stream(seed, f"bias_drift/{triad}")
+        sigma = spec.bias_instability / GM_ALLAN_PEAK * cfg.severity
+        b = b + gauss_markov(n, (n_s, 3), dt_s, sigma, spec.bias_tau_s, rng)
+        b = b + random_walk(n, (n_s, 3), dt_s, spec.rate_random_walk * cfg.severity, rng)
     return b
 
 
 def white_noise(shape: tuple[int, ...], sigma: float, seed: int, triad: str, cfg: ErrorConfig) -> np.ndarray:
     """White Gaussian noise of 1-σ ``sigma`` (unit), or zeros when switched off."""
-    rng = stream(seed, f"white_noise/{triad}")
-    w = rng.standard_normal(shape) * (sigma * cfg.severity)
-    return w if cfg.white_noise else np.zeros(shape)
+    if not cfg.white_noise:
+        return np.zeros(shape)
+    return stream(seed, f"white_noise/{triad}").standard_normal(shape) * (sigma * cfg.severity)
 
 
 def apply_triad(x: np.ndarray, S: np.ndarray, bias: np.ndarray, noise: np.ndarray) -> np.ndarray:
