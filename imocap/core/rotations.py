@@ -42,7 +42,10 @@ def normalize(q: np.ndarray) -> np.ndarray:
 def canonical(q: np.ndarray) -> np.ndarray:
     """The same rotation with w ≥ 0 (q and -q are one rotation). [..., 4] → [..., 4]."""
     q = np.asarray(q, dtype=float)
-    return np.where(q[..., :1] < 0, -q, q)
+    # Sign of the first non-zero component, so 180° rotations (w = 0) get one canonical form too.
+    nonzero = q != 0
+    first = np.take_along_axis(q, np.argmax(nonzero, axis=-1)[..., None], -1)
+    return np.where(first < 0, -q, q)
 
 
 def conj(q: np.ndarray) -> np.ndarray:

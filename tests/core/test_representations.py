@@ -89,7 +89,8 @@ def test_6param_tolerates_noise_and_returns_a_rotation():
 def test_ypr_from_6param_matches_zyx_euler(q):
     R = rot.to_matrix(q)
     assume(abs(R[2, 0]) < 1 - 1e-6)
-    assert np.allclose(rep.ypr_from_6param(rep.to_6param(q)), rot.as_euler(q, "ZYX"), atol=1e-6)
+    diff = rep.ypr_from_6param(rep.to_6param(q)) - rot.as_euler(q, "ZYX")
+    assert np.allclose(np.angle(np.exp(1j * diff)), 0, atol=1e-6)  # angles agree modulo 2π (±π are one angle)
 
 
 @given(unit_quaternions(), st.floats(-np.pi, np.pi))
