@@ -95,21 +95,24 @@ class PtyOut:
         self.master = self.slave = None
 
     def write(self, data: bytes, offsets: np.ndarray) -> int:
-        """Write whole frames; returns how many. No reader yet, or a full buffer, drops the rest."""
+        """Write whole frames; returns how many. Without a reader frames are dropped; with one, a full
+        buffer waits (flow control, as USB does) up to 5 s, then drops the rest at a frame boundary."""
         if not self.reader_present():
             return 0
         written = 0
         total = len(data)
         mv = memoryview(data)
+        stalled_since = None
         while written < total:
             try:
                 written += os.write(self.master, mv[written:])
+                stalled_since = None
             except BlockingIOError:
+                stalled_since = stalled_since or time.monotonic()
                 boundary = int(offsets[np.searchsorted(offsets, written)])
-                if boundary == written:
-                    break  # at a frame boundary: drop the rest
-                if not select.select([], [self.master], [], 0.5)[1]:
+                if boundary == written and time.monotonic() - stalled_since > 5.0:
                     break
+                select.select([], [self.master], [], 0.05)
         return int(np.searchsorted(offsets[1:], written, side="right"))
 
     def read_commands(self) -> bytes:
@@ -165,7 +168,7 @@ class TcpOut:
         if self.client is not None:
             self.client.close()
         c.setblocking(True)
-        c.settimeout(2.0)
+        c.settimeout(5.0)
         c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.client = c
 
