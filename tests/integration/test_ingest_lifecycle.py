@@ -89,3 +89,10 @@ def test_a_node_the_configuration_does_not_know_stops_start_up(processes, router
     ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint)
     assert ing.wait(timeout=20) == 2
     assert "node 7 in hub frames is not in" in ing.output and 'add it under "nodes"' in ing.output
+
+
+def test_health_exits_0_for_a_live_service_and_2_for_a_missing_one(processes, router):
+    ok = processes.start("health", "health", "router", "--router", router.endpoint)
+    assert ok.wait(timeout=20) == 0 and "imocap/alive/router/" in ok.output
+    missing = processes.start("health", "health", "ingest", "--router", router.endpoint, "--timeout", "1")
+    assert missing.wait(timeout=20) == 2 and "no live ingest" in missing.output

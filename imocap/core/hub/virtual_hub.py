@@ -3,7 +3,8 @@
 Frame i is the hub's sample instant ``i / rate_hz``; its node records sample the recording at the
 nearest earlier sample (the recording loops when it is shorter than the run). Counts are the
 part's datasheet scaling, saturated at int16 (:mod:`parts`). The magnetometer is sampled every
-``mag_divider``-th frame (BIONIC: 1 kHz inertial, 500 Hz magnetic) and marked absent otherwise.
+``mag_divider``-th frame (BIONIC: 1 kHz inertial, 500 Hz magnetic) and marked absent otherwise;
+a recording that already has NaN magnetometer samples (its own magnetometer rate) keeps its pattern.
 Scheduled faults: a node dropping out for a while (its record is left out of the frames) and
 hub clock jumps (the timestamp jumps; sample instants do not).
 """
@@ -101,6 +102,7 @@ class VirtualHub:
         status |= np.where(sat[2], int(NodeStatus.MAG_SATURATED), 0).astype(np.uint8)
         self._acc, self._gyr, self._mag, self._temp, self._status = acc, gyr, mag, tc, status
         self._mag_nan = np.isnan(recording.mag[:, src]).any(axis=-1)
+        self._mag_has_rate = bool(self._mag_nan.any())
 
     def frame_time_us(self, i: np.ndarray) -> np.ndarray:
         """True sample instant of frames ``i`` in µs since the hub started (no clock jumps)."""
@@ -129,7 +131,10 @@ class VirtualHub:
         for cj in self.cfg.clock_jumps:
             t_us = t_us + np.where(i / self.cfg.rate_hz >= cj.at_s, int(round(cj.jump_s * 1e6)), 0)
         status = self._status[j].copy()
-        mag_ok = ((i % self.cfg.mag_divider) == 0)[:, None] & ~self._mag_nan[j]
+        if self._mag_has_rate:  # the recording already samples mag at its own rate (NaN between)
+            mag_ok = ~self._mag_nan[j]
+        else:
+            mag_ok = ((i % self.cfg.mag_divider) == 0)[:, None] & ~self._mag_nan[j]
         status |= np.where(mag_ok, int(NodeStatus.MAG_VALID), 0).astype(np.uint8)
         mag = np.where(mag_ok[..., None], self._mag[j], 0)
         act = self.active(i)
