@@ -28,13 +28,52 @@ def setup_logging(verbose: bool = False) -> None:
     root.setLevel(logging.DEBUG if verbose else logging.INFO)
 
 
+#: command → module for the commands above; a child runs only its own module (so that an import
+#: problem elsewhere in the CLI cannot stop the router or the ingest).
+COMMAND_MODULE = {
+    "router": "router",
+    "echo": "echo",
+    "health": "echo",
+    "ingest": "ingest",
+    "hub-sim": "hubsim",
+    "demo": "demo",
+}
+
+
 def main(argv: list[str] | None = None) -> int:
+    import importlib
+
     from imocap.cli import main as cli
 
-    missing = tuple(m for m in BUS_MODULES if m not in cli.SUBCOMMANDS)
-    if missing:
-        cli.SUBCOMMANDS = (*cli.SUBCOMMANDS, *missing)
-    return cli.main(list(sys.argv[1:] if argv is None else argv))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    module = COMMAND_MODULE.get(argv[0]) if argv else None
+    if module is None:  # any other command (later services): the full CLI, with ours registered
+        missing = tuple(m for m in BUS_MODULES if m not in cli.SUBCOMMANDS)
+        if missing:
+            cli.SUBCOMMANDS = (*cli.SUBCOMMANDS, *missing)
+        return cli.main(argv)
+    import typer
+
+    app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+    app.callback()(lambda: None)
+    importlib.import_module(f"imocap.cli.{module}").register(app)
+    try:
+        app(args=argv, standalone_mode=False)
+    except cli.CliError as e:
+        print(f"imocap: {e}", file=sys.stderr, flush=True)
+        return 2
+    except typer.Exit as e:
+        return e.exit_code
+    except KeyboardInterrupt:
+        return 130
+    except Exception as e:  # click usage errors
+        import click
+
+        if isinstance(e, click.ClickException):
+            e.show()
+            return e.exit_code
+        raise
+    return 0
 
 
 if __name__ == "__main__":
