@@ -40,9 +40,13 @@ SENSORS = [f"n{i}" for i in range(1, N_NODES + 1)]
 def stream(F: int, seed: int = 0) -> bytes:
     rng = np.random.default_rng(seed)
     a = encode_frames(
-        seq=np.arange(F), time_us=np.arange(F) * 1000, node_ids=np.arange(1, N_NODES + 1),
-        acc=rng.integers(-4000, 4000, (F, N_NODES, 3)), gyr=rng.integers(-4000, 4000, (F, N_NODES, 3)),
-        mag=rng.integers(-4000, 4000, (F, N_NODES, 3)), temp=rng.integers(0, 999, (F, N_NODES)),
+        seq=np.arange(F),
+        time_us=np.arange(F) * 1000,
+        node_ids=np.arange(1, N_NODES + 1),
+        acc=rng.integers(-4000, 4000, (F, N_NODES, 3)),
+        gyr=rng.integers(-4000, 4000, (F, N_NODES, 3)),
+        mag=rng.integers(-4000, 4000, (F, N_NODES, 3)),
+        temp=rng.integers(0, 999, (F, N_NODES)),
         status=np.full((F, N_NODES), 3),
     )
     return a.tobytes()
@@ -70,8 +74,12 @@ def _free_port() -> int:
 
 
 def _router(port: int) -> subprocess.Popen:
-    p = subprocess.Popen(command_argv("router", "--listen", f"tcp/127.0.0.1:{port}"), stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True)
+    p = subprocess.Popen(
+        command_argv("router", "--listen", f"tcp/127.0.0.1:{port}"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     for line in p.stdout:
         if "(ready)" in line:
             break
@@ -111,8 +119,9 @@ def bench_pipeline(F: int, port: int) -> dict:
     cfg = load_ingest_config({}, {}, port="bench", nodes=",".join(f"{i}={s}" for i, s in enumerate(SENSORS, 1)))
     msgs = F * N_NODES // cfg.batch_samples
     ep = f"tcp/127.0.0.1:{port}"
-    counter = subprocess.Popen([sys.executable, "-c", COUNTER, ep, str(msgs), str(ROOT)], stdout=subprocess.PIPE,
-                               text=True)
+    counter = subprocess.Popen(
+        [sys.executable, "-c", COUNTER, ep, str(msgs), str(ROOT)], stdout=subprocess.PIPE, text=True
+    )
     assert counter.stdout.readline().strip() == "ready"
     os.sched_setaffinity(0, {0})
     session = open_session(BusConfig(connect=(ep,), open_timeout_s=10))
@@ -132,8 +141,11 @@ def bench_pipeline(F: int, port: int) -> dict:
     session.close()
     os.sched_setaffinity(0, set(range(os.cpu_count())))
     return {
-        "frames": F, "messages": sent, "received": int(got),
-        "frames_per_s_publish": F / (w1 - w0), "frames_per_cpu_s": F / (c1 - c0),
+        "frames": F,
+        "messages": sent,
+        "received": int(got),
+        "frames_per_s_publish": F / (w1 - w0),
+        "frames_per_cpu_s": F / (c1 - c0),
         "frames_per_s_delivered": F / (float(t_last) - w0),
     }
 
@@ -152,9 +164,22 @@ def bench_latency(seconds: float, port: int, tmp: Path) -> dict:
     srv = socket.create_server(("127.0.0.1", hub_port))
     ep = f"tcp/127.0.0.1:{port}"
     nodes = ",".join(f"{i}={s}" for i, s in enumerate(SENSORS, 1))
-    ing = subprocess.Popen(command_argv("ingest", "--port", f"socket://127.0.0.1:{hub_port}", "--router", ep,
-                                        "--subject", "bench/p1", "--nodes", nodes),
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ing = subprocess.Popen(
+        command_argv(
+            "ingest",
+            "--port",
+            f"socket://127.0.0.1:{hub_port}",
+            "--router",
+            ep,
+            "--subject",
+            "bench/p1",
+            "--nodes",
+            nodes,
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     conn, _ = srv.accept()
     conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     for line in ing.stdout:
@@ -190,7 +215,8 @@ def bench_latency(seconds: float, port: int, tmp: Path) -> dict:
     s.close()
     a, b = np.array(lat_last) / 1e6, np.array(lat_all) / 1e6
     return {
-        "samples": int(b.size), "messages": int(a.size),
+        "samples": int(b.size),
+        "messages": int(a.size),
         "batch_complete_ms": {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99))},
         "all_samples_ms": {"p50": float(np.percentile(b, 50)), "p99": float(np.percentile(b, 99))},
     }
