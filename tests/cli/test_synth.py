@@ -71,3 +71,21 @@ def test_help_lists_the_options(capsys):
     text = capsys.readouterr().out
     for opt in ("--motion", "--seconds", "--rate", "--out", "--part", "--no-errors", "--environment", "--mag-rate"):
         assert opt in text
+
+
+def _has_registry() -> bool:
+    try:
+        from imocap.core import motion as procedural
+    except ImportError:
+        return False
+    return hasattr(procedural, "MOTIONS") and "walk" in procedural.MOTIONS
+
+
+@pytest.mark.skipif(not _has_registry(), reason="procedural motion registry not present")
+def test_synth_walk_at_1khz_marks_the_half_rate_magnetometer(tmp_path):
+    out = tmp_path / "walk.npz"
+    assert main(["synth", "--motion", "walk", "--seconds", "2", "--rate", "1000", "--out", str(out)]) == 0
+    rec = Recording.load(out)
+    assert rec.n_samples == 2000
+    assert np.array_equal(np.isnan(rec.mag[:, 0, 0]), np.arange(2000) % 2 == 1)  # MMC3416 at 500 Hz
+    assert rec.meta["motion"]["name"].startswith("walk")
