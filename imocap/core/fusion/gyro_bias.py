@@ -1,0 +1,170 @@
+"""Node-side online gyroscope bias estimation in quasi-static intervals, thesis eq. 4.5–4.7.
+
+During a quasi-static interval the true rate is small but not assumed zero. A small EKF has the
+true rate ω as its state, predicted from the gyroscope (eq. 4.5): ``ω̃ = mean(ω_cal) − b``; it is
+corrected by the measured gravity and field directions, compared with their prediction from the
+directions at the start of the interval turned by ``q_Δ = exp(ω̃ T)`` (eq. 4.6, 4.7). The bias is
+then ``b = b₀ + (ω̃ − ω_corrected)`` — the thesis' "residual of corrected ω w.r.t. ω̃", low-pass
+filtered: the low-pass is the Kalman weighting of this interval's evidence against the bias
+known before it (prior b₀, P₀), so it is fast while the bias is unknown and slow once it is.
+
+What we fixed or added, and why (docs/fusion.md):
+
+- The thesis compares consecutive samples. The direction change between two samples at 285 Hz
+  is ~1e-4 of the noise for a 0.01 rad/s bias error, so that EKF cannot see the bias. We keep the
+  directions at the *start of the interval* and solve the interval as it grows (every
+  ``bias_update_s``): the baseline grows with T and the rate resolution with 1/T
+  (≈3e-5 rad/s after 30 s on BROAD's accelerometer).
+- A pseudo-measurement "the net turn over the interval is 0 ± ``qs_angle_sigma``" makes the
+  axis about gravity observable when the field is unusable (no magnetometer, or disturbed).
+- The field is used only while its norm stays within ``bias_mag_norm_tol`` of its value at the
+  interval's start (a magnet moving near a still sensor would otherwise read as a turn).
+- Between intervals the bias variance grows as a random walk (``bias_random_walk``); the bias
+  itself is never changed during motion (as in the thesis).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from imocap.core import rotations as rot
+from imocap.core.fusion.params import Ekf2Params
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]× with [v]× w = v × w. v: [3] → [3, 3]."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def interval_rate_update(
+    omega_prior: np.ndarray,
+    P_prior: np.ndarray,
+    T: float,
+    vectors: list[tuple[np.ndarray, np.ndarray, float]],
+    angle_sigma: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 4.6/4.7 solved for the mean true rate over an interval of length T (one EKF update).
+
+    omega_prior: [3] rad/s, ω̃ of eq. 4.5; P_prior: [3, 3] (rad/s)²; vectors: (v_start, v_now,
+    sigma) per reference vector — unit directions in the sensor frame at the start of the interval
+    and now, sigma the 1-σ per-axis noise of each direction; angle_sigma: rad, 1-σ of the net turn
+    (pseudo-measurement ω = 0). Returns (ω_corrected [3], its covariance [3, 3]).
+
+    A world-fixed vector seen by a sensor that turned by θ = ω T reads ``v(T) = exp(−θ)ᵀ…``,
+    i.e. v_now ≈ v_pred + [v_pred]× (ω − ω̃) T with v_pred = q_Δ* ⊗ v_start ⊗ q_Δ (eq. 4.6/4.7).
+    """
+    info = np.linalg.inv(P_prior)
+    grad = np.zeros(3)
+    q_delta = rot.from_rotvec(omega_prior * T)
+    for v_start, v_now, sigma in vectors:
+        v_pred = rot.rotate(rot.conj(q_delta), v_start)
+        H = skew(v_pred) * T
+        w = 1.0 / (2.0 * sigma**2)  # both directions are noisy
+        info += w * H.T @ H
+        grad += w * H.T @ (v_now - v_pred)
+    if angle_sigma > 0:  # pseudo-measurement: the mean true rate is 0 ± angle_sigma / T
+        w = (T / angle_sigma) ** 2
+        info += w * np.eye(3)
+        grad += w * (0.0 - omega_prior)
+    P_post = np.linalg.inv(info)
+    return omega_prior + P_post @ grad, P_post
+
+
+@dataclass
+class GyroBiasEstimator:
+    """Per-sensor bias b [3] rad/s with covariance P [3, 3] (rad/s)²; see the module docstring."""
+
+    b: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    P: np.ndarray = field(default_factory=lambda: np.eye(3) * Ekf2Params().bias_sigma_init ** 2)
+    active: bool = False
+    T: float = 0.0  # s, length of the current quasi-static interval
+    since_update: float = 0.0  # s
+    gyr_integral: np.ndarray = field(default_factory=lambda: np.zeros(3))  # rad, ∫ω_cal dt
+    b0: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    P0: np.ndarray = field(default_factory=lambda: np.eye(3))
+    g_lp: np.ndarray = field(default_factory=lambda: np.zeros(3))  # unit, low-passed up direction
+    m_lp: np.ndarray = field(default_factory=lambda: np.zeros(3))  # unit, low-passed field direction
+    m_norm_lp: float = 0.0  # µT
+    lp_started: bool = False
+    m_ok: bool = False
+    g0: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    m0: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    m_norm0: float = 0.0
+
+    @classmethod
+    def create(cls, p: Ekf2Params, b_init: np.ndarray | None = None) -> GyroBiasEstimator:
+        b = np.zeros(3) if b_init is None else np.array(b_init, dtype=float)
+        return cls(b=b, P=np.eye(3) * p.bias_sigma_init**2)
+
+    def end_interval(self) -> None:
+        self.active = False
+
+    def update(
+        self,
+        gyr: np.ndarray,
+        acc: np.ndarray | None,
+        mag: np.ndarray | None,
+        quasi_static: bool,
+        gravity: float,
+        dt: float,
+        p: Ekf2Params,
+    ) -> None:
+        """One sample: gyr rad/s [3] (calibrated), acc m/s² [3] or None (invalid), mag µT [3] or None;
+        gravity: m/s², gravity magnitude as read (scales the direction noise); dt: s."""
+        self.P = self.P + np.eye(3) * (p.bias_random_walk**2 * dt)
+        if acc is None:
+            self.active = False
+            return
+        alpha = 1.0 - np.exp(-dt / p.bias_vec_tau)
+        g_unit = acc / np.linalg.norm(acc)
+        if not self.lp_started:
+            self.g_lp, self.lp_started = g_unit.copy(), True
+            self.m_ok = mag is not None
+            if mag is not None:
+                self.m_norm_lp = float(np.linalg.norm(mag))
+                self.m_lp = mag / self.m_norm_lp
+        else:
+            self.g_lp = self.g_lp + alpha * (g_unit - self.g_lp)
+            self.g_lp /= np.linalg.norm(self.g_lp)
+            if mag is None:
+                self.m_ok = False
+            elif not self.m_ok:
+                self.m_norm_lp = float(np.linalg.norm(mag))
+                self.m_lp, self.m_ok = mag / self.m_norm_lp, True
+            else:
+                n = float(np.linalg.norm(mag))
+                self.m_norm_lp += alpha * (n - self.m_norm_lp)
+                self.m_lp = self.m_lp + alpha * (mag / n - self.m_lp)
+                self.m_lp /= np.linalg.norm(self.m_lp)
+        if not quasi_static:
+            self.active = False
+            return
+        if not self.active:  # a quasi-static interval starts: remember directions and prior
+            self.active = True
+            self.T = 0.0
+            self.since_update = 0.0
+            self.gyr_integral = np.zeros(3)
+            self.b0, self.P0 = self.b.copy(), self.P.copy()
+            self.g0 = self.g_lp.copy()
+            self.m0 = self.m_lp.copy()
+            self.m_norm0 = self.m_norm_lp if self.m_ok else 0.0
+            return
+        self.T += dt
+        self.since_update += dt
+        self.gyr_integral = self.gyr_integral + gyr * dt
+        if self.since_update < p.bias_update_s:
+            return
+        self.since_update = 0.0
+        T = self.T
+        omega_prior = self.gyr_integral / T - self.b0  # eq. 4.5, averaged over the interval
+        P_prior = self.P0 + np.eye(3) * (p.gyro_noise**2 / T)
+        sig_g = (p.acc_noise / gravity) / np.sqrt(2.0 * p.bias_vec_tau)
+        vectors = [(self.g0, self.g_lp, sig_g)]
+        if self.m_ok and self.m_norm0 > 0 and abs(self.m_norm_lp / self.m_norm0 - 1.0) < p.bias_mag_norm_tol:
+            sig_m = (p.mag_noise / self.m_norm0) / np.sqrt(2.0 * p.bias_vec_tau)
+            vectors.append((self.m0, self.m_lp, sig_m))
+        omega_post, P_post = interval_rate_update(omega_prior, P_prior, T, vectors, p.qs_angle_sigma)
+        self.b = self.b0 + (omega_prior - omega_post)
+        self.P = P_post

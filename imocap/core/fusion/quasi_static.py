@@ -1,0 +1,56 @@
+"""Quasi-static detection on the sensor node (thesis §4.5.3, the "detection window" of [132]).
+
+A recursive window: exponential low-passes (time constant ``qs_tau``) of the gyroscope and the
+accelerometer and of their squared deviations from those means. The sensor is *steady* when the
+gyroscope and accelerometer deviations (RMS) are below ``qs_gyr_dev`` and ``qs_acc_dev`` and the
+bias-corrected mean rate is below ``qs_rate``; it is *quasi-static* once it has been steady for
+``qs_min_s``. The mean-rate test is needed because a slow, steady turn has small deviations yet
+is motion; the thesis' point that quasi-static is not "rate zero" (body-worn sensors sway) is kept
+by the bias estimator, which measures the residual turn (gyro_bias.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from imocap.core.fusion.params import Ekf2Params
+
+
+@dataclass
+class QuasiStaticDetector:
+    """State of the detector for one sensor; call :meth:`update` once per sample."""
+
+    gyr_mean: np.ndarray = field(default_factory=lambda: np.zeros(3))  # rad/s
+    acc_mean: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s²
+    gyr_dev2: float = 1.0  # (rad/s)², low-passed squared deviation (starts high: not steady)
+    acc_dev2: float = 1.0  # (m/s²)²
+    steady_time: float = 0.0  # s
+    started: bool = False
+
+    def reset(self) -> None:
+        """Forget the window (after a gap or invalid input)."""
+        self.started = False
+        self.steady_time = 0.0
+        self.gyr_dev2 = 1.0
+        self.acc_dev2 = 1.0
+
+    def update(self, gyr: np.ndarray, acc: np.ndarray, gyr_bias: np.ndarray, dt: float, p: Ekf2Params) -> bool:
+        """Feed one valid sample (gyr rad/s [3], acc m/s² [3], current bias [3], dt s); True if quasi-static."""
+        if not self.started:
+            self.gyr_mean = np.array(gyr, dtype=float)
+            self.acc_mean = np.array(acc, dtype=float)
+            self.started = True
+        alpha = 1.0 - np.exp(-dt / p.qs_tau)
+        self.gyr_mean = self.gyr_mean + alpha * (gyr - self.gyr_mean)
+        self.acc_mean = self.acc_mean + alpha * (acc - self.acc_mean)
+        self.gyr_dev2 += alpha * (float(np.sum((gyr - self.gyr_mean) ** 2)) - self.gyr_dev2)
+        self.acc_dev2 += alpha * (float(np.sum((acc - self.acc_mean) ** 2)) - self.acc_dev2)
+        steady = (
+            self.gyr_dev2 < p.qs_gyr_dev**2
+            and self.acc_dev2 < p.qs_acc_dev**2
+            and float(np.linalg.norm(self.gyr_mean - gyr_bias)) < p.qs_rate
+        )
+        self.steady_time = self.steady_time + dt if steady else 0.0
+        return self.steady_time >= p.qs_min_s
