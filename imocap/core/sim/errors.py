@@ -101,9 +101,10 @@ class ErrorConfig:
             return errors
         return cls() if errors else cls.none()
 
-    def only(self, **switches: bool) -> ErrorConfig:
-        """A copy with the given switches changed (e.g. ``cfg.only(white_noise=False)``)."""
-        return replace(self, **switches)
+    def but(self, **changes) -> ErrorConfig:
+        """A copy with some fields changed: ``ErrorConfig().but(white_noise=False)`` (all errors but white
+        noise), ``ErrorConfig.none().but(quantisation=True)`` (ideal but quantised)."""
+        return replace(self, **changes)
 
     def to_json(self) -> dict:
         return asdict(self)

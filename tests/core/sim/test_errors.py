@@ -18,7 +18,7 @@ def pair():
     """The same motion and seed, ideal and with every error except white noise and quantisation."""
     m = lively(seconds=6.0)
     ideal = synthesize_recording(m, 6.0, 200.0, seed=7, errors=False, ideal_signals=True)
-    cfg = ErrorConfig().only(white_noise=False, quantisation=False)
+    cfg = ErrorConfig().but(white_noise=False, quantisation=False)
     noisy = synthesize_recording(m, 6.0, 200.0, seed=7, errors=cfg)
     return ideal, noisy
 
@@ -37,7 +37,7 @@ def test_S_and_b_are_recovered_by_least_squares_from_the_recording(pair):
     # What a calibration would do: fit y = S x + b on the (noisy, quantised) recording; truth must match.
     m = lively(seconds=6.0)
     ideal, _ = pair
-    rec = synthesize_recording(m, 6.0, 200.0, seed=7, errors=ErrorConfig().only(bias_drift=False, temperature=False))
+    rec = synthesize_recording(m, 6.0, 200.0, seed=7, errors=ErrorConfig().but(bias_drift=False, temperature=False))
     for triad, tol_S in (("acc", 2e-3), ("gyr", 2e-3)):
         x, y = getattr(ideal, triad), getattr(rec, triad)
         for s in range(len(rec.sensors)):
@@ -76,7 +76,7 @@ def test_magnetometer_carries_soft_and_hard_iron_of_the_node():
     spec = get_part("icm20602").mag
     cfg = ErrorConfig()
     with_iron = err.draw_triad_truth(spec, 200, seed=2, triad="mag", cfg=cfg, magnetometer=True)
-    without = err.draw_triad_truth(spec, 200, seed=2, triad="mag", cfg=cfg.only(sensor_iron=False), magnetometer=True)
+    without = err.draw_triad_truth(spec, 200, seed=2, triad="mag", cfg=cfg.but(sensor_iron=False), magnetometer=True)
     assert np.allclose(with_iron.soft_iron, np.swapaxes(with_iron.soft_iron, 1, 2))  # soft iron is symmetric
     # (A + Aᵀ)/2 of iid N(0, σ²): diagonal σ, off-diagonal σ/√2 → rms over the 9 elements σ·√(2/3)
     assert with_iron.soft_iron.std() == pytest.approx(cfg.soft_iron * np.sqrt(2 / 3), rel=0.1)
@@ -118,7 +118,7 @@ def test_gauss_markov_allan_peak_constant():
 
 
 def test_warm_up_moves_the_bias_by_its_temperature_coefficient():
-    cfg = ErrorConfig().only(bias_drift=False, on_before_max_s=0.0)
+    cfg = ErrorConfig().but(bias_drift=False, on_before_max_s=0.0)
     rec = synthesize_recording(static_pose(seconds=60.0), 60.0, 50.0, seed=5, errors=cfg)
     temp = rec.extras["truth_temp"]
     assert np.all(temp[-1] > temp[0])  # switched on at the start: every node warms up
@@ -142,7 +142,7 @@ def test_synthesis_is_deterministic_by_seed():
 def test_switching_one_error_off_leaves_the_others_unchanged():
     m = lively(seconds=2.0)
     full = synthesize_recording(m, 2.0, 100.0, seed=4)
-    quiet = synthesize_recording(m, 2.0, 100.0, seed=4, errors=ErrorConfig().only(white_noise=False))
+    quiet = synthesize_recording(m, 2.0, 100.0, seed=4, errors=ErrorConfig().but(white_noise=False))
     for triad in TRIADS:
         assert np.array_equal(full.extras[f"truth_S_{triad}"], quiet.extras[f"truth_S_{triad}"])
         assert np.array_equal(full.extras[f"truth_bias_{triad}"], quiet.extras[f"truth_bias_{triad}"])

@@ -28,7 +28,7 @@ def test_static_accelerometer_reads_gravity_exactly_without_errors():
 
 def test_static_accelerometer_reads_gravity_within_the_noise():
     # Ideal sensors plus white noise and quantisation: |a| scatters about g by the noise σ only.
-    cfg = ErrorConfig.none().only(white_noise=True, quantisation=True)
+    cfg = ErrorConfig.none().but(white_noise=True, quantisation=True)
     rec = synthesize_recording(static_pose(seconds=5.0), 5.0, 1000.0, errors=cfg)
     sigma = get_part("icm20602").acc.noise_sigma(1000.0)  # 100 µg/√Hz · √500 ≈ 0.022 m/s²
     norm = np.linalg.norm(rec.acc, axis=-1)

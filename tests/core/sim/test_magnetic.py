@@ -37,7 +37,7 @@ def test_static_sensor_sees_gravity_and_field_at_90_plus_dip():
 
 
 def test_homogeneous_norm_is_constant_within_the_noise_with_errors():
-    cfg = ErrorConfig.none().only(white_noise=True, quantisation=True)
+    cfg = ErrorConfig.none().but(white_noise=True, quantisation=True)
     rec = synthesize_recording(lively(seconds=5.0), 5.0, 500.0, errors=cfg)
     norm = np.linalg.norm(rec.mag, axis=-1)
     norm = norm[~np.isnan(norm)]

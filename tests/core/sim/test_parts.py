@@ -48,7 +48,7 @@ def test_recorded_values_are_whole_lsbs():
 
 def test_fast_spin_saturates_a_low_range_gyro():
     rate = 6.0  # rad/s ≈ 344 °/s > ±250 °/s range
-    cfg = ErrorConfig.none().only(quantisation=True)
+    cfg = ErrorConfig.none().but(quantisation=True)
     rec = synthesize_recording(spinning_pelvis(rate), 2.0, 100.0, errors=cfg, gyr_range_dps=250)
     spec = get_part("icm20602", gyr_range_dps=250).gyr
     s = rec.sensors.index("pelvis")
