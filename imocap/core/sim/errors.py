@@ -262,4 +262,5 @@ def sample_times(n: int, rate_hz: float, seed: int, cfg: ErrorConfig) -> tuple[n
     ppm = float(stream(seed, "timing/clock").normal(0.0, cfg.clock_ppm * cfg.severity))
     lim = 0.3 / rate_hz
     jitter = np.clip(stream(seed, "timing/jitter").normal(0.0, cfg.jitter_s * cfg.severity, n), -lim, lim)
+    jitter[:1] = np.abs(jitter[:1])  # no stamp before the recording's start (t0_ns)
     return t_true, t_true * (1.0 + ppm * 1e-6) + jitter, ppm
