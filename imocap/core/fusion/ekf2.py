@@ -350,6 +350,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mag_variance = pv[_PI.mag_variance]
     mag_heading_only = pv[_PI.mag_heading_only] > 0.5
     mag_delay = pv[_PI.mag_delay]
+    ekf1 = pv[_PI.ekf1_mode] > 0.5
     mag_mu = pv[_PI.mag_mu]
     mag_innov_scale = pv[_PI.mag_innov_scale]
     mag_innov_thr = pv[_PI.mag_innov_threshold]
@@ -595,7 +596,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     dens = acc_variance
                 lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
                 X[_ALP, s], X[_ALP + 1, s], X[_ALP + 2, s] = lpx, lpy, lpz
-                if converged:  # linear residual of the low-passed specific force
+                if converged and not ekf1:  # linear residual of the low-passed specific force
                     wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
                     zx, zy = way / gravity, -wax / gravity
                 else:  # eq. 4.12, exact-angle residual of the unit reading
@@ -651,7 +652,44 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             if mag_ok:
                 cmx, cmy, cmz = mx - X[_BM, s], my - X[_BM + 1, s], mz - X[_BM + 2, s]
                 m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= mag_min_norm
-            if m_use:
+            if m_use and ekf1:
+                # EKF#1: full 3-D update against the reference reset from the previous field (thesis)
+                X[_MAG_SEEN, s] = 1.0
+                n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
+                mux, muy, muz = cmx / n, cmy / n, cmz / n
+                if X[_MR_SOK, s] < 0.5:
+                    X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s] = mux, muy, muz
+                    X[_MR_SOK, s] = 1.0
+                vx, vy, vz = _rotate(qw, qx, qy, qz, X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s])
+                rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
+                uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
+                rm = mag_variance / dt
+                for row in range(3):
+                    if row == 0:
+                        h0, h1, h2_, yv = 0.0, -rz, ry, uxw - rx
+                    elif row == 1:
+                        h0, h1, h2_, yv = rz, 0.0, -rx, uyw - ry
+                    else:
+                        h0, h1, h2_, yv = -ry, rx, 0.0, uzw - rz
+                    innov = yv - (h0 * d0 + h1 * d1 + h2_ * d2)
+                    ph0 = a00 * h0 + a01 * h1 + a02 * h2_
+                    ph1 = a01 * h0 + a11 * h1 + a12 * h2_
+                    ph2 = a02 * h0 + a12 * h1 + a22 * h2_
+                    sm = h0 * ph0 + h1 * ph1 + h2_ * ph2 + rm
+                    km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
+                    d0 += km0 * innov
+                    d1 += km1 * innov
+                    d2 += km2 * innov
+                    b00 = a00 - km0 * ph0
+                    b11 = a11 - km1 * ph1
+                    b22 = a22 - km2 * ph2
+                    b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
+                    b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
+                    b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
+                    a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
+                X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s] = mux, muy, muz
+                heading_from_mag = True
+            elif m_use:
                 X[_MAG_SEEN, s] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n

@@ -40,7 +40,7 @@ from imocap.core.fusion.flags import Flag
 from imocap.core.fusion.gyro_bias import GyroBiasEstimator
 from imocap.core.fusion.information_fusion import fuse
 from imocap.core.fusion.mag_reference import MagReference
-from imocap.core.fusion.mag_update import heading_residual, heading_update
+from imocap.core.fusion.mag_update import field_update_3d, heading_residual, heading_update
 from imocap.core.fusion.online_calibration import AccBiasEstimator, MagBiasEstimator
 from imocap.core.fusion.params import DEFAULT, Ekf2Params
 from imocap.core.fusion.process_noise import predict_covariance, process_variance
@@ -74,6 +74,7 @@ class Ekf2Reference:
         self.acc_cal = AccBiasEstimator.create(p)
         self.mag_cal = MagBiasEstimator.create(p)
         self.mag_ref = MagReference()
+        self.m_prev: np.ndarray | None = None  # EKF#1: previous unit field (reference reset)
 
     def step(
         self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None, t_ns: int | None = None
@@ -115,6 +116,7 @@ class Ekf2Reference:
             self.bias.end_interval()
             self.mag_cal.drop_anchor()
             self.mag_ref.restart_smoothing()
+            self.m_prev = None
             self.acc_pre.reset()
         # 2. node side: quasi-static detection, gravity magnitude, gyro bias (eq. 4.5–4.7)
         quasi_static = False
@@ -151,7 +153,7 @@ class Ekf2Reference:
             acc_unit = a_c / a_norm
             _, innov_raw = tilt_residual_linear(q_pred, a_c, self.g_ref)
             a_lp = self.acc_pre.update(a_c, q_delta, float(innov_raw), dt, p.acc_prefilter_tau)
-            if self.converged:  # eq. 4.13 on the low-passed evidence; linear residual of the average
+            if self.converged and not p.ekf1_mode:  # eq. 4.13 on the low-passed evidence; linear residual
                 density = float(acc_density(self.acc_pre.e_lp, np.sqrt(tilt_var), p))
                 z_a, _ = tilt_residual_linear(q_pred, a_lp, self.g_ref)
             else:  # eq. 4.12; exact-angle residual of the unit reading (converges from any start)
@@ -170,7 +172,18 @@ class Ekf2Reference:
         m_c = mag - self.mag_cal.b if mag_ok else None
         if m_c is not None and np.linalg.norm(m_c) < p.mag_min_norm:
             m_c = None
-        if m_c is not None:
+        if m_c is not None and p.ekf1_mode:
+            # EKF#1: full 3-D update against m_n = [0, √(m_x² + m_y²), m_z] from the previous field (reset)
+            self.mag_seen = True
+            m_unit = m_c / np.linalg.norm(m_c)
+            if self.m_prev is None:
+                self.m_prev = m_unit
+            v = rot.rotate(q_pred, self.m_prev)
+            m_ref = np.array([0.0, np.hypot(v[0], v[1]), v[2]])
+            dth_m, P_m = field_update_3d(P_pred, q_pred, m_unit, m_ref, p.mag_variance / dt)
+            self.m_prev = m_unit
+            heading_from_mag = True
+        elif m_c is not None:
             self.mag_seen = True
             obs = self.mag_ref.observe(m_c, acc_unit, g_pred, q_delta, omega_norm, dt, p)
             if obs.disturbed:
@@ -190,6 +203,7 @@ class Ekf2Reference:
         else:
             flags |= Flag.MAG_INVALID
             self.mag_ref.restart_smoothing()
+            self.m_prev = None
         if not heading_from_mag:
             flags |= Flag.HEADING_GYRO_ONLY
         # 6. fusion (eq. 4.22–4.23) and renormalisation

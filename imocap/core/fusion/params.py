@@ -25,6 +25,8 @@ import numpy as np
 class Ekf2Params:
     """EKF#2 (thesis §4.5.3–4.5.4) with the gaps filled; see docs/fusion.md for each choice."""
 
+    ekf1_mode: bool = False  # internal: run the EKF#1 baseline path (build it with Ekf1Params().to_ekf2())
+
     # --- input checks -------------------------------------------------------------------------
     gyr_range: float = 34.9  # rad/s; |axis| at or above 0.99·range is saturated (2000 °/s MEMS range)
     acc_range: float = 156.9  # m/s²; |axis| at or above 0.99·range is saturated (±16 g)
@@ -134,18 +136,40 @@ class Ekf2Params:
 
 @dataclass(frozen=True)
 class Ekf1Params:
-    """EKF#1, the thesis' baseline: constant covariances, magnetic reference reset every step (§4.5.4)."""
+    """EKF#1, the thesis' baseline (§4.5.4): constant covariances, magnetic reference reset every step.
 
-    q_variance: float = 2.0e-6  # rad²/s; constant process noise (same floor as EKF#2)
-    acc_prefilter_tau: float = 0.5  # s; gyro-carried low-pass of the specific force before the update (0: off)
-    acc_variance: float = 1.0e-5  # rad²·s; constant accelerometer direction noise density
-    mag_heading_only: bool = True  # H = [0, 0, 1]: the field corrects heading only (tilt error is not inferred)
-    mag_variance: float = 2.5e-5  # rad²·s; constant field direction noise density (full 3-D update)
+    It shares EKF#2's code path with the thesis' baseline choices (``to_ekf2``): constant Q and R,
+    the unit-vector accelerometer residual of eq. 4.11 on every sample, a full 3-D field update
+    against ``m_n = [0, √(m_x² + m_y²), m_z]`` recomputed every step from the previous field turned
+    into the world frame, the averaged rate of eq. 4.8, the node-side gyro bias of §4.5.3, and
+    nothing else (no gating, prefilter, latency compensation or online calibration).
+    """
+
+    q_variance: float = 2.0e-6  # rad²/s; constant process noise (EKF#2's floor)
+    acc_variance: float = 1.8e-5  # rad²·s; constant accelerometer direction noise density (EKF#2's floor)
+    mag_variance: float = 2.5e-5  # rad²·s; constant field direction noise density, per axis
     init_sigma: float = 1.0  # rad
-    mag_init_s: float = 1.0  # s; initialisation period (thesis: m_avg over the first steps)
 
     def replace(self, **changes) -> Ekf1Params:
         return replace(self, **changes)
+
+    def to_ekf2(self) -> Ekf2Params:
+        """The equivalent Ekf2Params with ``ekf1_mode`` set (what the shared code runs)."""
+        return Ekf2Params(
+            ekf1_mode=True,
+            rate_average=True,
+            q_variance=self.q_variance,
+            q_scale=0.0,
+            acc_variance=self.acc_variance,
+            acc_scale=0.0,
+            acc_norm_scale=0.0,
+            acc_prefilter_tau=0.0,
+            mag_variance=self.mag_variance,
+            mag_delay=0.0,
+            init_sigma=self.init_sigma,
+            acc_calib=False,
+            mag_calib=False,
+        )
 
 
 DEFAULT = Ekf2Params()

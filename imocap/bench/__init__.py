@@ -1,0 +1,1 @@
+"""Benchmarks callable from the CLI (``imocap bench ...``); each module prints and returns its figures."""
