@@ -214,3 +214,11 @@ def test_isb_shoulder_yxy_reads_elevation():
 def test_bad_euler_order_says_what_to_use(bad):
     with pytest.raises(ValueError, match="upper-case|consecutive"):
         rot.from_euler([0.0, 0.0, 0.0], bad)
+
+
+def test_cross_equals_numpy_cross_and_rotate_equals_matrix_product():
+    rng = np.random.default_rng(0)
+    q = rot.normalize(rng.normal(size=(50, 7, 4)))
+    v = rng.normal(size=(50, 7, 3))
+    assert np.abs(rot.cross(q[..., 1:], v) - np.cross(q[..., 1:], v)).max() < 1e-15
+    assert np.abs(rot.rotate(q, v) - (rot.to_matrix(q) @ v[..., None])[..., 0]).max() < 1e-14

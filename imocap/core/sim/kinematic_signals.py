@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from imocap.core import rotations as rot
-from imocap.core.sim import fastrot as fr
 
 #: Standard gravity used by default (m/s²); docs/conventions.md quotes 9.81.
 GRAVITY = 9.81
@@ -24,14 +23,14 @@ def specific_force(acc_world: np.ndarray, q_world_from_sensor: np.ndarray, gravi
     [..., 4]; gravity: m/s² (magnitude, pointing down). Returns [..., 3] m/s² in the sensor frame.
     """
     f_world = np.asarray(acc_world, dtype=float) + np.array([0.0, 0.0, gravity])
-    return fr.rotate(rot.conj(q_world_from_sensor), f_world)
+    return rot.rotate(rot.conj(q_world_from_sensor), f_world)
 
 
 def body_rate(omega_world: np.ndarray, q_world_from_sensor: np.ndarray) -> np.ndarray:
     """Gyroscope reading: angular rate omega_world [..., 3] rad/s (world axes) in the sensor frame [..., 3]."""
-    return fr.rotate(rot.conj(q_world_from_sensor), omega_world)
+    return rot.rotate(rot.conj(q_world_from_sensor), omega_world)
 
 
 def field_in_sensor(field_world: np.ndarray, q_world_from_sensor: np.ndarray) -> np.ndarray:
     """Magnetometer reading: local field [..., 3] µT (ENU) in the sensor frame [..., 3] µT."""
-    return fr.rotate(rot.conj(q_world_from_sensor), field_world)
+    return rot.rotate(rot.conj(q_world_from_sensor), field_world)

@@ -38,7 +38,6 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from imocap.core import rotations as rot
-from imocap.core.sim import fastrot as fr
 
 
 def _basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -169,8 +168,8 @@ class RotationSpline:
             A = rot.from_rotvec(lam[:, j].reshape(*bshape, 1) * om)
             Ac = rot.conj(A)
             nu = (dlam[:, j] / h).reshape(*bshape, 1) * om
-            w_rot = fr.rotate(Ac, w)
-            a = fr.rotate(Ac, a) + fr.cross(w_rot, nu) + (ddlam[:, j] / (h * h)).reshape(*bshape, 1) * om
+            w_rot = rot.rotate(Ac, w)
+            a = rot.rotate(Ac, a) + rot.cross(w_rot, nu) + (ddlam[:, j] / (h * h)).reshape(*bshape, 1) * om
             w = w_rot + nu
             q = rot.mul(q, A)
         return rot.normalize(q), w, a

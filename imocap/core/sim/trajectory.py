@@ -33,7 +33,6 @@ from imocap.core import rotations as rot
 from imocap.core.body.joints import N_JOINTS, PARENTS
 from imocap.core.body.motion import Q_ENU_FROM_SMPL, Motion
 from imocap.core.body.sites import DEFAULT_SITES, SensorSite
-from imocap.core.sim import fastrot as fr
 from imocap.core.sim.rotation_spline import RotationSpline
 
 #: Samples evaluated at once: small enough that the [CHUNK, 16, 4] temporaries stay in cache
@@ -160,27 +159,27 @@ class MotionTrajectory:
             p = PARENTS[j]
             if p < 0:
                 q = rot.mul(self.q_world_from_smpl, q_loc[:, k])
-                w_w[j] = fr.rotate(q, w_loc[:, k])
-                al_w[j] = fr.rotate(q, a_loc[:, k])
+                w_w[j] = rot.rotate(q, w_loc[:, k])
+                al_w[j] = rot.rotate(q, a_loc[:, k])
                 p_w[j] = root @ Rw.T
                 acc_w[j] = self.root_spline(t, 2) @ Rw.T
             else:
                 q = rot.mul(q_w[p], q_loc[:, k])
-                w_rel = fr.rotate(q, w_loc[:, k])
+                w_rel = rot.rotate(q, w_loc[:, k])
                 w_w[j] = w_w[p] + w_rel
-                al_w[j] = al_w[p] + fr.cross(w_w[p], w_rel) + fr.rotate(q, a_loc[:, k])
-                r = fr.rotate(q_w[p], self.motion.offsets[j])
+                al_w[j] = al_w[p] + rot.cross(w_w[p], w_rel) + rot.rotate(q, a_loc[:, k])
+                r = rot.rotate(q_w[p], self.motion.offsets[j])
                 p_w[j] = p_w[p] + r
-                acc_w[j] = acc_w[p] + fr.cross(al_w[p], r) + fr.cross(w_w[p], fr.cross(w_w[p], r))
+                acc_w[j] = acc_w[p] + rot.cross(al_w[p], r) + rot.cross(w_w[p], rot.cross(w_w[p], r))
             q_w[j] = q
         for s, site in enumerate(self.sites):
             j = site.segment_index
-            r = fr.rotate(q_w[j], self._local_pos[s])
+            r = rot.rotate(q_w[j], self._local_pos[s])
             out.q_world_from_segment[sl, s] = q_w[j]
             out.q_world_from_sensor[sl, s] = rot.mul(q_w[j], self._q_mount[s])
             out.pos_world[sl, s] = p_w[j] + r
             out.omega_world[sl, s] = w_w[j]
-            out.acc_world[sl, s] = acc_w[j] + fr.cross(al_w[j], r) + fr.cross(w_w[j], fr.cross(w_w[j], r))
+            out.acc_world[sl, s] = acc_w[j] + rot.cross(al_w[j], r) + rot.cross(w_w[j], rot.cross(w_w[j], r))
         if out.joint_rotvec is not None:
             out.joint_rotvec[sl][:, self.needed] = rot.as_rotvec(q_loc)
             if other_spline is not None:

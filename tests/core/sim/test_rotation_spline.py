@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from imocap.core import rotations as rot
-from imocap.core.sim import fastrot
 from imocap.core.sim.rotation_spline import RotationSpline
 
 FM = 60.0
@@ -79,14 +78,6 @@ def test_batched_keyframes_evaluate_like_single_ones():
     batch = RotationSpline.fit(np.stack([q, q2], 1), 1 / FM).evaluate(t)
     assert batch[0].shape == (333, 2, 4)
     assert np.abs(batch[1][:, 1] - single[1]).max() < 1e-9
-
-
-def test_fast_rotate_and_cross_equal_the_reference():
-    rng = np.random.default_rng(0)
-    q = rot.normalize(rng.normal(size=(50, 7, 4)))
-    v = rng.normal(size=(50, 7, 3))
-    assert np.abs(fastrot.rotate(q, v) - rot.rotate(q, v)).max() < 1e-14
-    assert np.abs(fastrot.cross(q[..., 1:], v) - np.cross(q[..., 1:], v)).max() < 1e-15
 
 
 def test_too_few_keyframes_is_a_clear_error():
