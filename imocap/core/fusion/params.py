@@ -58,7 +58,7 @@ class Ekf2Params:
     q_threshold: float = 0.1  # rad/s; rate below which only the baseline variance applies
 
     # --- accelerometer, eq. 4.12 (converging) / 4.13 (after): R = (variance + scale·excess)/dt ----
-    acc_prefilter_tau: float = 0.5  # s; gyro-carried low-pass of the specific force before the update (0: off)
+    acc_prefilter_tau: float = 1.0  # s; gyro-carried low-pass of the specific force before the update (0: off)
     acc_variance: float = 1.8e-5  # rad²·s; floor → tilt time constant √(acc_variance/q_variance) = 3 s at rest
     acc_scale: float = 1.0e-5  # rad²·s per rad of low-passed innovation beyond threshold (×1.6 at 1 rad excess)
     acc_threshold: float = 0.3  # rad; low-passed innovation below which R stays at its floor (≈3 m/s² lateral)
@@ -71,7 +71,7 @@ class Ekf2Params:
     #   (measured on BROAD's myon aktos-t: 4–5 samples at 285.7 Hz in every trial; 0 for synchronous sensors)
 
     # --- magnetometer heading: R = (variance + scale·excess)/(dt·h²), h = horizontal fraction ------
-    mag_heading_only: bool = True  # H = [0, 0, 1]: the field corrects heading only (tilt error is not inferred)
+    mag_heading_only: bool = False  # True: H = [0, 0, 1]; False: exact H, a tilt error about north shifts the heading
     mag_variance: float = 2.5e-5  # rad²·s (unit field direction); heading time constant ≈ 10 s at dip 69°
     mag_mu: float = 1.5  # rad/s; μ of eq. 4.20/4.21: below, the 4.19 prediction residual; above, inclination
     mag_innov_scale: float = 0.05  # rad²·s per rad of 4.19 residual beyond mag_innov_threshold (eq. 4.20)
