@@ -5,7 +5,8 @@ as arrays of angles over time (rad, [T]). This module turns them into SMPL joint
 and holds the physiological ranges the generators keep to (tested in tests/core/motion).
 
 SMPL frame: x to the body's left, y up, z forward; rest = T-pose (arms along ±x, legs along −y).
-Signs, verified by forward kinematics in the tests (s = +1 for left, −1 for right):
+Signs, verified by forward kinematics in the tests (s = +1 for left, −1 for right; mirroring the
+body across its sagittal plane keeps rotations about x and flips those about y and z, hence the s):
 
 =====================  ================================  ==========================================
 channel                joint rotation                    positive means
@@ -32,7 +33,7 @@ head_rotation          neck/head, +y                     look to the left
 {s}_shoulder_abduction shoulder, s·z, on the arm hanging arm sideways away from the body
 {s}_shoulder_rotation  shoulder, −s·y (last)             internal rotation of the humerus
 {s}_elbow_flexion      elbow, −s·y                       forearm toward the upper arm
-{s}_forearm_pronation  elbow, s·x (last)                  palm turns backward from facing the thigh
+{s}_forearm_pronation  elbow, +x (last)                   palm turns backward from facing the thigh
 {s}_wrist_flexion      wrist, −s·z                       hand toward the palm
 =====================  ================================  ==========================================
 
@@ -179,9 +180,7 @@ def pose_from_channels(channels: Mapping[str, np.ndarray], n_frames: int) -> np.
             np.stack([-c("shoulder_flexion"), s * c("shoulder_abduction"), -s * c("shoulder_rotation")], -1), "XZY"
         )
         q[:, j("shoulder")] = rot.mul(A, arm_down(s))
-        q[:, j("elbow")] = rot.from_euler(
-            np.stack([-s * c("elbow_flexion"), zero, s * c("forearm_pronation")], -1), "YZX"
-        )
+        q[:, j("elbow")] = rot.from_euler(np.stack([-s * c("elbow_flexion"), zero, c("forearm_pronation")], -1), "YZX")
         q[:, j("wrist")] = rot.from_euler(np.stack([-s * c("wrist_flexion"), zero, zero], -1), "ZYX")
     return q
 
@@ -229,7 +228,7 @@ def anatomical_angles(joint_q: np.ndarray) -> dict[str, np.ndarray]:
         yxy = rot.as_euler(A, "YXY")
         out[f"{side}_shoulder_axial"] = np.angle(np.exp(1j * (yxy[:, 0] + yxy[:, 2])))
         e = rot.as_euler(q[:, j("elbow")], "YZX")
-        out[f"{side}_elbow_flexion"], out[f"{side}_forearm_pronation"] = -s * e[:, 0], s * e[:, 2]
+        out[f"{side}_elbow_flexion"], out[f"{side}_forearm_pronation"] = -s * e[:, 0], e[:, 2]
         out[f"{side}_wrist_flexion"] = -s * rot.as_euler(q[:, j("wrist")], "ZYX")[:, 0]
     return out
 

@@ -51,8 +51,8 @@ SWING_LIFT = 0.035
 #: Phases (fraction of the cycle) where the foot becomes flat and where the heel starts to rise.
 FOOT_FLAT_PHASE = 0.08
 #: Heel rise follows y**RISE_EXPONENT (y: 0→1 from heel rise to toe-off): slow start, fast toe-off.
-RISE_EXPONENT = 2.0
-HEEL_RISE_PHASE = 0.4
+RISE_EXPONENT = 1.5
+HEEL_RISE_PHASE = 0.33
 #: A stance foot is planted where the pelvis will be this fraction of a stride after heel strike, so at
 #: double support the pelvis is midway between the feet.
 FOOTHOLD_LEAD = 0.22
@@ -63,6 +63,8 @@ MIDSTANCE_DIP = 0.002
 HEEL_CONTACT_SPEED = 0.6
 #: Swing progress after which the swing leg reaches for the next foothold and limits the pelvis height.
 TERMINAL_SWING = 0.7
+#: Ankle dorsiflexion (rad) the swinging foot hangs at in mid-swing (toe clearance).
+SWING_DORSIFLEXION = 3.0 * _DEG
 #: Knee flexion (rad) below which a swing foot target is pulled softly toward the hip (the swing leg
 #: is never locked straight; the pelvis height is set by the stance legs only).
 SWING_SOFT_KNEE = 12.0 * _DEG
@@ -73,9 +75,15 @@ def default_cadence(speed_m_s: float, height_m: float) -> float:
     return (75.0 + 28.0 * speed_m_s) * np.sqrt(1.75 / height_m)
 
 
+def heel_rise_phase(speed_m_s: float) -> float:
+    """Phase of heel rise: HEEL_RISE_PHASE at 1 m/s, earlier when faster (0.06 per m/s), within 0.25–0.4
+    (Perry & Burnfield: terminal stance, with heel rise, from ~31 % of the cycle)."""
+    return float(np.clip(HEEL_RISE_PHASE - 0.06 * (speed_m_s - 1.0), 0.25, 0.4))
+
+
 def duty_factor(speed_m_s: float) -> float:
-    """Stance fraction of the gait cycle: ~0.62 at 1 m/s, 0.6 at 1.5 m/s (shorter stance when faster)."""
-    return float(np.clip(0.62 - 0.04 * (speed_m_s - 1.0), 0.56, 0.66))
+    """Stance fraction of the gait cycle: 0.6 at 1 m/s, 0.58 at 1.5 m/s (shorter stance when faster)."""
+    return float(np.clip(0.60 - 0.04 * (speed_m_s - 1.0), 0.55, 0.64))
 
 
 def _interp_path(t_query: np.ndarray, t: np.ndarray, path: np.ndarray) -> np.ndarray:
@@ -104,9 +112,10 @@ def _foot_track(
     neutral: dict,
     subject: Subject,
     step_nominal: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Ankle target [T, 3], foot orientation [T, 4], toe-joint pitch [T] rad, phase [T] of one foot, and
-    swing progress [T] (0–1 in swing, −1 in stance)."""
+    gait_amp: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Ankle target [T, 3], foot orientation [T, 4], toe-joint pitch [T] rad, phase [T] of one foot,
+    swing progress [T] (0–1 in swing, −1 in stance) and step excursion [T] (0 standing, 1 full stride)."""
     off = subject.offsets
     ankle_j, foot_j = JOINT_INDEX[f"{side}_ankle"], JOINT_INDEX[f"{side}_foot"]
     joints, local = contact_points(off, subject.pelvis_height_m)
@@ -142,20 +151,22 @@ def _foot_track(
     ball_k = A_k + rot.rotate(q_flat_k, ball_local)
 
     # Stance: heel rocker, flat foot, heel rise about the ball (accelerating into toe-off).
-    p_hs = HEEL_STRIKE_PITCH * rho_prev
-    p_to = TOE_OFF_PITCH * rho_now
-    rise_s = (beta - HEEL_RISE_PHASE) * stride_s
-    y_rise = np.clip((phase - HEEL_RISE_PHASE) / (beta - HEEL_RISE_PHASE), 0.0, 1.0)
+    # Foot excursions fade with the gait envelope (no heel rise while standing still).
+    p_hs = HEEL_STRIKE_PITCH * rho_prev * gait_amp
+    p_to = TOE_OFF_PITCH * rho_now * gait_amp
+    hr = heel_rise_phase(2.0 * step_nominal / stride_s)  # step length / step time = speed
+    rise_s = (beta - hr) * stride_s
+    y_rise = np.clip((phase - hr) / (beta - hr), 0.0, 1.0)
     pitch = np.where(
         phase < FOOT_FLAT_PHASE,
         p_hs * (1.0 - min_jerk(phase / FOOT_FLAT_PHASE)),
-        np.where(phase < HEEL_RISE_PHASE, 0.0, p_to * y_rise**RISE_EXPONENT),
+        np.where(phase < hr, 0.0, p_to * y_rise**RISE_EXPONENT),
     )
     q_foot = orient(yaw_k, pitch)
     ankle_heel = heel_k - rot.rotate(q_foot, heel_local)
     ankle_ball = ball_k - rot.rotate(q_foot, ball_local)
     ankle = np.where((phase < FOOT_FLAT_PHASE)[:, None], ankle_heel, ankle_ball)
-    toe = np.where(phase >= HEEL_RISE_PHASE, -pitch, 0.0)
+    toe = np.where(phase >= hr, -pitch, 0.0)
 
     # Swing (overrides where phase ≥ β): quintic Hermite curves from the toe-off state (position and
     # velocity of the heel rise) to heel strike on foothold k+1 (landing at HEEL_CONTACT_SPEED·v).
@@ -167,7 +178,7 @@ def _foot_track(
     a_to = ball_k - rot.rotate(q_to, ball_local)
     eps = 1e-4
     v_to = (a_to - (ball_k - rot.rotate(orient(yaw_k, p_to - eps), ball_local))) / eps * rate_to[:, None]
-    p_hs_next = HEEL_STRIKE_PITCH * rho_now
+    p_hs_next = HEEL_STRIKE_PITCH * rho_now * gait_amp
     q_flat_n = orient(yaw_n, np.zeros_like(yaw_n))
     heel_n = A_n + rot.rotate(q_flat_n, heel_local)
     q_hs = orient(yaw_n, p_hs_next)
@@ -191,7 +202,7 @@ def _foot_track(
     ankle = np.where(sw[:, None], a_sw, ankle)
     q_foot = np.where(sw[:, None], q_sw, q_foot)
     toe = np.where(sw, toe_sw, toe)
-    return ankle, q_foot, toe, phase, np.where(sw, x, -1.0)
+    return ankle, q_foot, toe, phase, np.where(sw, x, -1.0), rho_now * gait_amp
 
 
 def _h_start(x: np.ndarray) -> np.ndarray:
@@ -263,13 +274,13 @@ def walk(
 ) -> Motion:
     """Level walking that starts and ends standing still, facing +z (SMPL forward) at the origin.
 
-    speed_m_s: steady speed (default 1.3 m/s × the subject's tempo, clipped to 0.7–1.8); cadence_spm:
+    speed_m_s: steady speed (default 1.3 m/s × the subject's tempo, clipped to 0.8–1.5); cadence_spm:
     steps per minute (default :func:`default_cadence`); turn_deg_s: heading change rate while walking
     (+ turns left); arm_swing: arm swing factor; ramp_s: gait initiation / termination time (s).
     meta holds speed, cadence, duty factor and each foot's gait phase (for tests and plots).
     """
     if speed_m_s is None:
-        speed_m_s = float(np.clip(1.3 * subject.tempo, 0.7, 1.8))
+        speed_m_s = float(np.clip(1.3 * subject.tempo, 0.8, 1.5))
     if not 0.3 <= speed_m_s <= 2.2:
         raise ValueError(f"walk: speed_m_s {speed_m_s} is outside 0.3–2.2 m/s (people run above ~2.2 m/s)")
     if cadence_spm is None:
@@ -286,8 +297,12 @@ def walk(
     dt = 1.0 / rate_hz
     stride_s = 120.0 / cadence_spm
     beta = duty_factor(speed_m_s)
-    ramp_s = min(ramp_s, 0.45 * t[-1])
-    a = envelope(t, t[-1], ramp_s)
+    # Gait envelope: quiet standing for half a stride, walking ramps up, and stops one stride before the
+    # end, so the last steps land and the body stands still in the neutral stance at both ends.
+    settle = min(stride_s, 0.2 * t[-1])
+    start = min(0.5 * stride_s, 0.1 * t[-1])
+    ramp_s = min(ramp_s, 0.4 * (t[-1] - settle - start))
+    a = envelope(t - start, t[-1] - settle - start, ramp_s) * (t >= start)
     # Gait phase of the left leg (cycles); the speed fluctuates at twice the stride frequency.
     noise = smooth_noise(n, rate_hz, 0.5, rng, dims=2, low_fraction=0.2)
     phase_rate = (1.0 + 0.01 * noise[:, 0]) / stride_s
@@ -300,10 +315,12 @@ def walk(
     dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
     path = np.concatenate([[[0.0, 0.0]], np.cumsum(0.5 * (fwd[1:] + fwd[:-1]) * np.diff(dist)[:, None], 0)])
     neutral = neutral_stance(subject)
-    feet, toes, phases, swing_x = {}, {}, {}, {}
+    feet, toes, phases, swing_x, excursion = {}, {}, {}, {}, {}
     for side, t0 in (("left", 0.0), ("right", -0.5 * stride_s)):
-        ankle, q_foot, toe, ph, x = _foot_track(side, tau, t0, stride_s, beta, path, heading, neutral, subject, step_m)
-        feet[side], toes[side], phases[side], swing_x[side] = (ankle, q_foot), toe, ph, x
+        ankle, q_foot, toe, ph, x, exc = _foot_track(
+            side, tau, t0, stride_s, beta, path, heading, neutral, subject, step_m, a
+        )
+        feet[side], toes[side], phases[side], swing_x[side], excursion[side] = (ankle, q_foot), toe, ph, x, exc
     # Upper body and pelvis channels (deviations from neutral).
     d = _DEG
     amp = a * (step_m / (0.4 * subject.height_m))  # excursions grow with step length
@@ -340,7 +357,9 @@ def walk(
         bears = (swing_x[side] < 0) | (swing_x[side] > TERMINAL_SWING)
         bound = np.minimum(bound, np.where(bears, reach, np.inf))
     bound = np.minimum(bound, neutral["root_pos"][1])
-    root[:, 1] = _pelvis_height(bound, phase_l, a, subject, step_m, stride_s, rate_hz)
+    h = _pelvis_height(bound, phase_l, a, subject, step_m, stride_s, rate_hz)
+    # Standing still at both ends: exactly the neutral stance height (the smoothing window reaches in).
+    root[:, 1] = h + (1.0 - a) ** 8 * (neutral["root_pos"][1] - h)
     # Swing feet: a target beyond comfortable reach (knee < SWING_SOFT_KNEE) is pulled softly toward the
     # hip; the softening fades out at toe-off and heel strike, where the target is a stance target.
     L_soft = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(SWING_SOFT_KNEE))
@@ -353,9 +372,29 @@ def walk(
         dist = np.linalg.norm(vec, axis=-1)
         span = np.maximum(L - L_s, 1e-6)
         soft = np.where(dist > L_s, L_s + span * np.tanh((dist - L_s) / span), dist)
-        scale = np.where(x >= 0, soft / np.maximum(dist, 1e-9), 1.0)
+        pull = np.clip(excursion[side], 0.0, 1.0) ** 2  # no pulling while standing still
+        scale = np.where(x >= 0, 1.0 + pull * (soft / np.maximum(dist, 1e-9) - 1.0), 1.0)
         feet[side] = (hip_w + vec * scale[:, None], feet[side][1])
-    q = solve_legs("walk", q, root, feet, off, tol_m=0.005)
+    # Where a target is still beyond the straight leg (ramps, smoothing), lower the pelvis smoothly there.
+    L_max = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(np.deg2rad(0.5)))
+    win = max(3, int(round(0.25 * stride_s * rate_hz)) | 1)
+    for _ in range(4):
+        miss = np.zeros(n)
+        for side in ("left", "right"):
+            hip_w = root + rot.rotate(q[:, 0], off[JOINT_INDEX[f"{side}_hip"]])
+            miss = np.maximum(miss, np.linalg.norm(feet[side][0] - hip_w, axis=-1) - L_max)
+        if miss.max() < 2e-4:
+            break
+        root[:, 1] -= 1.5 * _lowpass(maximum_filter1d(np.maximum(miss, 0.0), win, mode="nearest"), rate_hz, 3.0)
+    q = solve_legs("walk", q, root, feet, off, tol_m=0.002)
+    # Mid-swing the ankle is near neutral relative to the shank (the foot hangs with it), rather than
+    # following the world-pitch schedule that toe-off and heel strike need.
+    for side in ("left", "right"):
+        x = swing_x[side]
+        w = np.where(x >= 0, np.sin(np.pi * np.clip(x, 0.0, 1.0)) ** 2, 0.0) * np.clip(excursion[side], 0.0, 1.0) ** 2
+        target = _rot_x(np.full(n, -SWING_DORSIFLEXION))
+        j = JOINT_INDEX[f"{side}_ankle"]
+        q[:, j] = rot.slerp(q[:, j], target, w)
     for side in ("left", "right"):
         q[:, JOINT_INDEX[f"{side}_foot"]] = _rot_x(toes[side])
     return Motion(

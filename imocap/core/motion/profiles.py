@@ -129,8 +129,8 @@ def repetition_profile(
     for p in periods:
         a = 1.0 - min(abs(rng.normal(0.0, amplitude_jitter)), 0.5)
         starts.append(start)
-        times += [start + move * p, start + (move + hold_top) * p, start + (2 * move + hold_top) * p]
-        values += [a, a, 0.0]
+        times += [start, start + move * p, start + (move + hold_top) * p, start + (2 * move + hold_top) * p]
+        values += [0.0, a, a, 0.0]
         start += p
     times.append(max(seconds, start + 1e-3))
     values.append(0.0)
@@ -139,7 +139,7 @@ def repetition_profile(
     prof = keyframes(t, times_a[keep], np.array(values)[keep])
     if not return_index:
         return prof
-    # A repetition "owns" the time from the end of the previous one (profile back at 0) to its own end.
-    ends = np.array([s + (2 * move + hold_top) * p for s, p in zip(starts, periods, strict=True)])
+    # The index changes in the middle of the rest between repetitions, where the profile is exactly 0.
+    ends = np.array([s + (2 * move + hold_top + 0.5 * hold_bottom) * p for s, p in zip(starts, periods, strict=True)])
     index = np.clip(np.searchsorted(ends, np.asarray(t, dtype=float), side="left"), 0, n - 1)
     return prof, index
