@@ -63,6 +63,8 @@ MIDSTANCE_DIP = 0.002
 HEEL_CONTACT_SPEED = 0.6
 #: Swing progress after which the swing leg reaches for the next foothold and limits the pelvis height.
 TERMINAL_SWING = 0.7
+#: Shortest gait initiation / termination (s); shorter walks walk slower instead.
+MIN_RAMP_S = 1.0
 #: Ankle dorsiflexion (rad) the swinging foot hangs at in mid-swing (toe clearance).
 SWING_DORSIFLEXION = 3.0 * _DEG
 #: Knee flexion (rad) below which a swing foot target is pulled softly toward the hip (the swing leg
@@ -301,8 +303,11 @@ def walk(
     # end, so the last steps land and the body stands still in the neutral stance at both ends.
     settle = min(stride_s, 0.2 * t[-1])
     start = min(0.5 * stride_s, 0.1 * t[-1])
-    ramp_s = min(ramp_s, 0.4 * (t[-1] - settle - start))
-    a = envelope(t - start, t[-1] - settle - start, ramp_s) * (t >= start)
+    active = t[-1] - settle - start
+    # Short walks: keep ramps at least MIN_RAMP_S and lower the peak instead (a few small steps).
+    ramp_s = max(min(ramp_s, 0.4 * active), min(MIN_RAMP_S, 0.5 * active))
+    peak = min(1.0, active / (2.0 * MIN_RAMP_S))
+    a = peak * envelope(t - start, active, ramp_s) * (t >= start)
     # Gait phase of the left leg (cycles); the speed fluctuates at twice the stride frequency.
     noise = smooth_noise(n, rate_hz, 0.5, rng, dims=2, low_fraction=0.2)
     phase_rate = (1.0 + 0.01 * noise[:, 0]) / stride_s

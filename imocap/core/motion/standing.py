@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
+from scipy.signal import butter, filtfilt
 
 from imocap.core import rotations as rot
 from imocap.core.body.joints import JOINT_INDEX
@@ -18,7 +20,7 @@ from imocap.core.body.kinematics import forward_kinematics
 from imocap.core.body.motion import Motion
 from imocap.core.motion import channels as C
 from imocap.core.motion.ground import ground_root
-from imocap.core.motion.leg_ik import solve_leg
+from imocap.core.motion.leg_ik import MIN_KNEE_FLEXION, solve_leg
 from imocap.core.motion.profiles import smooth_noise
 from imocap.core.motion.subject import Subject
 
@@ -72,8 +74,8 @@ def planted_motion(
     sides ('left'/'right') whose leg follows its channels instead (a leg swinging in the air); toes:
     optional per side toe-joint pitch [T] rad about x (negative lifts the toes; keeps them flat when
     the heel rises).
-    Raises ValueError when a target is out of the leg's reach by more than 1 cm (the caller asked for
-    a pelvis too high or too far from the feet).
+    Where a target would be out of the leg's reach the pelvis is lowered smoothly (reach_correction);
+    ValueError if a target still cannot be reached within 1 cm.
     """
     neutral = neutral_stance(subject)
     q = C.pose_from_channels(merged(subject, channels), n)
@@ -87,6 +89,7 @@ def planted_motion(
         a = JOINT_INDEX[f"{side}_ankle"]
         default = (np.broadcast_to(neutral["pos"][a], (n, 3)), np.broadcast_to(neutral["q_world"][a], (n, 4)))
         targets[side] = (feet or {}).get(side, default)
+    root[:, 1] -= reach_correction(q[:, 0], root, targets, subject.offsets, rate_hz)
     q = solve_legs(name, q, root, targets, subject.offsets)
     for side, pitch in (toes or {}).items():
         p = np.asarray(pitch, dtype=float)
@@ -99,6 +102,45 @@ def planted_motion(
         offsets=subject.offsets,
         meta={"height_m": subject.height_m, **(meta or {})},
     )
+
+
+def reach_correction(
+    q_root: np.ndarray,
+    root_pos: np.ndarray,
+    feet: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    offsets: np.ndarray,
+    rate_hz: float,
+    window_s: float = 0.3,
+) -> np.ndarray:
+    """[T] m to lower the pelvis by so every ankle target is within reach (smooth, zero where reachable).
+
+    Where a target is further from its hip than the straight leg (knee 0.5°), the shortfall is spread
+    over ±``window_s``/2 (running maximum) and low-pass filtered at 3 Hz, then re-checked (4 passes).
+    Generators ask for reachable poses; this guards short or fast variants against a locked knee.
+    """
+    off = np.asarray(offsets, dtype=float)
+    root = np.array(root_pos, dtype=float)
+    n = len(root)
+    lower = np.zeros(n)
+    win = max(3, int(round(window_s * rate_hz)) | 1)
+    for _ in range(4):
+        miss = np.zeros(n)
+        for side, (ankle, _) in feet.items():
+            l1 = np.linalg.norm(off[JOINT_INDEX[f"{side}_knee"]])
+            l2 = np.linalg.norm(off[JOINT_INDEX[f"{side}_ankle"]])
+            L_max = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(MIN_KNEE_FLEXION))
+            hip = root + rot.rotate(q_root, off[JOINT_INDEX[f"{side}_hip"]])
+            miss = np.maximum(miss, np.linalg.norm(np.asarray(ankle) - hip, axis=-1) - L_max)
+        if miss.max() < 2e-4:
+            break
+        step = maximum_filter1d(np.maximum(miss, 0.0), win, mode="nearest")
+        if n > 12 and rate_hz > 6.7:
+            b, a = butter(2, 3.0 / (0.5 * rate_hz))
+            step = filtfilt(b, a, step, padtype="constant")
+        step = 1.5 * np.maximum(step, 0.0)
+        lower += step
+        root[:, 1] -= step
+    return lower
 
 
 def solve_legs(

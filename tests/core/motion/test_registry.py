@@ -91,3 +91,19 @@ def test_session_joins_segments_and_records_their_frames():
     names = [s["name"] for s in m.meta["segments"]]
     assert names == ["i_pose", "walk", "squat"]
     assert m.meta["segments"][-1]["stop"] == m.n_frames == 16 * 60
+
+
+@pytest.mark.parametrize("name", [n for n in MOTIONS if n != "functional_calibration"])
+@pytest.mark.parametrize("seconds,rate", [(0.5, 30.0), (2.0, 100.0), (5.0, 240.0)])
+def test_short_clips_at_any_rate_stay_valid(name, seconds, rate):
+    """The simulator asks for short clips at its own rates: still in range, exact frame count."""
+    from imocap.core.motion.channels import range_violations
+
+    m = generate(name, seconds, rate_hz=rate, seed=7)
+    assert m.n_frames == max(2, round(seconds * rate))
+    assert range_violations(m.joint_quats()) == {}
+
+
+def test_functional_calibration_too_short_says_how_long():
+    with pytest.raises(ValueError, match="at least"):
+        generate("functional_calibration", 5.0)
