@@ -21,6 +21,15 @@ How the walk is made, per stride of period T = 120 / cadence (s):
   (±4°) and tilt, thorax counter-rotation, arm swing opposite to the legs (~±12° shoulder, elbow more
   flexed in forward swing), head kept facing forward and level.
 
+Measured (seed 0, 1.75 m body, mean over 5 % bins of the steady strides; the /tmp scoring script of
+the helper's report): at 1.3 m/s hip +30° at heel strike to −16° in pre-swing and +40° in terminal
+swing; knee 13–24° in stance, 65° peak in swing; ankle up to +19° in terminal stance, −25° just after
+toe-off; pelvis bob 3.5 cm. Against normative curves (Winter; hip shifted by −8° for the pelvic tilt
+clinical hip angles include) the RMS difference is ~12° at 0.8 m/s, 14° at 1.3 m/s, 23° at 1.6 m/s:
+stance knee flexion is larger than normal (no toe rocker, pelvis drop at double support) and grows
+with speed. Very long slow steps (> ~0.42 × stature below ~90 steps/min) sink the pelvis and flex
+the stance knee further.
+
 Cadence, when not given: (75 + 28·v) steps/min × √(1.75 m / height) — about 111 steps/min at 1.3 m/s
 for a 1.75 m adult, within the range reported for comfortable walking. Stride-to-stride variability:
 ±1 % cadence, ±3 % arm swing, smooth (0.1–0.5 Hz).
@@ -38,7 +47,7 @@ from imocap.core.body.motion import Motion
 from imocap.core.motion import channels as C
 from imocap.core.motion.ground import contact_points
 from imocap.core.motion.profiles import envelope, min_jerk, smooth_noise
-from imocap.core.motion.standing import merged, n_frames, neutral_stance, solve_legs
+from imocap.core.motion.standing import merged, n_frames, neutral_stance, reach_correction, solve_legs
 from imocap.core.motion.subject import Subject
 
 _DEG = np.pi / 180.0
@@ -51,18 +60,22 @@ SWING_LIFT = 0.035
 #: Phases (fraction of the cycle) where the foot becomes flat and where the heel starts to rise.
 FOOT_FLAT_PHASE = 0.08
 #: Heel rise follows y**RISE_EXPONENT (y: 0→1 from heel rise to toe-off): slow start, fast toe-off.
-RISE_EXPONENT = 1.5
+RISE_EXPONENT = 2.5
 HEEL_RISE_PHASE = 0.33
 #: A stance foot is planted where the pelvis will be this fraction of a stride after heel strike, so at
 #: double support the pelvis is midway between the feet.
-FOOTHOLD_LEAD = 0.22
+FOOTHOLD_LEAD = 0.2
 #: Extra pelvis lowering at mid-stance (m per m of stature): stance-knee flexion of ~10°.
 MIDSTANCE_DIP = 0.002
 #: Horizontal heel speed at heel strike, as a fraction of walking speed (~0.6: Winter 1992 reports
 #: ~0.9 m/s at ~1.4 m/s).
-HEEL_CONTACT_SPEED = 0.6
+HEEL_CONTACT_SPEED = 0.4
 #: Swing progress after which the swing leg reaches for the next foothold and limits the pelvis height.
 TERMINAL_SWING = 0.7
+#: Fastest walk generated (m/s).
+MAX_SPEED_M_S = 1.8
+#: Largest ankle dorsiflexion (rad) in stance before the heel is made to rise (normal gait peaks ~10–15°).
+MAX_STANCE_DORSIFLEXION = 15.0 * _DEG
 #: Shortest gait initiation / termination (s); shorter walks walk slower instead.
 MIN_RAMP_S = 1.0
 #: Ankle dorsiflexion (rad) the swinging foot hangs at in mid-swing (toe clearance).
@@ -115,9 +128,11 @@ def _foot_track(
     subject: Subject,
     step_nominal: float,
     gait_amp: np.ndarray,
+    boost: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Ankle target [T, 3], foot orientation [T, 4], toe-joint pitch [T] rad, phase [T] of one foot,
-    swing progress [T] (0–1 in swing, −1 in stance) and step excursion [T] (0 standing, 1 full stride)."""
+    swing progress [T] (0–1 in swing, −1 in stance) and step excursion [T] (0 standing, 1 full stride).
+    boost: [T] rad extra heel rise in mid/terminal stance (faded out before toe-off), see walk()."""
     off = subject.offsets
     ankle_j, foot_j = JOINT_INDEX[f"{side}_ankle"], JOINT_INDEX[f"{side}_foot"]
     joints, local = contact_points(off, subject.pelvis_height_m)
@@ -164,11 +179,14 @@ def _foot_track(
         p_hs * (1.0 - min_jerk(phase / FOOT_FLAT_PHASE)),
         np.where(phase < hr, 0.0, p_to * y_rise**RISE_EXPONENT),
     )
+    if boost is not None:
+        fade = min_jerk((phase - FOOT_FLAT_PHASE) / 0.05) * (1.0 - min_jerk((phase - (beta - 0.1)) / 0.1))
+        pitch = pitch + np.where((phase >= FOOT_FLAT_PHASE) & (phase < beta), boost * fade, 0.0)
     q_foot = orient(yaw_k, pitch)
     ankle_heel = heel_k - rot.rotate(q_foot, heel_local)
     ankle_ball = ball_k - rot.rotate(q_foot, ball_local)
     ankle = np.where((phase < FOOT_FLAT_PHASE)[:, None], ankle_heel, ankle_ball)
-    toe = np.where(phase >= hr, -pitch, 0.0)
+    toe = np.where(phase >= FOOT_FLAT_PHASE, -pitch, 0.0)  # toes stay flat whenever the heel is up
 
     # Swing (overrides where phase ≥ β): quintic Hermite curves from the toe-off state (position and
     # velocity of the heel rise) to heel strike on foothold k+1 (landing at HEEL_CONTACT_SPEED·v).
@@ -283,16 +301,21 @@ def walk(
     """
     if speed_m_s is None:
         speed_m_s = float(np.clip(1.3 * subject.tempo, 0.8, 1.5))
-    if not 0.3 <= speed_m_s <= 2.2:
-        raise ValueError(f"walk: speed_m_s {speed_m_s} is outside 0.3–2.2 m/s (people run above ~2.2 m/s)")
+    if not 0.3 <= speed_m_s <= MAX_SPEED_M_S:
+        raise ValueError(
+            f"walk: speed_m_s {speed_m_s} is outside 0.3–{MAX_SPEED_M_S} m/s (faster walking would need hip "
+            "extension beyond the modelled range; running is not modelled)"
+        )
     if cadence_spm is None:
         cadence_spm = default_cadence(speed_m_s, subject.height_m)
     step_m = speed_m_s * 60.0 / cadence_spm
-    if not 50.0 <= cadence_spm <= 160.0 or not 0.2 * subject.height_m <= step_m <= 0.52 * subject.height_m:
+    lo, hi = 0.15 * subject.height_m, 0.5 * subject.height_m
+    if not 50.0 <= cadence_spm <= 160.0 or not lo <= step_m <= hi:
+        c_lo, c_hi = max(50.0, 60.0 * speed_m_s / hi), min(160.0, 60.0 * speed_m_s / lo)
         raise ValueError(
             f"walk: {speed_m_s:.2f} m/s at {cadence_spm:.0f} steps/min means {step_m:.2f} m steps for a "
-            f"{subject.height_m:.2f} m body (plausible: {0.2 * subject.height_m:.2f}–{0.52 * subject.height_m:.2f} m, "
-            f"cadence 50–160); try cadence {default_cadence(speed_m_s, subject.height_m):.0f}"
+            f"{subject.height_m:.2f} m body (plausible: {lo:.2f}–{hi:.2f} m, cadence 50–160); "
+            f"choose a cadence between {c_lo:.0f} and {c_hi:.0f} steps/min"
         )
     n = n_frames(seconds, rate_hz)
     t = np.arange(n) / rate_hz
@@ -320,19 +343,15 @@ def walk(
     dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
     path = np.concatenate([[[0.0, 0.0]], np.cumsum(0.5 * (fwd[1:] + fwd[:-1]) * np.diff(dist)[:, None], 0)])
     neutral = neutral_stance(subject)
-    feet, toes, phases, swing_x, excursion = {}, {}, {}, {}, {}
-    for side, t0 in (("left", 0.0), ("right", -0.5 * stride_s)):
-        ankle, q_foot, toe, ph, x, exc = _foot_track(
-            side, tau, t0, stride_s, beta, path, heading, neutral, subject, step_m, a
-        )
-        feet[side], toes[side], phases[side], swing_x[side], excursion[side] = (ankle, q_foot), toe, ph, x, exc
     # Upper body and pelvis channels (deviations from neutral).
     d = _DEG
     amp = a * (step_m / (0.4 * subject.height_m))  # excursions grow with step length
     ch: dict[str, np.ndarray] = {"heading": heading}
-    ch["pelvis_rotation"] = -4.0 * d * amp * np.cos(2 * np.pi * phase_l)
+    # Pelvic rotation and anterior tilt grow with step length (they lend the hips reach on long steps).
+    long = max(step_m / subject.height_m - 0.36, 0.0)
+    ch["pelvis_rotation"] = -(4.0 + 40.0 * long) * d * amp * np.cos(2 * np.pi * phase_l)
     ch["pelvis_obliquity"] = 4.0 * d * amp * np.cos(2 * np.pi * (phase_l - 0.2))
-    ch["pelvis_tilt"] = d * a * (1.0 + 1.5 * np.cos(4 * np.pi * (phase_l - 0.1)))
+    ch["pelvis_tilt"] = d * a * (1.0 + 60.0 * long + 1.5 * np.cos(4 * np.pi * (phase_l - 0.1)))
     ch["trunk_rotation"] = -1.5 * ch["pelvis_rotation"]
     ch["trunk_flexion"] = 2.0 * d * amp
     ch["head_rotation"] = -(ch["pelvis_rotation"] + ch["trunk_rotation"])
@@ -342,64 +361,76 @@ def walk(
         swing = arm_swing * amp * (1.0 + 0.03 * noise[:, 1])
         ch[f"{side}_shoulder_flexion"] = swing * (2.0 + 12.0 * back) * d
         ch[f"{side}_elbow_flexion"] = swing * (3.0 + 10.0 * (1 + back) / 2) * d
-    q = C.pose_from_channels(merged(subject, ch), n)
-    # Pelvis: path + sway, height from leg reach.
-    root = np.zeros((n, 3))
-    side_dir = np.stack([np.cos(heading), -np.sin(heading)], -1)  # body-left (+x) turned by heading
-    sway = 0.025 * amp * np.cos(2 * np.pi * (phase_l - 0.3))
-    root[:, 0] = path[:, 0] + sway * side_dir[:, 0]
-    root[:, 2] = path[:, 1] + sway * side_dir[:, 1]
-    bound = np.full(n, np.inf)
-    off = subject.offsets
-    l1, l2 = np.linalg.norm(off[JOINT_INDEX["left_knee"]]), np.linalg.norm(off[JOINT_INDEX["left_ankle"]])
-    k_min = subject.knee_rest_deg * d
-    L = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(k_min))
-    for side in ("left", "right"):
-        hip_rel = rot.rotate(q[:, 0], off[JOINT_INDEX[f"{side}_hip"]])
-        ankle = feet[side][0]
-        dxz2 = (ankle[:, 0] - root[:, 0] - hip_rel[:, 0]) ** 2 + (ankle[:, 2] - root[:, 2] - hip_rel[:, 2]) ** 2
-        reach = ankle[:, 1] - hip_rel[:, 1] + np.sqrt(np.maximum(L**2 - dxz2, 0.0))
-        bears = (swing_x[side] < 0) | (swing_x[side] > TERMINAL_SWING)
-        bound = np.minimum(bound, np.where(bears, reach, np.inf))
-    bound = np.minimum(bound, neutral["root_pos"][1])
-    h = _pelvis_height(bound, phase_l, a, subject, step_m, stride_s, rate_hz)
-    # Standing still at both ends: exactly the neutral stance height (the smoothing window reaches in).
-    root[:, 1] = h + (1.0 - a) ** 8 * (neutral["root_pos"][1] - h)
-    # Swing feet: a target beyond comfortable reach (knee < SWING_SOFT_KNEE) is pulled softly toward the
-    # hip; the softening fades out at toe-off and heel strike, where the target is a stance target.
-    L_soft = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(SWING_SOFT_KNEE))
-    for side in ("left", "right"):
-        x = swing_x[side]
-        edge = np.clip(np.minimum(x / 0.2, (TERMINAL_SWING - x) / 0.1), 0.0, 1.0)
-        L_s = L - 1e-3 - min_jerk(edge) * (L - 1e-3 - L_soft)
-        hip_w = root + rot.rotate(q[:, 0], off[JOINT_INDEX[f"{side}_hip"]])
-        vec = feet[side][0] - hip_w
-        dist = np.linalg.norm(vec, axis=-1)
-        span = np.maximum(L - L_s, 1e-6)
-        soft = np.where(dist > L_s, L_s + span * np.tanh((dist - L_s) / span), dist)
-        pull = np.clip(excursion[side], 0.0, 1.0) ** 2  # no pulling while standing still
-        scale = np.where(x >= 0, 1.0 + pull * (soft / np.maximum(dist, 1e-9) - 1.0), 1.0)
-        feet[side] = (hip_w + vec * scale[:, None], feet[side][1])
-    # Where a target is still beyond the straight leg (ramps, smoothing), lower the pelvis smoothly there.
-    L_max = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(np.deg2rad(0.5)))
-    win = max(3, int(round(0.25 * stride_s * rate_hz)) | 1)
-    for _ in range(4):
-        miss = np.zeros(n)
+    q_upper = C.pose_from_channels(merged(subject, ch), n)
+    # Two passes: where the first leaves the stance ankle dorsiflexed beyond MAX_STANCE_DORSIFLEXION (the
+    # pelvis ran ahead of a flat foot), the heel rises earlier by that much in the second.
+    boost = {"left": np.zeros(n), "right": np.zeros(n)}
+    for attempt in range(2):
+        feet, toes, phases, swing_x, excursion = {}, {}, {}, {}, {}
+        for side, t0 in (("left", 0.0), ("right", -0.5 * stride_s)):
+            ankle, q_foot, toe, ph, x, exc = _foot_track(
+                side, tau, t0, stride_s, beta, path, heading, neutral, subject, step_m, a, boost[side]
+            )
+            feet[side], toes[side], phases[side], swing_x[side], excursion[side] = (ankle, q_foot), toe, ph, x, exc
+        q = q_upper.copy()
+        # Pelvis: path + sway, height from leg reach.
+        root = np.zeros((n, 3))
+        side_dir = np.stack([np.cos(heading), -np.sin(heading)], -1)  # body-left (+x) turned by heading
+        sway = 0.025 * amp * np.cos(2 * np.pi * (phase_l - 0.3))
+        root[:, 0] = path[:, 0] + sway * side_dir[:, 0]
+        root[:, 2] = path[:, 1] + sway * side_dir[:, 1]
+        bound = np.full(n, np.inf)
+        off = subject.offsets
+        l1, l2 = np.linalg.norm(off[JOINT_INDEX["left_knee"]]), np.linalg.norm(off[JOINT_INDEX["left_ankle"]])
+        k_min = subject.knee_rest_deg * d
+        L = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(k_min))
         for side in ("left", "right"):
+            hip_rel = rot.rotate(q[:, 0], off[JOINT_INDEX[f"{side}_hip"]])
+            ankle = feet[side][0]
+            dxz2 = (ankle[:, 0] - root[:, 0] - hip_rel[:, 0]) ** 2 + (ankle[:, 2] - root[:, 2] - hip_rel[:, 2]) ** 2
+            reach = ankle[:, 1] - hip_rel[:, 1] + np.sqrt(np.maximum(L**2 - dxz2, 0.0))
+            bears = (swing_x[side] < 0) | (swing_x[side] > TERMINAL_SWING)
+            bound = np.minimum(bound, np.where(bears, reach, np.inf))
+        bound = np.minimum(bound, neutral["root_pos"][1])
+        h = _pelvis_height(bound, phase_l, a, subject, step_m, stride_s, rate_hz)
+        # Standing still at both ends: exactly the neutral stance height (the smoothing window reaches in).
+        root[:, 1] = h + (1.0 - a) ** 8 * (neutral["root_pos"][1] - h)
+        # Swing feet: a target beyond comfortable reach (knee < SWING_SOFT_KNEE) is pulled softly toward the
+        # hip; the softening fades out at toe-off and heel strike, where the target is a stance target.
+        L_soft = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(SWING_SOFT_KNEE))
+        for side in ("left", "right"):
+            x = swing_x[side]
+            edge = np.clip(np.minimum(x / 0.2, (TERMINAL_SWING - x) / 0.1), 0.0, 1.0)
+            L_s = L - 1e-3 - min_jerk(edge) * (L - 1e-3 - L_soft)
             hip_w = root + rot.rotate(q[:, 0], off[JOINT_INDEX[f"{side}_hip"]])
-            miss = np.maximum(miss, np.linalg.norm(feet[side][0] - hip_w, axis=-1) - L_max)
-        if miss.max() < 2e-4:
-            break
-        root[:, 1] -= 1.5 * _lowpass(maximum_filter1d(np.maximum(miss, 0.0), win, mode="nearest"), rate_hz, 3.0)
-    q = solve_legs("walk", q, root, feet, off, tol_m=0.002)
-    # Mid-swing the ankle is near neutral relative to the shank (the foot hangs with it), rather than
-    # following the world-pitch schedule that toe-off and heel strike need.
-    for side in ("left", "right"):
-        x = swing_x[side]
-        w = np.where(x >= 0, np.sin(np.pi * np.clip(x, 0.0, 1.0)) ** 2, 0.0) * np.clip(excursion[side], 0.0, 1.0) ** 2
-        target = _rot_x(np.full(n, -SWING_DORSIFLEXION))
-        j = JOINT_INDEX[f"{side}_ankle"]
-        q[:, j] = rot.slerp(q[:, j], target, w)
+            vec = feet[side][0] - hip_w
+            dist = np.linalg.norm(vec, axis=-1)
+            span = np.maximum(L - L_s, 1e-6)
+            soft = np.where(dist > L_s, L_s + span * np.tanh((dist - L_s) / span), dist)
+            pull = np.clip(excursion[side], 0.0, 1.0) ** 2  # no pulling while standing still
+            scale = np.where(x >= 0, 1.0 + pull * (soft / np.maximum(dist, 1e-9) - 1.0), 1.0)
+            feet[side] = (hip_w + vec * scale[:, None], feet[side][1])
+        # Where a target is still beyond the straight leg (ramps, smoothing), lower the pelvis smoothly there.
+        root[:, 1] -= reach_correction(q[:, 0], root, feet, off, rate_hz, window_s=0.25 * stride_s)
+        q = solve_legs("walk", q, root, feet, off, tol_m=0.002)
+        # Mid-swing the ankle is near neutral relative to the shank (the foot hangs with it), rather than
+        # following the world-pitch schedule that toe-off and heel strike need.
+        for side in ("left", "right"):
+            x = swing_x[side]
+            w = (
+                np.where(x >= 0, np.sin(np.pi * np.clip(x, 0.0, 1.0)) ** 2, 0.0)
+                * np.clip(4.0 * excursion[side], 0.0, 1.0)  # (none while standing still)
+            )
+            target = _rot_x(np.full(n, -SWING_DORSIFLEXION))
+            j = JOINT_INDEX[f"{side}_ankle"]
+            q[:, j] = rot.slerp(q[:, j], target, w)
+        if attempt == 0:
+            ang = C.anatomical_angles(q)
+            for side in ("left", "right"):
+                over = ang[f"{side}_ankle_dorsiflexion"] - MAX_STANCE_DORSIFLEXION
+                k = 2.0 * _DEG
+                soft = k * np.logaddexp(0.0, over / k)  # smooth max(over, 0)
+                boost[side] = 1.1 * _lowpass(np.where(swing_x[side] < 0, soft, 0.0), rate_hz, 4.0)
     for side in ("left", "right"):
         q[:, JOINT_INDEX[f"{side}_foot"]] = _rot_x(toes[side])
     return Motion(

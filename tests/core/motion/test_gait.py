@@ -84,8 +84,8 @@ def test_turning_walk_changes_heading():
 
 
 def test_implausible_speed_and_cadence_are_refused():
-    with pytest.raises(ValueError, match="run"):
+    with pytest.raises(ValueError, match="running"):
         generate("walk", 10, speed_m_s=3.0)
-    with pytest.raises(ValueError, match="try cadence"):
+    with pytest.raises(ValueError, match="choose a cadence between"):
         generate("walk", 10, speed_m_s=1.6, cadence_spm=60)
     assert 100 < default_cadence(1.3, 1.75) < 120
