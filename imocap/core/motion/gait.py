@@ -21,14 +21,15 @@ How the walk is made, per stride of period T = 120 / cadence (s):
   (±4°) and tilt, thorax counter-rotation, arm swing opposite to the legs (~±12° shoulder, elbow more
   flexed in forward swing), head kept facing forward and level.
 
-Measured (seed 0, 1.75 m body, mean over 5 % bins of the steady strides; the /tmp scoring script of
-the helper's report): at 1.3 m/s hip +30° at heel strike to −16° in pre-swing and +40° in terminal
-swing; knee 13–24° in stance, 65° peak in swing; ankle up to +19° in terminal stance, −25° just after
-toe-off; pelvis bob 3.5 cm. Against normative curves (Winter; hip shifted by −8° for the pelvic tilt
-clinical hip angles include) the RMS difference is ~12° at 0.8 m/s, 14° at 1.3 m/s, 23° at 1.6 m/s:
-stance knee flexion is larger than normal (no toe rocker, pelvis drop at double support) and grows
-with speed. Very long slow steps (> ~0.42 × stature below ~90 steps/min) sink the pelvis and flex
-the stance knee further.
+Measured (``generate("walk", 12, seed=0, speed_m_s=1.3, height_m=1.75)``, 5 % bins of the steady
+strides, tests/core/motion/test_gait.py::test_walk_is_close_to_normative_curves): hip about +30° at
+heel strike to −16° in pre-swing and +40° in terminal swing; knee 13–24° in stance, 65° peak in swing;
+ankle up to +19° in terminal stance, −25° just after toe-off; pelvis bob ~3.5 cm. Against normative
+curves (Winter; hip shifted by −8° for the pelvic tilt that clinical hip angles include) the RMS
+difference over hip, knee and ankle is 14.6° at 0.8 m/s, 16.6° at 1.3 m/s and 22.3° at 1.6 m/s: stance
+knee flexion is larger than normal (no toe rocker, pelvis drop at double support) and grows with speed.
+Very long slow steps (> ~0.42 × stature below ~90 steps/min) sink the pelvis and flex the stance knee
+further.
 
 Cadence, when not given: (75 + 28·v) steps/min × √(1.75 m / height) — about 111 steps/min at 1.3 m/s
 for a 1.75 m adult, within the range reported for comfortable walking. Stride-to-stride variability:

@@ -89,3 +89,33 @@ def test_implausible_speed_and_cadence_are_refused():
     with pytest.raises(ValueError, match="choose a cadence between"):
         generate("walk", 10, speed_m_s=1.6, cadence_spm=60)
     assert 100 < default_cadence(1.3, 1.75) < 120
+
+
+# Normative sagittal curves at comfortable speed in 5 % bins from heel strike (read from Winter,
+# "Biomechanics and Motor Control of Human Movement", gait kinematics; hip shifted by −8° because
+# clinical hip angles are measured from an anteriorly tilted pelvis, SMPL's from an upright one).
+HIP_N = np.array([30, 28, 25, 20, 15, 10, 5, 1, -3, -7, -10, -9, -3, 7, 17, 26, 32, 34, 33, 31]) - 8
+KNEE_N = np.array([5, 12, 18, 17, 13, 9, 6, 5, 6, 10, 18, 30, 42, 55, 63, 62, 52, 35, 17, 6])
+ANKLE_N = np.array([0, -5, -3, 2, 5, 7, 8, 9, 10, 10, 5, -5, -15, -18, -10, -3, 0, 1, 1, 0])
+
+
+def binned_curves(m, side="left"):
+    s = steady(m)
+    ph = m.meta[f"phase_{side}"][s]
+    an = C.anatomical_angles(m.joint_quats())
+    edges = np.linspace(0, 1, 21)
+    out = []
+    for name in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
+        v = np.rad2deg(an[f"{side}_{name}"][s])
+        out.append(np.array([v[(ph >= a) & (ph < b)].mean() for a, b in zip(edges[:-1], edges[1:], strict=True)]))
+    return out
+
+
+@pytest.mark.parametrize("speed,limit", [(0.8, 16.0), (1.3, 18.0)])
+def test_walk_is_close_to_normative_curves(speed, limit):
+    """RMS over hip, knee and ankle bins against normative gait: measured 14.6° at 0.8 m/s and 16.6° at
+    1.3 m/s (22.3° at 1.6 m/s; seed 0, 1.75 m); the margin catches regressions. The known gap: stance knee flexion is larger
+    than normal (see imocap/core/motion/gait.py)."""
+    hip, knee, ankle = binned_curves(generate("walk", 12, seed=0, speed_m_s=speed, height_m=1.75))
+    rms = np.sqrt(np.mean((hip - HIP_N) ** 2) + np.mean((knee - KNEE_N) ** 2) + np.mean((ankle - ANKLE_N) ** 2))
+    assert rms < limit
