@@ -114,8 +114,8 @@ def binned_curves(m, side="left"):
 @pytest.mark.parametrize("speed,limit", [(0.8, 16.0), (1.3, 18.0)])
 def test_walk_is_close_to_normative_curves(speed, limit):
     """RMS over hip, knee and ankle bins against normative gait: measured 14.6° at 0.8 m/s and 16.6° at
-    1.3 m/s (22.3° at 1.6 m/s; seed 0, 1.75 m); the margin catches regressions. The known gap: stance knee flexion is larger
-    than normal (see imocap/core/motion/gait.py)."""
+    1.3 m/s (22.3° at 1.6 m/s; seed 0, 1.75 m); the margin catches regressions. The known gap: stance
+    knee flexion is larger than normal (see imocap/core/motion/gait.py)."""
     hip, knee, ankle = binned_curves(generate("walk", 12, seed=0, speed_m_s=speed, height_m=1.75))
     rms = np.sqrt(np.mean((hip - HIP_N) ** 2) + np.mean((knee - KNEE_N) ** 2) + np.mean((ankle - ANKLE_N) ** 2))
     assert rms < limit
