@@ -4,7 +4,6 @@ import io
 from pathlib import Path
 
 import numpy as np
-
 from golden_builders import arm_raise_imu, walk_bvh  # tests/golden is on sys.path (pytest rootdir-relative import)
 
 HERE = Path(__file__).parent
