@@ -138,6 +138,8 @@ def real_sequences(split: str, config: BuildConfig, progress: Progress | None = 
         motions = [motion] if split == "test" else motion_variants(motion, config, clip.rel)
         for k, m in enumerate(motions):
             yield make_sequence(m, config, f"{clip.rel}/{k}", clip.dataset, clip.licence)
+    if progress:
+        progress(len(clips), len(clips), f"{split}: {len(clips)} clips")
 
 
 def procedural_sequences(split: str, config: BuildConfig) -> Iterator[Sequence]:

@@ -45,3 +45,15 @@ def test_build_is_deterministic_and_keeps_test_unaugmented(tmp_path):
     assert "hdm05" in manifest["splits"]["test"]["licences"]
     t = np.load(tmp_path / "a" / "test.npz")
     assert t["joint_rotvec"].shape[0] == t["seq_len"].sum()
+
+
+def test_build_without_shared_data_uses_procedural_motion(tmp_path, monkeypatch):
+    monkeypatch.setenv("IMOCAP_DATA", str(tmp_path / "no-data-here"))
+    cfg = BuildConfig(procedural_minutes={"train": 0.2}, procedural_chunk_s=6.0)
+    manifest = build(tmp_path / "out", cfg, splits=("train",))
+    assert manifest["real_data"] is False
+    entry = manifest["splits"]["train"]
+    assert entry["sequences"] == 2  # 0.2 min in 6 s sessions
+    assert entry["minutes"] == pytest.approx(0.2, rel=0.02)
+    d = np.load(tmp_path / "out" / "train.npz")
+    assert np.isfinite(d["q_world_from_sensor_aug"]).all()
