@@ -38,7 +38,11 @@ _GPREV = OFFSETS["gyr_prev"]
 _HAS_GPREV = OFFSETS["has_gyr_prev"]
 _HAS_T = OFFSETS["has_t_prev"]
 _CONV = OFFSETS["converged"]
+_CONV_ZA = OFFSETS["conv_za"]
+_CONV_ZM = OFFSETS["conv_zm"]
+_CONV_AGE = OFFSETS["conv_age"]
 _MAG_SEEN = OFFSETS["mag_seen"]
+_MAG_ABS = OFFSETS["mag_absent"]
 _DT_NOM = OFFSETS["dt_nom"]
 _GREF = OFFSETS["g_ref"]
 _ALP = OFFSETS["acc_lp"]
@@ -181,7 +185,7 @@ def _inv3(M):
 
 @nb.njit(**_JIT)
 def _solve_interval(X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau, pv_mag_noise, pv_norm_tol, pv_angle):
-    """gyro_bias.interval_rate_update for sensor s; writes bg and bg_P (eq. 4.5–4.7)."""
+    """gyro_bias.interval_rate_update for sensor s (3 Gauss–Newton iterations); writes bg and bg_P."""
     P0 = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
@@ -190,33 +194,37 @@ def _solve_interval(X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau
     omega_prior = np.empty(3)
     for i in range(3):
         omega_prior[i] = X[_BG_INT + i, s] / T - X[_BG_B0 + i, s]
-    info = _inv3(P0)
-    grad = np.zeros(3)
-    qw, qx, qy, qz = _expmap(omega_prior[0] * T, omega_prior[1] * T, omega_prior[2] * T)
+    info0 = _inv3(P0)
     n_vec = 1
     m_ok = X[_BG_MOK, s] > 0.5 and X[_BG_MN0, s] > 0.0
     if m_ok and abs(X[_BG_MN, s] / X[_BG_MN0, s] - 1.0) < pv_norm_tol:
         n_vec = 2
-    for k in range(n_vec):
-        if k == 0:
-            o0, o1, sig = _BG_G0, _BG_GLP, (pv_acc_noise / pv_gravity) / math.sqrt(2.0 * pv_vec_tau)
-        else:
-            o0, o1, sig = _BG_M0, _BG_MLP, (pv_mag_noise / X[_BG_MN0, s]) / math.sqrt(2.0 * pv_vec_tau)
-        px, py, pz = _rotate(qw, -qx, -qy, -qz, X[o0, s], X[o0 + 1, s], X[o0 + 2, s])
-        H = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]) * T
-        w = 1.0 / (2.0 * sig * sig)
-        r = np.array([X[o1, s] - px, X[o1 + 1, s] - py, X[o1 + 2, s] - pz])
-        info += w * (H.T @ H)
-        grad += w * (H.T @ r)
-    if pv_angle > 0.0:
-        w = (T / pv_angle) ** 2
-        for i in range(3):
-            info[i, i] += w
-            grad[i] += w * (0.0 - omega_prior[i])
-    P_post = _inv3(info)
-    omega_post = omega_prior + P_post @ grad
+    omega = omega_prior.copy()
+    P_post = P0
+    for _ in range(3):
+        info = info0.copy()
+        grad = info0 @ (omega_prior - omega)
+        qw, qx, qy, qz = _expmap(omega[0] * T, omega[1] * T, omega[2] * T)
+        for k in range(n_vec):
+            if k == 0:
+                o0, o1, sig = _BG_G0, _BG_GLP, (pv_acc_noise / pv_gravity) / math.sqrt(2.0 * pv_vec_tau)
+            else:
+                o0, o1, sig = _BG_M0, _BG_MLP, (pv_mag_noise / X[_BG_MN0, s]) / math.sqrt(2.0 * pv_vec_tau)
+            px, py, pz = _rotate(qw, -qx, -qy, -qz, X[o0, s], X[o0 + 1, s], X[o0 + 2, s])
+            H = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]) * T
+            w = 1.0 / (2.0 * sig * sig)
+            r = np.array([X[o1, s] - px, X[o1 + 1, s] - py, X[o1 + 2, s] - pz])
+            info += w * (H.T @ H)
+            grad += w * (H.T @ r)
+        if pv_angle > 0.0:
+            w = (T / pv_angle) ** 2
+            for i in range(3):
+                info[i, i] += w
+                grad[i] += w * (0.0 - omega[i])
+        P_post = _inv3(info)
+        omega = omega + P_post @ grad
     for i in range(3):
-        X[_BG + i, s] = X[_BG_B0 + i, s] + (omega_prior[i] - omega_post[i])
+        X[_BG + i, s] = X[_BG_B0 + i, s] + (omega_prior[i] - omega[i])
         for j in range(3):
             X[_BG_P + 3 * i + j, s] = P_post[i, j]
 
@@ -335,6 +343,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mag_noise = pv[_PI.mag_noise]
     gravity_tau = pv[_PI.gravity_tau]
     conv_sigma = pv[_PI.converge_sigma]
+    conv_s = pv[_PI.converge_s]
+    conv_max_s = pv[_PI.converge_max_s]
+    conv_floor2 = pv[_PI.converge_floor] ** 2
     mag_init_s = pv[_PI.mag_init_s]
     rate_average = pv[_PI.rate_average] > 0.5
     q_variance = pv[_PI.q_variance]
@@ -350,6 +361,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mag_variance = pv[_PI.mag_variance]
     mag_heading_only = pv[_PI.mag_heading_only] > 0.5
     mag_delay = pv[_PI.mag_delay]
+    mag_absent_s = pv[_PI.mag_absent_s]
     ekf1 = pv[_PI.ekf1_mode] > 0.5
     mag_mu = pv[_PI.mag_mu]
     mag_innov_scale = pv[_PI.mag_innov_scale]
@@ -411,6 +423,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             gyr_ok = _valid3(gx, gy, gz, gyr_range, 0.0)
             acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
             mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
+            X[_MAG_ABS, s] = 0.0 if mag_ok else X[_MAG_ABS, s] + dt
+            long_absent = X[_MAG_ABS, s] > mag_absent_s
             has_prev = X[_HAS_GPREV, s] > 0.5
             extra_q = 0.0
             if not gyr_ok:
@@ -441,6 +455,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 if X[_QS_ON, s] < 0.5:
                     X[_QS_GM, s], X[_QS_GM + 1, s], X[_QS_GM + 2, s] = gx, gy, gz
                     X[_QS_AM, s], X[_QS_AM + 1, s], X[_QS_AM + 2, s] = ax, ay, az
+                    X[_QS_GD, s] = 4.0 * qs_gyr_dev**2
+                    X[_QS_AD, s] = 4.0 * qs_acc_dev**2
                     X[_QS_ON, s] = 1.0
                 al = 1.0 - math.exp(-dt / qs_tau)
                 m0 = X[_QS_GM, s] + al * (gx - X[_QS_GM, s])
@@ -500,7 +516,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
                     X[_BG_GLP, s], X[_BG_GLP + 1, s], X[_BG_GLP + 2, s] = v0 / vn, v1 / vn, v2 / vn
                     if not mag_ok:
-                        X[_BG_MOK, s] = 0.0
+                        if long_absent:
+                            X[_BG_MOK, s] = 0.0
                     elif X[_BG_MOK, s] < 0.5:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
                         X[_BG_MN, s] = mn
@@ -562,13 +579,17 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             p11 = X[_P + 4, s] + qvar
             p12 = X[_P + 5, s]
             p22 = X[_P + 8, s] + qvar
+            converged = X[_CONV, s] > 0.5
+            has_za, has_zm = False, False  # residuals seen while converging
+            cza0, cza1, czm = 0.0, 0.0, 0.0
+            if not converged:  # high gain while converging: the prediction is not trusted
+                p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
             if gyr_ok:
                 X[_GPREV, s], X[_GPREV + 1, s], X[_GPREV + 2, s] = gx, gy, gz
                 X[_HAS_GPREV, s] = 1.0
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
             tilt_var = max(p00, p11)
-            converged = X[_CONV, s] > 0.5
             # ---- 4. accelerometer: joint update, first block (tilt, H = [I2 0])
             d0, d1, d2 = 0.0, 0.0, 0.0
             # posterior covariance after acc (starts as prior)
@@ -607,8 +628,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0
                     zx *= kk
                     zy *= kk
+                    has_za, cza0, cza1 = True, zx, zy
                     dens = acc_variance + acc_norm_scale * max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
-                acc_disturbed = dens > 2.0 * acc_variance
+                acc_disturbed = dens > acc_variance
                 r = dens / dt
                 s00 = p00 + r
                 s01 = p01
@@ -663,6 +685,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 vx, vy, vz = _rotate(qw, qx, qy, qz, X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s])
                 rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
                 uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
+                has_zm, czm = True, math.atan2(uxw, uyw)
                 rm = mag_variance / dt
                 for row in range(3):
                     if row == 0:
@@ -784,10 +807,12 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     else:
                         hx = -uzw * uxw / h2
                         hy = -uzw * uyw / h2
-                    if ref_reset:
-                        X[_MR_PSI, s] = _wrap(X[_MR_PSI, s] + zm)
+                    if ref_reset:  # the smoothed field's current heading becomes the reference
+                        fwx, fwy, _ = _rotate(qw, qx, qy, qz, X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s])
+                        X[_MR_PSI, s] = math.atan2(fwx, fwy)
                         zm = 0.0
                         flags |= _F_RESET
+                    has_zm, czm = True, zm
                     if h2 > 1e-2:
                         rm = mdens / (dt * h2)
                         # sequential form: residual relative to the acc correction, on the acc posterior
@@ -812,7 +837,13 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         heading_from_mag = True
             else:
                 flags |= _F_MAG_INV
-                X[_MR_SOK, s] = 0.0
+                if long_absent or X[_MR_SOK, s] < 0.5:
+                    X[_MR_SOK, s] = 0.0
+                else:  # a short absence: carry the smoothed fields by the gyroscope (eq. 4.19)
+                    for o in (_MR_MF, _MR_MS):
+                        vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[o, s], X[o + 1, s], X[o + 2, s])
+                        vn = math.sqrt(vx * vx + vy * vy + vz * vz)
+                        X[o, s], X[o + 1, s], X[o + 2, s] = vx / vn, vy / vn, vz / vn
             if not heading_from_mag:
                 flags |= _F_GYRO_ONLY
             # ---- 6. apply the fused correction and renormalise
@@ -824,12 +855,26 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             X[_P + 3, s], X[_P + 4, s], X[_P + 5, s] = a01, a11, a12
             X[_P + 6, s], X[_P + 7, s], X[_P + 8, s] = a02, a12, a22
             tilt_sigma = math.sqrt(max(a00, a11))
-            head_sigma = math.sqrt(a22)
-            if not converged:
-                if tilt_sigma < conv_sigma and (head_sigma < conv_sigma or X[_MAG_SEEN, s] < 0.5):
+            if not converged:  # converged once the low-passed residuals are small
+                a_c = 1.0 - math.exp(-dt / conv_s)
+                first = X[_CONV_AGE, s] == 0.0
+                if has_za:
+                    if first:
+                        X[_CONV_ZA, s], X[_CONV_ZA + 1, s] = cza0, cza1
+                    else:
+                        X[_CONV_ZA, s] += a_c * (cza0 - X[_CONV_ZA, s])
+                        X[_CONV_ZA + 1, s] += a_c * (cza1 - X[_CONV_ZA + 1, s])
+                if has_zm:
+                    X[_CONV_ZM, s] = czm if first else X[_CONV_ZM, s] + a_c * (czm - X[_CONV_ZM, s])
+                X[_CONV_AGE, s] += dt
+                small = (
+                    max(abs(X[_CONV_ZA, s]), abs(X[_CONV_ZA + 1, s])) < conv_sigma and abs(X[_CONV_ZM, s]) < conv_sigma
+                )
+                if (small and X[_CONV_AGE, s] >= 2.0 * conv_s) or X[_CONV_AGE, s] >= conv_max_s:
                     X[_CONV, s] = 1.0
-            elif tilt_sigma > 3.0 * conv_sigma:
+            elif tilt_sigma > 3.0 * conv_sigma:  # lost (e.g. a long gap): converge again
                 X[_CONV, s] = 0.0
+                X[_CONV_AGE, s] = 0.0
             if X[_CONV, s] < 0.5:
                 flags |= _F_CONV
             # ---- 7. online calibration (eq. 4.18)
@@ -844,7 +889,15 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[_BA_T, s] = 0.0
             if mag_calib:
                 if not mag_ok:
-                    X[_BM_HAS, s] = 0.0
+                    if long_absent:
+                        X[_BM_HAS, s] = 0.0
+                    elif X[_BM_HAS, s] > 0.5:  # keep turning the anchor until the next field sample
+                        cw, cx, cy, cz = _qmul(
+                            X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s], dw, dx, dy, dz
+                        )
+                        cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
+                        X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s] = cw, cx, cy, cz
+                        X[_BM_AT, s] += dt
                 elif X[_BM_HAS, s] < 0.5:
                     X[_BM_AM, s], X[_BM_AM + 1, s], X[_BM_AM + 2, s] = mx, my, mz
                     X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s] = 1.0, 0.0, 0.0, 0.0

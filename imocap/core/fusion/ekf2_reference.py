@@ -66,6 +66,9 @@ class Ekf2Reference:
         self.gyr_prev: np.ndarray | None = None
         self.t_prev: int | None = None
         self.converged = False
+        self.conv_za = np.zeros(2)  # rad, low-passed tilt residual while converging
+        self.conv_zm = 0.0  # rad, low-passed heading residual while converging
+        self.conv_age = 0.0  # s, converging this long
         self.mag_seen = False
         self.g_ref = p.gravity  # m/s², gravity magnitude as this accelerometer reads it (thesis' g_avg)
         self.qs = QuasiStaticDetector()
@@ -75,6 +78,7 @@ class Ekf2Reference:
         self.mag_cal = MagBiasEstimator.create(p)
         self.mag_ref = MagReference()
         self.m_prev: np.ndarray | None = None  # EKF#1: previous unit field (reference reset)
+        self.mag_absent = 0.0  # s since the last valid field sample
 
     def step(
         self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None, t_ns: int | None = None
@@ -102,6 +106,8 @@ class Ekf2Reference:
         gyr_ok = _valid(gyr, p.gyr_range, 0.0)
         acc_ok = _valid(acc, p.acc_range, p.acc_min_norm)
         mag_ok = _valid(mag, p.mag_range, p.mag_min_norm)
+        self.mag_absent = 0.0 if mag_ok else self.mag_absent + dt
+        long_absent = self.mag_absent > p.mag_absent_s
         extra_q = 0.0
         if gyr_ok:
             w_now = gyr
@@ -128,7 +134,9 @@ class Ekf2Reference:
             flags |= Flag.QUASI_STATIC
             g_read = float(np.linalg.norm(self.qs.acc_mean - self.acc_cal.b))
             self.g_ref += (1.0 - np.exp(-dt / p.gravity_tau)) * (g_read - self.g_ref)
-        self.bias.update(w_now, acc if acc_ok else None, mag if mag_ok else None, quasi_static, self.g_ref, dt, p)
+        self.bias.update(
+            w_now, acc if acc_ok else None, mag if mag_ok else None, quasi_static, self.g_ref, dt, p, long_absent
+        )
         # the magnetometer lags the gyroscope: turn its reading forward by the rotation over the delay
         if mag_ok and p.mag_delay > 0.0:
             mag = rot.rotate(rot.conj(rot.from_rotvec((w_now - self.bias.b) * p.mag_delay)), mag)
@@ -139,6 +147,11 @@ class Ekf2Reference:
         q_delta = rot.from_rotvec(omega * dt)
         q_pred = rot.normalize(rot.mul(self.q, q_delta))
         P_pred = predict_covariance(self.P, process_variance(omega_norm, dt, p) + extra_q)
+        z_conv_a: np.ndarray | None = None  # residuals seen while converging
+        z_conv_m: float | None = None
+        if not self.converged:  # high gain while converging: the prediction is not trusted
+            P_pred = P_pred.copy()
+            np.fill_diagonal(P_pred, np.maximum(np.diag(P_pred), p.converge_floor**2))
         if gyr_ok:
             self.gyr_prev = w_now
         g_pred = predicted_gravity(q_pred)
@@ -159,7 +172,8 @@ class Ekf2Reference:
             else:  # eq. 4.12; exact-angle residual of the unit reading (converges from any start)
                 density = float(acc_density_converging(a_norm, self.g_ref, p))
                 z_a, _ = tilt_residual(q_pred, acc_unit)
-            acc_disturbed = density > 2.0 * p.acc_variance
+                z_conv_a = z_a
+            acc_disturbed = density > p.acc_variance
             dth_a, P_a = acc_update(P_pred, z_a, density / dt)
         else:
             flags |= Flag.ACC_INVALID
@@ -180,6 +194,8 @@ class Ekf2Reference:
                 self.m_prev = m_unit
             v = rot.rotate(q_pred, self.m_prev)
             m_ref = np.array([0.0, np.hypot(v[0], v[1]), v[2]])
+            u = rot.rotate(q_pred, m_unit)
+            z_conv_m = float(np.arctan2(u[0], u[1]))
             dth_m, P_m = field_update_3d(P_pred, q_pred, m_unit, m_ref, p.mag_variance / dt)
             self.m_prev = m_unit
             heading_from_mag = True
@@ -193,29 +209,45 @@ class Ekf2Reference:
                 z_m, H_m, h2 = heading_residual(q_pred, m_unit, self.mag_ref.psi_ref)
                 if p.mag_heading_only:  # correct heading only; a tilt error is not inferred from the field
                     H_m = np.array([0.0, 0.0, 1.0])
-                if obs.ref_reset:  # keep heading continuous: the new field's heading becomes the reference
-                    self.mag_ref.psi_ref = float(np.angle(np.exp(1j * (self.mag_ref.psi_ref + z_m))))
+                if obs.ref_reset:  # keep heading continuous: the smoothed new field's heading becomes the reference
+                    u_fast = rot.rotate(q_pred, self.mag_ref.m_fast)
+                    self.mag_ref.psi_ref = float(np.arctan2(u_fast[0], u_fast[1]))
                     z_m = 0.0
                     flags |= Flag.MAG_REF_RESET
+                z_conv_m = z_m
                 if h2 > 1e-2:  # a near-vertical field has no usable horizontal direction
                     dth_m, P_m = heading_update(P_pred, z_m, H_m, obs.density / (dt * h2))
                     heading_from_mag = True
-        else:
+        else:  # absent (NaN) or invalid: carry the smoothed fields for a short while, then restart
             flags |= Flag.MAG_INVALID
-            self.mag_ref.restart_smoothing()
-            self.m_prev = None
+            if long_absent:
+                self.mag_ref.restart_smoothing()
+                self.m_prev = None
+            else:
+                self.mag_ref.carry(q_delta)
+                if self.m_prev is not None:
+                    v = rot.rotate(rot.conj(q_delta), self.m_prev)
+                    self.m_prev = v / np.linalg.norm(v)
         if not heading_from_mag:
             flags |= Flag.HEADING_GYRO_ONLY
         # 6. fusion (eq. 4.22–4.23) and renormalisation
         dth, self.P = fuse(P_pred, dth_a, P_a, dth_m, P_m)
         self.q = rot.normalize(rot.mul(rot.from_rotvec(dth), q_pred))
         tilt_sigma = np.sqrt(max(self.P[0, 0], self.P[1, 1]))
-        head_sigma = np.sqrt(self.P[2, 2])
-        if not self.converged:
-            if tilt_sigma < p.converge_sigma and (head_sigma < p.converge_sigma or not self.mag_seen):
+        if not self.converged:  # converged once the low-passed residuals are small (or after converge_max_s)
+            a_c = 1.0 - np.exp(-dt / p.converge_s)
+            first = self.conv_age == 0.0
+            if z_conv_a is not None:
+                self.conv_za = z_conv_a.copy() if first else self.conv_za + a_c * (z_conv_a - self.conv_za)
+            if z_conv_m is not None:
+                self.conv_zm = z_conv_m if first else self.conv_zm + a_c * (z_conv_m - self.conv_zm)
+            self.conv_age += dt
+            small = np.max(np.abs(self.conv_za)) < p.converge_sigma and abs(self.conv_zm) < p.converge_sigma
+            if (small and self.conv_age >= 2.0 * p.converge_s) or self.conv_age >= p.converge_max_s:
                 self.converged = True
-        elif tilt_sigma > 3.0 * p.converge_sigma:
+        elif tilt_sigma > 3.0 * p.converge_sigma:  # lost (e.g. a long gap): converge again
             self.converged = False
+            self.conv_age = 0.0
         if not self.converged:
             flags |= Flag.CONVERGING
         # 7. online calibration (eq. 4.18)
@@ -228,7 +260,7 @@ class Ekf2Reference:
             dt,
             p,
         )
-        self.mag_cal.update(mag if mag_ok else None, q_delta, dt, p)
+        self.mag_cal.update(mag if mag_ok else None, q_delta, dt, p, long_absent)
         if self.mag_cal.changed:
             self.mag_ref.restart_smoothing()
         return self.q.copy(), self.P.copy(), self.bias.b.copy(), int(flags)

@@ -18,9 +18,9 @@ class Flag(IntFlag):
 
     #: Node-side detector: gyroscope and accelerometer steady for ``qs_min_s``; the gyro bias may update.
     QUASI_STATIC = 1 << 0
-    #: The accelerometer was not used at full weight (adaptive covariance raised, eq. 4.12/4.13) or was skipped.
+    #: The accelerometer was not used at full weight (adaptive covariance above its floor, eq. 4.12/4.13).
     ACC_DISTURBED = 1 << 1
-    #: The magnetometer was not used at full weight (adaptive covariance eq. 4.20/4.21 or norm/dip gate).
+    #: The field was rejected by the norm/dip gate or its covariance (eq. 4.20/4.21) exceeded twice its floor.
     MAG_DISTURBED = 1 << 2
     #: Heading came from the gyroscope alone this sample (magnetometer rejected, invalid or absent).
     HEADING_GYRO_ONLY = 1 << 3
@@ -36,7 +36,7 @@ class Flag(IntFlag):
     TIME_GAP = 1 << 8
     #: Sample period differs from the nominal one by more than ``rate_tolerance`` (not a gap).
     RATE_CHANGE = 1 << 9
-    #: Filter still converging from its initial state (covariance above ``converge_sigma``).
+    #: Filter still converging from its initial state (residuals not yet below ``converge_sigma``).
     CONVERGING = 1 << 10
     #: A new magnetic reference field was accepted after a long disturbance (heading kept continuous).
     MAG_REF_RESET = 1 << 11

@@ -44,32 +44,42 @@ def interval_rate_update(
     T: float,
     vectors: list[tuple[np.ndarray, np.ndarray, float]],
     angle_sigma: float,
+    iterations: int = 3,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 4.6/4.7 solved for the mean true rate over an interval of length T (one EKF update).
+    """Eq. 4.6/4.7 solved for the mean true rate over an interval of length T.
 
     omega_prior: [3] rad/s, ω̃ of eq. 4.5; P_prior: [3, 3] (rad/s)²; vectors: (v_start, v_now,
     sigma) per reference vector — unit directions in the sensor frame at the start of the interval
     and now, sigma the 1-σ per-axis noise of each direction; angle_sigma: rad, 1-σ of the net turn
     (pseudo-measurement ω = 0). Returns (ω_corrected [3], its covariance [3, 3]).
 
-    A world-fixed vector seen by a sensor that turned by θ = ω T reads ``v(T) = exp(−θ)ᵀ…``,
-    i.e. v_now ≈ v_pred + [v_pred]× (ω − ω̃) T with v_pred = q_Δ* ⊗ v_start ⊗ q_Δ (eq. 4.6/4.7).
+    A world-fixed vector seen by a sensor that turned by θ = ω T reads
+    ``v_pred(ω) = q_Δ* ⊗ v_start ⊗ q_Δ`` (eq. 4.6/4.7), and v_pred(ω_l + δ) ≈ v_pred(ω_l) +
+    [v_pred(ω_l)]× δ T. The update is the maximum a posteriori ω, found by Gauss–Newton
+    iterations from the prior (an iterated EKF update): over a long interval a bias error turns
+    the prior's predicted directions far enough (0.01 rad/s × 30 s = 0.3 rad) that one
+    linearisation is not enough.
     """
-    info = np.linalg.inv(P_prior)
-    grad = np.zeros(3)
-    q_delta = rot.from_rotvec(omega_prior * T)
-    for v_start, v_now, sigma in vectors:
-        v_pred = rot.rotate(rot.conj(q_delta), v_start)
-        H = skew(v_pred) * T
-        w = 1.0 / (2.0 * sigma**2)  # both directions are noisy
-        info += w * H.T @ H
-        grad += w * H.T @ (v_now - v_pred)
-    if angle_sigma > 0:  # pseudo-measurement: the mean true rate is 0 ± angle_sigma / T
-        w = (T / angle_sigma) ** 2
-        info += w * np.eye(3)
-        grad += w * (0.0 - omega_prior)
-    P_post = np.linalg.inv(info)
-    return omega_prior + P_post @ grad, P_post
+    info0 = np.linalg.inv(P_prior)
+    omega = np.array(omega_prior, dtype=float)
+    P_post = P_prior
+    for _ in range(max(iterations, 1)):
+        info = info0.copy()
+        grad = info0 @ (omega_prior - omega)
+        q_delta = rot.from_rotvec(omega * T)
+        for v_start, v_now, sigma in vectors:
+            v_pred = rot.rotate(rot.conj(q_delta), v_start)
+            H = skew(v_pred) * T
+            w = 1.0 / (2.0 * sigma**2)  # both directions are noisy
+            info += w * H.T @ H
+            grad += w * H.T @ (v_now - v_pred)
+        if angle_sigma > 0:  # pseudo-measurement: the mean true rate is 0 ± angle_sigma / T
+            w = (T / angle_sigma) ** 2
+            info += w * np.eye(3)
+            grad += w * (0.0 - omega)
+        P_post = np.linalg.inv(info)
+        omega = omega + P_post @ grad
+    return omega, P_post
 
 
 @dataclass
@@ -110,9 +120,11 @@ class GyroBiasEstimator:
         gravity: float,
         dt: float,
         p: Ekf2Params,
+        mag_long_absent: bool = True,
     ) -> None:
         """One sample: gyr rad/s [3] (calibrated), acc m/s² [3] or None (invalid), mag µT [3] or None;
-        gravity: m/s², gravity magnitude as read (scales the direction noise); dt: s."""
+        gravity: m/s², gravity magnitude as read (scales the direction noise); dt: s;
+        mag_long_absent: the field has been absent longer than ``mag_absent_s``."""
         self.P = self.P + np.eye(3) * (p.bias_random_walk**2 * dt)
         if acc is None:
             self.active = False
@@ -129,7 +141,8 @@ class GyroBiasEstimator:
             self.g_lp = self.g_lp + alpha * (g_unit - self.g_lp)
             self.g_lp /= np.linalg.norm(self.g_lp)
             if mag is None:
-                self.m_ok = False
+                if mag_long_absent:  # a short absence (slower magnetometer) keeps the field low-pass
+                    self.m_ok = False
             elif not self.m_ok:
                 self.m_norm_lp = float(np.linalg.norm(mag))
                 self.m_lp, self.m_ok = mag / self.m_norm_lp, True

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from imocap.core.fusion.adaptive_covariance import mag_density
-from imocap.core.fusion.mag_update import angle_between_vectors, carry_and_blend
+from imocap.core.fusion.mag_update import angle_between_vectors, carry_and_blend, predict_field
 from imocap.core.fusion.params import Ekf2Params
 
 
@@ -71,6 +71,13 @@ class MagReference:
     def restart_smoothing(self) -> None:
         """Forget the smoothed directions (after a gap, invalid samples or a bias change)."""
         self.smooth_ok = False
+
+    def carry(self, q_delta: np.ndarray) -> None:
+        """No field this sample (absent for a moment): carry the smoothed fields by the gyroscope (eq. 4.19)."""
+        if self.smooth_ok:
+            for name in ("m_fast", "m_slow"):
+                v = predict_field(getattr(self, name), q_delta)
+                setattr(self, name, v / np.linalg.norm(v))
 
     def observe(
         self,

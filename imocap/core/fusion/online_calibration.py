@@ -102,13 +102,20 @@ class MagBiasEstimator:
     def drop_anchor(self) -> None:
         self.has_anchor = False
 
-    def update(self, mag: np.ndarray | None, q_delta: np.ndarray, dt: float, p: Ekf2Params) -> None:
-        """mag: [3] µT calibrated reading or None (invalid); q_delta: [4] the step's rotation; dt: s."""
+    def update(
+        self, mag: np.ndarray | None, q_delta: np.ndarray, dt: float, p: Ekf2Params, long_absent: bool = True
+    ) -> None:
+        """mag: [3] µT calibrated reading or None (absent/invalid); q_delta: [4] the step's rotation;
+        dt: s; long_absent: the field has been missing longer than ``mag_absent_s``."""
         self.changed = False
         if not p.mag_calib:
             return
         if mag is None:
-            self.has_anchor = False
+            if long_absent:
+                self.has_anchor = False
+            elif self.has_anchor:  # keep turning the anchor until the next field sample
+                self.anchor_q = rot.normalize(rot.mul(self.anchor_q, q_delta))
+                self.anchor_time += dt
             return
         if not self.has_anchor:
             self.anchor_m, self.anchor_q, self.anchor_time, self.has_anchor = mag.copy(), rot.identity(), 0.0, True

@@ -33,6 +33,7 @@ class Ekf2Params:
     mag_range: float = 1200.0  # µT; |axis| at or above 0.99·range is saturated (MPU-9150 ±1200 µT)
     acc_min_norm: float = 1.0  # m/s²; below this the gravity direction is meaningless (free fall, zeros)
     mag_min_norm: float = 5.0  # µT; below this the field direction is meaningless (Earth's field ≥ 22 µT)
+    mag_absent_s: float = 0.5  # s; a field absent (NaN, e.g. a slower magnetometer) this long restarts its windows
     gap_factor: float = 2.0  # a sample period longer than gap_factor nominal periods is a gap
     rate_tolerance: float = 0.2  # relative deviation of the period from nominal flagged as a rate change
     gap_rate_sigma: float = 1.0  # rad/s; rate uncertainty over a gap or held (invalid) gyro sample
@@ -46,7 +47,10 @@ class Ekf2Params:
 
     # --- initialisation -------------------------------------------------------------------------
     init_sigma: float = 1.0  # rad; 1-σ of the initial orientation error (state starts at identity)
-    converge_sigma: float = 0.035  # rad (2°); converged once tilt and heading σ are both below this
+    converge_sigma: float = 0.035  # rad (2°); converged once the low-passed tilt and heading residuals are below this
+    converge_s: float = 0.25  # s; time constant of that low-pass (converged at the earliest after 2×)
+    converge_max_s: float = 5.0  # s; give up converging after this long (e.g. started in motion)
+    converge_floor: float = 0.2  # rad; while converging the prediction's σ is kept at least this (high gain)
     mag_init_s: float = 1.0  # s; the reference field's norm and dip are averaged over this first span
 
     # --- prediction, eq. 4.8 ---------------------------------------------------------------------
@@ -98,7 +102,7 @@ class Ekf2Params:
     bias_update_s: float = 0.5  # s; the small EKF re-solves the interval this often
     bias_sigma_init: float = 0.02  # rad/s; 1-σ of the initial gyro bias (after offline calibration)
     bias_random_walk: float = 1.0e-5  # rad/s/√s; bias instability (σ grows 6e-4 rad/s per hour)
-    qs_angle_sigma: float = 0.02  # rad; net turn a quasi-static body-worn sensor may make in an interval
+    qs_angle_sigma: float = 0.005  # rad; net turn a still sensor may make over a quasi-static interval (0.3°)
     bias_mag_norm_tol: float = 0.03  # relative field-norm change over the interval above which mag is unused
 
     # --- online calibration, eq. 4.18 (recursive Gauss–Newton on the innovation loss) ----------

@@ -38,9 +38,11 @@ class QuasiStaticDetector:
 
     def update(self, gyr: np.ndarray, acc: np.ndarray, gyr_bias: np.ndarray, dt: float, p: Ekf2Params) -> bool:
         """Feed one valid sample (gyr rad/s [3], acc m/s² [3], current bias [3], dt s); True if quasi-static."""
-        if not self.started:
+        if not self.started:  # deviations start at twice their thresholds: "not yet known to be steady"
             self.gyr_mean = np.array(gyr, dtype=float)
             self.acc_mean = np.array(acc, dtype=float)
+            self.gyr_dev2 = 4.0 * p.qs_gyr_dev**2
+            self.acc_dev2 = 4.0 * p.qs_acc_dev**2
             self.started = True
         alpha = 1.0 - np.exp(-dt / p.qs_tau)
         self.gyr_mean = self.gyr_mean + alpha * (gyr - self.gyr_mean)
