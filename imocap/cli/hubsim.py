@@ -40,6 +40,7 @@ class PtyOut:
         self.master: int | None = None
         self.slave: int | None = None
         self.path = ""
+        self.discarded_bytes = 0  # written but never read when the port closed
 
     @property
     def plugged(self) -> bool:
@@ -73,18 +74,22 @@ class PtyOut:
         buf = fcntl.ioctl(self.slave, termios.TIOCINQ, struct.pack("i", 0))
         return struct.unpack("i", buf)[0]
 
-    def drain(self, timeout: float = 2.0) -> None:
-        """Wait until the reader took everything (or stops taking: nobody reads)."""
+    def drain(self, timeout: float = 15.0) -> int:
+        """Wait until the reader took everything, or took nothing for 3 s; returns the bytes left (lost).
+
+        Empty must hold for 0.1 s: the kernel moves bytes from the tty's flip buffer into the
+        reader's queue asynchronously, so one zero reading can come before the last bytes."""
         t0 = time.monotonic()
         last, since = self.pending(), time.monotonic()
-        while last and time.monotonic() - t0 < timeout and time.monotonic() - since < 0.3:
+        while time.monotonic() - t0 < timeout and time.monotonic() - since < (0.1 if last == 0 else 3.0):
             time.sleep(0.005)
             now = self.pending()
             if now != last:
                 last, since = now, time.monotonic()
+        return last
 
     def unplug(self) -> None:
-        self.drain()
+        self.discarded_bytes += self.drain()
         try:
             self.link.unlink()
         except FileNotFoundError:
@@ -271,6 +276,7 @@ class Report:
     unplugs: int = 0
     records_intact_written: dict = field(default_factory=dict)  # node id → records in intact written frames
     faults: dict = field(default_factory=dict)
+    bytes_discarded_at_close: int = 0  # pty: written, never read by the time the port closed (lost)
     wall_s: float = 0.0
 
 
@@ -398,6 +404,7 @@ def run_hub(
             pass  # a STOP from the host is acknowledged by carrying on: the real hub keeps its clock running
         i += n
     out.close()
+    rep.bytes_discarded_at_close = getattr(out, "discarded_bytes", 0)
     rep.faults = flog.as_dict()
     rep.wall_s = time.monotonic() - t_start
     return rep
