@@ -67,9 +67,8 @@ def test_every_sample_arrives_once_across_a_router_kill(processes, make_router, 
             time.sleep(0.1)
         for sensor, got in seqs.items():
             got = np.array(sorted(got))
-            assert got.shape[0] == 3000, (
-                f"{sensor}: {got.shape[0]} of 3000 samples (misses reported: {misses}; missing {sorted(set(range(int(got[0]), int(got[0]) + 3000)) - set(got.tolist()))[:5]}, first {got[0]}, per sensor {[len(v) for v in seqs.values()]})"
-            )
+            missing = sorted(set(range(int(got[0]), int(got[0]) + 3000)) - set(got.tolist()))[:5]
+            assert got.shape[0] == 3000, f"{sensor}: {got.shape[0]} of 3000, missing {missing}, misses {misses}"
             assert np.array_equal(got, np.arange(got[0], got[0] + 3000))
     finally:
         s.close()
