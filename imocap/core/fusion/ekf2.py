@@ -144,14 +144,30 @@ def _rotate(qw, qx, qy, qz, vx, vy, vz):
 
 @nb.njit(inline="always", **_JIT)
 def _expmap(x, y, z):
-    """rotations.from_rotvec for one rotation vector (same small-angle branch)."""
-    a = math.sqrt(x * x + y * y + z * z)
+    """rotations.from_rotvec for one rotation vector.
+
+    Below 0.5 rad (every step but a gap) cos(a/2) and sin(a/2)/a come from their Taylor series in
+    a² (truncation < 1e-19), which is several times faster than the library calls and agrees with
+    them to rounding.
+    """
+    a2 = x * x + y * y + z * z
+    if a2 < 0.25:
+        h2 = 0.25 * a2
+        c = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0 - h2 * (1.0 / 720.0 - h2 * (1.0 / 40320.0 - h2 * (1.0 / 3628800.0)))))
+        k = 0.5 * (1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0 - h2 * (1.0 / 5040.0 - h2 * (1.0 / 362880.0)))))
+        return c, k * x, k * y, k * z
+    a = math.sqrt(a2)
     h = 0.5 * a
-    if a < 1e-6:
-        k = 0.5 - a * a / 48.0
-    else:
-        k = math.sin(h) / a
+    k = math.sin(h) / a
     return math.cos(h), k * x, k * y, k * z
+
+
+@nb.njit(inline="always", **_JIT)
+def _alpha(dt, dt_nom, tau, at_nom):
+    """Low-pass blend factor 1 − exp(−dt/τ); precomputed for the nominal period."""
+    if dt == dt_nom:
+        return at_nom
+    return 1.0 - math.exp(-dt / tau)
 
 
 @nb.njit(inline="always", **_JIT)
@@ -172,70 +188,93 @@ def _angle_vec(ax, ay, az, bx, by, bz):
 
 
 @nb.njit(inline="always", **_JIT)
-def _wrap(a):
-    """Angle wrapped to (−π, π], as np.angle(exp(1j·a))."""
-    return math.atan2(math.sin(a), math.cos(a))
+def _inv3_sym(a00, a01, a02, a11, a12, a22):
+    """Inverse of a symmetric 3×3 matrix given by its upper triangle; returns the upper triangle."""
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    return c00 / det, c01 / det, c02 / det, c11 / det, c12 / det, c22 / det
 
 
-@nb.njit(**_JIT)
-def _inv3(M):
-    """Inverse of a 3×3 matrix (rare paths only)."""
-    return np.linalg.inv(M)
+@nb.njit(inline="always", **_JIT)
+def _sym_mul(i00, i01, i02, i11, i12, i22, x, y, z):
+    """Symmetric 3×3 (upper triangle) times a vector."""
+    return i00 * x + i01 * y + i02 * z, i01 * x + i11 * y + i12 * z, i02 * x + i12 * y + i22 * z
 
 
 @nb.njit(**_JIT)
 def _solve_interval(X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau, pv_mag_noise, pv_norm_tol, pv_angle):
-    """gyro_bias.interval_rate_update for sensor s (3 Gauss–Newton iterations); writes bg and bg_P."""
-    P0 = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            P0[i, j] = X[_BG_P0 + 3 * i + j, s]
-        P0[i, i] += pv_gyro_noise**2 / T
-    omega_prior = np.empty(3)
-    for i in range(3):
-        omega_prior[i] = X[_BG_INT + i, s] / T - X[_BG_B0 + i, s]
-    info0 = _inv3(P0)
+    """gyro_bias.interval_rate_update for sensor s (3 Gauss–Newton iterations); writes bg and bg_P.
+
+    Scalar code (no temporary arrays): with H = [v]× T, HᵀH = T²(|v|² I − v vᵀ) and
+    Hᵀ r = T (r × v).
+    """
+    gn2 = pv_gyro_noise**2 / T
+    p00, p01, p02 = X[s, _BG_P0] + gn2, X[s, _BG_P0 + 1], X[s, _BG_P0 + 2]
+    p11, p12, p22 = X[s, _BG_P0 + 4] + gn2, X[s, _BG_P0 + 5], X[s, _BG_P0 + 8] + gn2
+    j00, j01, j02, j11, j12, j22 = _inv3_sym(p00, p01, p02, p11, p12, p22)  # prior information
+    o0 = X[s, _BG_INT] / T - X[s, _BG_B0]
+    o1 = X[s, _BG_INT + 1] / T - X[s, _BG_B0 + 1]
+    o2 = X[s, _BG_INT + 2] / T - X[s, _BG_B0 + 2]
     n_vec = 1
-    m_ok = X[_BG_MOK, s] > 0.5 and X[_BG_MN0, s] > 0.0
-    if m_ok and abs(X[_BG_MN, s] / X[_BG_MN0, s] - 1.0) < pv_norm_tol:
+    if X[s, _BG_MOK] > 0.5 and X[s, _BG_MN0] > 0.0 and abs(X[s, _BG_MN] / X[s, _BG_MN0] - 1.0) < pv_norm_tol:
         n_vec = 2
-    omega = omega_prior.copy()
-    P_post = P0
+    w0, w1, w2 = o0, o1, o2
+    q00, q01, q02, q11, q12, q22 = p00, p01, p02, p11, p12, p22
     for _ in range(3):
-        info = info0.copy()
-        grad = info0 @ (omega_prior - omega)
-        qw, qx, qy, qz = _expmap(omega[0] * T, omega[1] * T, omega[2] * T)
+        i00, i01, i02, i11, i12, i22 = j00, j01, j02, j11, j12, j22
+        g0, g1, g2 = _sym_mul(j00, j01, j02, j11, j12, j22, o0 - w0, o1 - w1, o2 - w2)
+        qw, qx, qy, qz = _expmap(w0 * T, w1 * T, w2 * T)
         for k in range(n_vec):
             if k == 0:
-                o0, o1, sig = _BG_G0, _BG_GLP, (pv_acc_noise / pv_gravity) / math.sqrt(2.0 * pv_vec_tau)
+                a0, a1, sig = _BG_G0, _BG_GLP, (pv_acc_noise / pv_gravity) / math.sqrt(2.0 * pv_vec_tau)
             else:
-                o0, o1, sig = _BG_M0, _BG_MLP, (pv_mag_noise / X[_BG_MN0, s]) / math.sqrt(2.0 * pv_vec_tau)
-            px, py, pz = _rotate(qw, -qx, -qy, -qz, X[o0, s], X[o0 + 1, s], X[o0 + 2, s])
-            H = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]) * T
+                a0, a1, sig = _BG_M0, _BG_MLP, (pv_mag_noise / X[s, _BG_MN0]) / math.sqrt(2.0 * pv_vec_tau)
+            vx, vy, vz = _rotate(qw, -qx, -qy, -qz, X[s, a0], X[s, a0 + 1], X[s, a0 + 2])
             w = 1.0 / (2.0 * sig * sig)
-            r = np.array([X[o1, s] - px, X[o1 + 1, s] - py, X[o1 + 2, s] - pz])
-            info += w * (H.T @ H)
-            grad += w * (H.T @ r)
+            rx, ry, rz = X[s, a1] - vx, X[s, a1 + 1] - vy, X[s, a1 + 2] - vz
+            wt2 = w * T * T
+            v2 = vx * vx + vy * vy + vz * vz
+            i00 += wt2 * (v2 - vx * vx)
+            i01 -= wt2 * vx * vy
+            i02 -= wt2 * vx * vz
+            i11 += wt2 * (v2 - vy * vy)
+            i12 -= wt2 * vy * vz
+            i22 += wt2 * (v2 - vz * vz)
+            wt = w * T
+            g0 += wt * (ry * vz - rz * vy)
+            g1 += wt * (rz * vx - rx * vz)
+            g2 += wt * (rx * vy - ry * vx)
         if pv_angle > 0.0:
-            w = (T / pv_angle) ** 2
-            for i in range(3):
-                info[i, i] += w
-                grad[i] += w * (0.0 - omega[i])
-        P_post = _inv3(info)
-        omega = omega + P_post @ grad
-    for i in range(3):
-        X[_BG + i, s] = X[_BG_B0 + i, s] + (omega_prior[i] - omega[i])
-        for j in range(3):
-            X[_BG_P + 3 * i + j, s] = P_post[i, j]
+            wp = (T / pv_angle) ** 2
+            i00 += wp
+            i11 += wp
+            i22 += wp
+            g0 -= wp * w0
+            g1 -= wp * w1
+            g2 -= wp * w2
+        q00, q01, q02, q11, q12, q22 = _inv3_sym(i00, i01, i02, i11, i12, i22)
+        d0, d1, d2 = _sym_mul(q00, q01, q02, q11, q12, q22, g0, g1, g2)
+        w0, w1, w2 = w0 + d0, w1 + d1, w2 + d2
+    X[s, _BG] = X[s, _BG_B0] + (o0 - w0)
+    X[s, _BG + 1] = X[s, _BG_B0 + 1] + (o1 - w1)
+    X[s, _BG + 2] = X[s, _BG_B0 + 2] + (o2 - w2)
+    X[s, _BG_P], X[s, _BG_P + 1], X[s, _BG_P + 2] = q00, q01, q02
+    X[s, _BG_P + 3], X[s, _BG_P + 4], X[s, _BG_P + 5] = q01, q11, q12
+    X[s, _BG_P + 6], X[s, _BG_P + 7], X[s, _BG_P + 8] = q02, q12, q22
 
 
 @nb.njit(**_JIT)
 def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
     """online_calibration.AccBiasEstimator Gauss–Newton step for sensor s (eq. 4.18)."""
     g_pred = np.array([gx, gy, gz])
-    b = np.array([X[_BA, s], X[_BA + 1, s], X[_BA + 2, s]])
-    a_lp = np.array([X[_QS_AM, s], X[_QS_AM + 1, s], X[_QS_AM + 2, s]])
-    grav = X[_GREF, s]
+    b = np.array([X[s, _BA], X[s, _BA + 1], X[s, _BA + 2]])
+    a_lp = np.array([X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2]])
+    grav = X[s, _GREF]
     y = (a_lp - b) - grav * g_pred
     var_along = pv[_PI.acc_noise] ** 2 / (2.0 * pv[_PI.qs_tau])
     var_across = grav**2 * (tilt_var + pv[_PI.acc_variance] / (2.0 * pv[_PI.qs_tau]))
@@ -246,71 +285,85 @@ def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
     A = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
-            A[i, j] = X[_BA_A + 3 * i + j, s]
+            A[i, j] = X[s, _BA_A + 3 * i + j]
     A = f * (A - A0) + A0 + W
     b = b + np.linalg.solve(A, W @ y)
     for i in range(3):
-        X[_BA + i, s] = b[i]
+        X[s, _BA + i] = b[i]
         for j in range(3):
-            X[_BA_A + 3 * i + j, s] = A[i, j]
+            X[s, _BA_A + 3 * i + j] = A[i, j]
 
 
 @nb.njit(**_JIT)
 def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
-    """online_calibration.MagBiasEstimator Gauss–Newton step for sensor s; True if the applied offset changed."""
-    aw, ax, ay, az = X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s]
-    R = np.array(
-        [
-            [1 - 2 * (ay * ay + az * az), 2 * (ax * ay - aw * az), 2 * (ax * az + aw * ay)],
-            [2 * (ax * ay + aw * az), 1 - 2 * (ax * ax + az * az), 2 * (ay * az - aw * ax)],
-            [2 * (ax * az - aw * ay), 2 * (ay * az + aw * ax), 1 - 2 * (ax * ax + ay * ay)],
-        ]
-    )
-    Rt = R.T.copy()
-    J = -(np.eye(3) - Rt)
-    b_est = np.array([X[_BM_EST, s], X[_BM_EST + 1, s], X[_BM_EST + 2, s]])
-    m = np.array([mx, my, mz])
-    anchor = np.array([X[_BM_AM, s], X[_BM_AM + 1, s], X[_BM_AM + 2, s]])
-    y = (m - b_est) - Rt @ (anchor - b_est)
-    n = math.sqrt(np.sum((anchor - b_est) ** 2))
-    t_anchor = X[_BM_AT, s]
+    """online_calibration.MagBiasEstimator Gauss–Newton step for sensor s; True if the applied offset changed.
+
+    Scalar code: with R = R(q_anchor_from_now) and J = Rᵀ − I, JᵀJ = 2I − R − Rᵀ and Jᵀy = R y − y.
+    """
+    aw, ax, ay, az = X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3]
+    r00 = 1 - 2 * (ay * ay + az * az)
+    r01 = 2 * (ax * ay - aw * az)
+    r02 = 2 * (ax * az + aw * ay)
+    r10 = 2 * (ax * ay + aw * az)
+    r11 = 1 - 2 * (ax * ax + az * az)
+    r12 = 2 * (ay * az - aw * ax)
+    r20 = 2 * (ax * az - aw * ay)
+    r21 = 2 * (ay * az + aw * ax)
+    r22 = 1 - 2 * (ax * ax + ay * ay)
+    b0, b1, b2 = X[s, _BM_EST], X[s, _BM_EST + 1], X[s, _BM_EST + 2]
+    c0, c1, c2 = X[s, _BM_AM] - b0, X[s, _BM_AM + 1] - b1, X[s, _BM_AM + 2] - b2
+    # y = (m − b) − Rᵀ (anchor − b)
+    y0 = (mx - b0) - (r00 * c0 + r10 * c1 + r20 * c2)
+    y1 = (my - b1) - (r01 * c0 + r11 * c1 + r21 * c2)
+    y2 = (mz - b2) - (r02 * c0 + r12 * c1 + r22 * c2)
+    n2 = c0 * c0 + c1 * c1 + c2 * c2
+    t_anchor = X[s, _BM_AT]
     gyro_var = pv[_PI.q_variance] * t_anchor + pv[_PI.q_scale] * turn
-    var = 2.0 * pv[_PI.mag_noise] ** 2 / dt + n * n * gyro_var + pv[_PI.mag_bias_field_var]
-    e = math.sqrt(np.sum(y * y)) / math.sqrt(var)
+    var = 2.0 * pv[_PI.mag_noise] ** 2 / dt + n2 * gyro_var + pv[_PI.mag_bias_field_var]
+    e = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2) / math.sqrt(var)
     k_h = pv[_PI.mag_bias_huber]
     w = 1.0 if e <= k_h else k_h / e
-    A0 = np.eye(3) / pv[_PI.mag_bias_sigma] ** 2
+    a0 = 1.0 / pv[_PI.mag_bias_sigma] ** 2
     f = math.exp(-t_anchor / pv[_PI.mag_bias_forget_s])
-    A = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            A[i, j] = X[_BM_A + 3 * i + j, s]
+    A00, A01, A02 = X[s, _BM_A], X[s, _BM_A + 1], X[s, _BM_A + 2]
+    A11, A12, A22 = X[s, _BM_A + 4], X[s, _BM_A + 5], X[s, _BM_A + 8]
     if e > k_h:  # a run of outliers means the offset itself changed (magnet attached or removed)
-        X[_BM_OUT, s] += 1.0
-        if X[_BM_OUT, s] >= pv[_PI.mag_bias_reset_count]:
-            A = A0.copy()
+        X[s, _BM_OUT] += 1.0
+        if X[s, _BM_OUT] >= pv[_PI.mag_bias_reset_count]:
+            A00, A01, A02, A11, A12, A22 = a0, 0.0, 0.0, a0, 0.0, a0
             w = 1.0
-            X[_BM_OUT, s] = 0.0
+            X[s, _BM_OUT] = 0.0
     else:
-        X[_BM_OUT, s] = 0.0
-    A = f * (A - A0) + A0 + (w / var) * (J.T @ J)
-    b_est = b_est - np.linalg.solve(A, (w / var) * (J.T @ y))
-    cov = np.linalg.inv(A)
+        X[s, _BM_OUT] = 0.0
+    wv = w / var
+    A00 = f * (A00 - a0) + a0 + wv * (2.0 - 2.0 * r00)
+    A11 = f * (A11 - a0) + a0 + wv * (2.0 - 2.0 * r11)
+    A22 = f * (A22 - a0) + a0 + wv * (2.0 - 2.0 * r22)
+    A01 = f * A01 + wv * (-r01 - r10)
+    A02 = f * A02 + wv * (-r02 - r20)
+    A12 = f * A12 + wv * (-r12 - r21)
+    # Jᵀ y = R y − y
+    jy0 = r00 * y0 + r01 * y1 + r02 * y2 - y0
+    jy1 = r10 * y0 + r11 * y1 + r12 * y2 - y1
+    jy2 = r20 * y0 + r21 * y1 + r22 * y2 - y2
+    i00, i01, i02, i11, i12, i22 = _inv3_sym(A00, A01, A02, A11, A12, A22)
+    s0, s1, s2 = _sym_mul(i00, i01, i02, i11, i12, i22, wv * jy0, wv * jy1, wv * jy2)
+    b0, b1, b2 = b0 - s0, b1 - s1, b2 - s2
     changed = False
-    d = np.array([b_est[0] - X[_BM, s], b_est[1] - X[_BM + 1, s], b_est[2] - X[_BM + 2, s]])
-    max_var = max(cov[0, 0], max(cov[1, 1], cov[2, 2]))
-    if math.sqrt(max_var) < pv[_PI.mag_bias_apply_sigma] and (
-        X[_BM_ENG, s] > 0.5
-        or (d @ (A @ d) > pv[_PI.mag_bias_apply_sigmas] ** 2 and math.sqrt(d @ d) > pv[_PI.mag_bias_min_change])
-    ):
-        X[_BM_ENG, s] = 1.0
-        for i in range(3):
-            X[_BM + i, s] = b_est[i]
+    d0, d1, d2 = b0 - X[s, _BM], b1 - X[s, _BM + 1], b2 - X[s, _BM + 2]
+    ad0, ad1, ad2 = _sym_mul(A00, A01, A02, A11, A12, A22, d0, d1, d2)
+    max_var = max(i00, max(i11, i22))
+    significant = (d0 * ad0 + d1 * ad1 + d2 * ad2) > pv[_PI.mag_bias_apply_sigmas] ** 2 and math.sqrt(
+        d0 * d0 + d1 * d1 + d2 * d2
+    ) > pv[_PI.mag_bias_min_change]
+    if math.sqrt(max_var) < pv[_PI.mag_bias_apply_sigma] and (X[s, _BM_ENG] > 0.5 or significant):
+        X[s, _BM_ENG] = 1.0
+        X[s, _BM], X[s, _BM + 1], X[s, _BM + 2] = b0, b1, b2
         changed = True
-    for i in range(3):
-        X[_BM_EST + i, s] = b_est[i]
-        for j in range(3):
-            X[_BM_A + 3 * i + j, s] = A[i, j]
+    X[s, _BM_EST], X[s, _BM_EST + 1], X[s, _BM_EST + 2] = b0, b1, b2
+    X[s, _BM_A], X[s, _BM_A + 1], X[s, _BM_A + 2] = A00, A01, A02
+    X[s, _BM_A + 3], X[s, _BM_A + 4], X[s, _BM_A + 5] = A01, A11, A12
+    X[s, _BM_A + 6], X[s, _BM_A + 7], X[s, _BM_A + 8] = A02, A12, A22
     return changed
 
 
@@ -326,10 +379,10 @@ def _valid3(x, y, z, full_range, min_norm):
 
 @nb.njit(**_JIT)
 def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
-    """Run EKF#2 over a block: X [N_ROWS, S] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, 3, S],
-    t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, 4|9|3, S] and [T, S]."""
+    """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
+    t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
-    S = gyr.shape[2]
+    S = gyr.shape[1]
     gyr_range = pv[_PI.gyr_range]
     acc_range = pv[_PI.acc_range]
     mag_range = pv[_PI.mag_range]
@@ -391,175 +444,185 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mb_angle = pv[_PI.mag_bias_angle]
     mb_max_s = pv[_PI.mag_bias_max_s]
 
+    # blend factors at each sensor's nominal period (recomputed only for an off-nominal period)
+    n_al = 8
+    al_nom = np.empty((S, n_al))
+    taus = (qs_tau, gravity_tau, vec_tau, max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
+    for s in range(S):
+        for i in range(n_al):
+            al_nom[s, i] = 1.0 - math.exp(-X[s, _DT_NOM] / taus[i])
+    sin_innov_thr = math.sin(mag_innov_thr)
+    tan_half = math.tan(0.5 * mb_angle)
+    tan_quarter = math.tan(0.25 * mb_angle)
     for t in range(T):
         for s in range(S):
             flags = 0
-            dt_nom = X[_DT_NOM, s]
+            dt_nom = X[s, _DT_NOM]
             # ---- 1. time
             dt = dt_nom
             if has_time:
-                if X[_HAS_T, s] > 0.5:
+                if X[s, _HAS_T] > 0.5:
                     dt = (t_ns[t, s] - t_prev[s]) * 1e-9
                     if dt <= 0.0:
                         for i in range(4):
-                            out_q[t, i, s] = X[_Q + i, s]
+                            out_q[t, s, i] = X[s, _Q + i]
                         for i in range(9):
-                            out_P[t, i, s] = X[_P + i, s]
+                            out_P[t, s, i] = X[s, _P + i]
                         for i in range(3):
-                            out_b[t, i, s] = X[_BG + i, s]
+                            out_b[t, s, i] = X[s, _BG + i]
                         out_flags[t, s] = _F_BACK
                         continue
                 t_prev[s] = t_ns[t, s]
-                X[_HAS_T, s] = 1.0
+                X[s, _HAS_T] = 1.0
             gap = dt > gap_factor * dt_nom
             if gap:
                 flags |= _F_GAP
             elif abs(dt / dt_nom - 1.0) > rate_tol:
                 flags |= _F_RATE
             # ---- 1. input checks
-            gx, gy, gz = gyr[t, 0, s], gyr[t, 1, s], gyr[t, 2, s]
-            ax, ay, az = acc[t, 0, s], acc[t, 1, s], acc[t, 2, s]
-            mx, my, mz = mag[t, 0, s], mag[t, 1, s], mag[t, 2, s]
+            gx, gy, gz = gyr[t, s, 0], gyr[t, s, 1], gyr[t, s, 2]
+            ax, ay, az = acc[t, s, 0], acc[t, s, 1], acc[t, s, 2]
+            mx, my, mz = mag[t, s, 0], mag[t, s, 1], mag[t, s, 2]
             gyr_ok = _valid3(gx, gy, gz, gyr_range, 0.0)
             acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
             mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
-            X[_MAG_ABS, s] = 0.0 if mag_ok else X[_MAG_ABS, s] + dt
-            long_absent = X[_MAG_ABS, s] > mag_absent_s
-            has_prev = X[_HAS_GPREV, s] > 0.5
+            X[s, _MAG_ABS] = 0.0 if mag_ok else X[s, _MAG_ABS] + dt
+            long_absent = X[s, _MAG_ABS] > mag_absent_s
+            has_prev = X[s, _HAS_GPREV] > 0.5
             extra_q = 0.0
             if not gyr_ok:
                 flags |= _F_GYR_INV
                 if has_prev:
-                    gx, gy, gz = X[_GPREV, s], X[_GPREV + 1, s], X[_GPREV + 2, s]
+                    gx, gy, gz = X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2]
                 else:
                     gx, gy, gz = 0.0, 0.0, 0.0
                 extra_q += (gap_sigma * dt) ** 2
             if has_prev:
-                px_, py_, pz_ = X[_GPREV, s], X[_GPREV + 1, s], X[_GPREV + 2, s]
+                px_, py_, pz_ = X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2]
             else:
                 px_, py_, pz_ = gx, gy, gz
             if gap:
                 extra_q += (gap_sigma * (dt - dt_nom)) ** 2
-                X[_QS_ON, s] = 0.0
-                X[_QS_ST, s] = 0.0
-                X[_QS_GD, s] = 1.0
-                X[_QS_AD, s] = 1.0
-                X[_BG_ACT, s] = 0.0
-                X[_BM_HAS, s] = 0.0
-                X[_MR_SOK, s] = 0.0
-                X[_ALP_OK, s] = 0.0
+                X[s, _QS_ON] = 0.0
+                X[s, _QS_ST] = 0.0
+                X[s, _QS_GD] = 1.0
+                X[s, _QS_AD] = 1.0
+                X[s, _BG_ACT] = 0.0
+                X[s, _BM_HAS] = 0.0
+                X[s, _MR_SOK] = 0.0
+                X[s, _ALP_OK] = 0.0
             # ---- 2. quasi-static detector
-            bgx, bgy, bgz = X[_BG, s], X[_BG + 1, s], X[_BG + 2, s]
+            bgx, bgy, bgz = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
             quasi_static = False
             if gyr_ok and acc_ok:
-                if X[_QS_ON, s] < 0.5:
-                    X[_QS_GM, s], X[_QS_GM + 1, s], X[_QS_GM + 2, s] = gx, gy, gz
-                    X[_QS_AM, s], X[_QS_AM + 1, s], X[_QS_AM + 2, s] = ax, ay, az
-                    X[_QS_GD, s] = 4.0 * qs_gyr_dev**2
-                    X[_QS_AD, s] = 4.0 * qs_acc_dev**2
-                    X[_QS_ON, s] = 1.0
-                al = 1.0 - math.exp(-dt / qs_tau)
-                m0 = X[_QS_GM, s] + al * (gx - X[_QS_GM, s])
-                m1 = X[_QS_GM + 1, s] + al * (gy - X[_QS_GM + 1, s])
-                m2 = X[_QS_GM + 2, s] + al * (gz - X[_QS_GM + 2, s])
-                X[_QS_GM, s], X[_QS_GM + 1, s], X[_QS_GM + 2, s] = m0, m1, m2
-                n0 = X[_QS_AM, s] + al * (ax - X[_QS_AM, s])
-                n1 = X[_QS_AM + 1, s] + al * (ay - X[_QS_AM + 1, s])
-                n2 = X[_QS_AM + 2, s] + al * (az - X[_QS_AM + 2, s])
-                X[_QS_AM, s], X[_QS_AM + 1, s], X[_QS_AM + 2, s] = n0, n1, n2
+                if X[s, _QS_ON] < 0.5:
+                    X[s, _QS_GM], X[s, _QS_GM + 1], X[s, _QS_GM + 2] = gx, gy, gz
+                    X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = ax, ay, az
+                    X[s, _QS_GD] = 4.0 * qs_gyr_dev**2
+                    X[s, _QS_AD] = 4.0 * qs_acc_dev**2
+                    X[s, _QS_ON] = 1.0
+                al = _alpha(dt, dt_nom, qs_tau, al_nom[s, 0])
+                m0 = X[s, _QS_GM] + al * (gx - X[s, _QS_GM])
+                m1 = X[s, _QS_GM + 1] + al * (gy - X[s, _QS_GM + 1])
+                m2 = X[s, _QS_GM + 2] + al * (gz - X[s, _QS_GM + 2])
+                X[s, _QS_GM], X[s, _QS_GM + 1], X[s, _QS_GM + 2] = m0, m1, m2
+                n0 = X[s, _QS_AM] + al * (ax - X[s, _QS_AM])
+                n1 = X[s, _QS_AM + 1] + al * (ay - X[s, _QS_AM + 1])
+                n2 = X[s, _QS_AM + 2] + al * (az - X[s, _QS_AM + 2])
+                X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = n0, n1, n2
                 dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
                 da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
-                X[_QS_GD, s] += al * (dg - X[_QS_GD, s])
-                X[_QS_AD, s] += al * (da - X[_QS_AD, s])
+                X[s, _QS_GD] += al * (dg - X[s, _QS_GD])
+                X[s, _QS_AD] += al * (da - X[s, _QS_AD])
                 rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
-                steady = X[_QS_GD, s] < qs_gyr_dev**2 and X[_QS_AD, s] < qs_acc_dev**2 and rate < qs_rate
-                X[_QS_ST, s] = X[_QS_ST, s] + dt if steady else 0.0
-                quasi_static = X[_QS_ST, s] >= qs_min_s
+                steady = X[s, _QS_GD] < qs_gyr_dev**2 and X[s, _QS_AD] < qs_acc_dev**2 and rate < qs_rate
+                X[s, _QS_ST] = X[s, _QS_ST] + dt if steady else 0.0
+                quasi_static = X[s, _QS_ST] >= qs_min_s
             else:
-                X[_QS_ON, s] = 0.0
-                X[_QS_ST, s] = 0.0
-                X[_QS_GD, s] = 1.0
-                X[_QS_AD, s] = 1.0
+                X[s, _QS_ON] = 0.0
+                X[s, _QS_ST] = 0.0
+                X[s, _QS_GD] = 1.0
+                X[s, _QS_AD] = 1.0
             if quasi_static:
                 flags |= _F_QS
                 # gravity magnitude as this accelerometer reads it (thesis' g_avg)
                 gn = math.sqrt(
-                    (X[_QS_AM, s] - X[_BA, s]) ** 2
-                    + (X[_QS_AM + 1, s] - X[_BA + 1, s]) ** 2
-                    + (X[_QS_AM + 2, s] - X[_BA + 2, s]) ** 2
+                    (X[s, _QS_AM] - X[s, _BA]) ** 2
+                    + (X[s, _QS_AM + 1] - X[s, _BA + 1]) ** 2
+                    + (X[s, _QS_AM + 2] - X[s, _BA + 2]) ** 2
                 )
-                X[_GREF, s] += (1.0 - math.exp(-dt / gravity_tau)) * (gn - X[_GREF, s])
-            gravity = X[_GREF, s]
+                X[s, _GREF] += _alpha(dt, dt_nom, gravity_tau, al_nom[s, 1]) * (gn - X[s, _GREF])
+            gravity = X[s, _GREF]
             # ---- 2. gyro bias (eq. 4.5–4.7)
             rw = bias_rw * bias_rw * dt
-            X[_BG_P, s] += rw
-            X[_BG_P + 4, s] += rw
-            X[_BG_P + 8, s] += rw
+            X[s, _BG_P] += rw
+            X[s, _BG_P + 4] += rw
+            X[s, _BG_P + 8] += rw
             if not acc_ok:
-                X[_BG_ACT, s] = 0.0
+                X[s, _BG_ACT] = 0.0
             else:
-                alv = 1.0 - math.exp(-dt / vec_tau)
+                alv = _alpha(dt, dt_nom, vec_tau, al_nom[s, 2])
                 an = math.sqrt(ax * ax + ay * ay + az * az)
                 ux, uy, uz = ax / an, ay / an, az / an
-                if X[_BG_LPON, s] < 0.5:
-                    X[_BG_GLP, s], X[_BG_GLP + 1, s], X[_BG_GLP + 2, s] = ux, uy, uz
-                    X[_BG_LPON, s] = 1.0
-                    X[_BG_MOK, s] = 1.0 if mag_ok else 0.0
+                if X[s, _BG_LPON] < 0.5:
+                    X[s, _BG_GLP], X[s, _BG_GLP + 1], X[s, _BG_GLP + 2] = ux, uy, uz
+                    X[s, _BG_LPON] = 1.0
+                    X[s, _BG_MOK] = 1.0 if mag_ok else 0.0
                     if mag_ok:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[_BG_MN, s] = mn
-                        X[_BG_MLP, s], X[_BG_MLP + 1, s], X[_BG_MLP + 2, s] = mx / mn, my / mn, mz / mn
+                        X[s, _BG_MN] = mn
+                        X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = mx / mn, my / mn, mz / mn
                 else:
-                    v0 = X[_BG_GLP, s] + alv * (ux - X[_BG_GLP, s])
-                    v1 = X[_BG_GLP + 1, s] + alv * (uy - X[_BG_GLP + 1, s])
-                    v2 = X[_BG_GLP + 2, s] + alv * (uz - X[_BG_GLP + 2, s])
+                    v0 = X[s, _BG_GLP] + alv * (ux - X[s, _BG_GLP])
+                    v1 = X[s, _BG_GLP + 1] + alv * (uy - X[s, _BG_GLP + 1])
+                    v2 = X[s, _BG_GLP + 2] + alv * (uz - X[s, _BG_GLP + 2])
                     vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                    X[_BG_GLP, s], X[_BG_GLP + 1, s], X[_BG_GLP + 2, s] = v0 / vn, v1 / vn, v2 / vn
+                    X[s, _BG_GLP], X[s, _BG_GLP + 1], X[s, _BG_GLP + 2] = v0 / vn, v1 / vn, v2 / vn
                     if not mag_ok:
                         if long_absent:
-                            X[_BG_MOK, s] = 0.0
-                    elif X[_BG_MOK, s] < 0.5:
+                            X[s, _BG_MOK] = 0.0
+                    elif X[s, _BG_MOK] < 0.5:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[_BG_MN, s] = mn
-                        X[_BG_MLP, s], X[_BG_MLP + 1, s], X[_BG_MLP + 2, s] = mx / mn, my / mn, mz / mn
-                        X[_BG_MOK, s] = 1.0
+                        X[s, _BG_MN] = mn
+                        X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = mx / mn, my / mn, mz / mn
+                        X[s, _BG_MOK] = 1.0
                     else:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[_BG_MN, s] += alv * (mn - X[_BG_MN, s])
-                        v0 = X[_BG_MLP, s] + alv * (mx / mn - X[_BG_MLP, s])
-                        v1 = X[_BG_MLP + 1, s] + alv * (my / mn - X[_BG_MLP + 1, s])
-                        v2 = X[_BG_MLP + 2, s] + alv * (mz / mn - X[_BG_MLP + 2, s])
+                        X[s, _BG_MN] += alv * (mn - X[s, _BG_MN])
+                        v0 = X[s, _BG_MLP] + alv * (mx / mn - X[s, _BG_MLP])
+                        v1 = X[s, _BG_MLP + 1] + alv * (my / mn - X[s, _BG_MLP + 1])
+                        v2 = X[s, _BG_MLP + 2] + alv * (mz / mn - X[s, _BG_MLP + 2])
                         vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                        X[_BG_MLP, s], X[_BG_MLP + 1, s], X[_BG_MLP + 2, s] = v0 / vn, v1 / vn, v2 / vn
+                        X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = v0 / vn, v1 / vn, v2 / vn
                 if not quasi_static:
-                    X[_BG_ACT, s] = 0.0
-                elif X[_BG_ACT, s] < 0.5:
-                    X[_BG_ACT, s] = 1.0
-                    X[_BG_T, s] = 0.0
-                    X[_BG_SINCE, s] = 0.0
+                    X[s, _BG_ACT] = 0.0
+                elif X[s, _BG_ACT] < 0.5:
+                    X[s, _BG_ACT] = 1.0
+                    X[s, _BG_T] = 0.0
+                    X[s, _BG_SINCE] = 0.0
                     for i in range(3):
-                        X[_BG_INT + i, s] = 0.0
-                        X[_BG_B0 + i, s] = X[_BG + i, s]
-                        X[_BG_G0 + i, s] = X[_BG_GLP + i, s]
-                        X[_BG_M0 + i, s] = X[_BG_MLP + i, s]
+                        X[s, _BG_INT + i] = 0.0
+                        X[s, _BG_B0 + i] = X[s, _BG + i]
+                        X[s, _BG_G0 + i] = X[s, _BG_GLP + i]
+                        X[s, _BG_M0 + i] = X[s, _BG_MLP + i]
                     for i in range(9):
-                        X[_BG_P0 + i, s] = X[_BG_P + i, s]
-                    X[_BG_MN0, s] = X[_BG_MN, s] if X[_BG_MOK, s] > 0.5 else 0.0
+                        X[s, _BG_P0 + i] = X[s, _BG_P + i]
+                    X[s, _BG_MN0] = X[s, _BG_MN] if X[s, _BG_MOK] > 0.5 else 0.0
                 else:
-                    X[_BG_T, s] += dt
-                    X[_BG_SINCE, s] += dt
-                    X[_BG_INT, s] += gx * dt
-                    X[_BG_INT + 1, s] += gy * dt
-                    X[_BG_INT + 2, s] += gz * dt
-                    if X[_BG_SINCE, s] >= bias_update_s:
-                        X[_BG_SINCE, s] = 0.0
+                    X[s, _BG_T] += dt
+                    X[s, _BG_SINCE] += dt
+                    X[s, _BG_INT] += gx * dt
+                    X[s, _BG_INT + 1] += gy * dt
+                    X[s, _BG_INT + 2] += gz * dt
+                    if X[s, _BG_SINCE] >= bias_update_s:
+                        X[s, _BG_SINCE] = 0.0
                         _solve_interval(
-                            X, s, X[_BG_T, s], gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma
+                            X, s, X[s, _BG_T], gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma
                         )
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
             if mag_ok and mag_delay > 0.0:
                 lw, lx, ly, lz = _expmap(
-                    (gx - X[_BG, s]) * mag_delay, (gy - X[_BG + 1, s]) * mag_delay, (gz - X[_BG + 2, s]) * mag_delay
+                    (gx - X[s, _BG]) * mag_delay, (gy - X[s, _BG + 1]) * mag_delay, (gz - X[s, _BG + 2]) * mag_delay
                 )
                 mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
             # ---- 3. prediction (eq. 4.8–4.10)
@@ -567,26 +630,26 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
             else:
                 wx, wy, wz = gx, gy, gz
-            ox, oy, oz = wx - X[_BG, s], wy - X[_BG + 1, s], wz - X[_BG + 2, s]
+            ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
             omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
             dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
-            qw, qx, qy, qz = _qmul(X[_Q, s], X[_Q + 1, s], X[_Q + 2, s], X[_Q + 3, s], dw, dx, dy, dz)
+            qw, qx, qy, qz = _qmul(X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3], dw, dx, dy, dz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
             qvar = dt * (q_variance + q_scale * max(omega_norm - q_threshold, 0.0)) + extra_q
-            p00 = X[_P, s] + qvar
-            p01 = X[_P + 1, s]
-            p02 = X[_P + 2, s]
-            p11 = X[_P + 4, s] + qvar
-            p12 = X[_P + 5, s]
-            p22 = X[_P + 8, s] + qvar
-            converged = X[_CONV, s] > 0.5
+            p00 = X[s, _P] + qvar
+            p01 = X[s, _P + 1]
+            p02 = X[s, _P + 2]
+            p11 = X[s, _P + 4] + qvar
+            p12 = X[s, _P + 5]
+            p22 = X[s, _P + 8] + qvar
+            converged = X[s, _CONV] > 0.5
             has_za, has_zm = False, False  # residuals seen while converging
             cza0, cza1, czm = 0.0, 0.0, 0.0
             if not converged:  # high gain while converging: the prediction is not trusted
                 p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
             if gyr_ok:
-                X[_GPREV, s], X[_GPREV + 1, s], X[_GPREV + 2, s] = gx, gy, gz
-                X[_HAS_GPREV, s] = 1.0
+                X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
+                X[s, _HAS_GPREV] = 1.0
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
             tilt_var = max(p00, p11)
@@ -597,26 +660,26 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             acc_disturbed = False
             aux, auy, auz = 0.0, 0.0, 0.0
             if acc_ok:
-                cax, cay, caz = ax - X[_BA, s], ay - X[_BA + 1, s], az - X[_BA + 2, s]
+                cax, cay, caz = ax - X[s, _BA], ay - X[s, _BA + 1], az - X[s, _BA + 2]
                 a_norm = math.sqrt(cax * cax + cay * cay + caz * caz)
                 aux, auy, auz = cax / a_norm, cay / a_norm, caz / a_norm
                 # gyro-carried low-pass of the specific force (carry by q_Δ, blend in the sample)
-                if X[_ALP_OK, s] < 0.5:
-                    X[_ALP, s], X[_ALP + 1, s], X[_ALP + 2, s] = cax, cay, caz
-                    X[_ALP_OK, s] = 1.0
-                lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[_ALP, s], X[_ALP + 1, s], X[_ALP + 2, s])
-                al_pre = 1.0 - math.exp(-dt / acc_pre_tau) if acc_pre_tau > 0.0 else 1.0
+                if X[s, _ALP_OK] < 0.5:
+                    X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = cax, cay, caz
+                    X[s, _ALP_OK] = 1.0
+                lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2])
+                al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom[s, 3]) if acc_pre_tau > 0.0 else 1.0
                 # eq. 4.13 evidence: innovation of the raw sample, low-passed like the measurement
                 wax, way, waz = _rotate(qw, qx, qy, qz, cax, cay, caz)
                 e_a = math.sqrt(way * way + wax * wax) / gravity
-                X[_AE, s] += al_pre * (e_a - X[_AE, s])
+                X[s, _AE] += al_pre * (e_a - X[s, _AE])
                 if converged:
                     thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
-                    dens = acc_variance + acc_scale * max(X[_AE, s] - thr, 0.0)
+                    dens = acc_variance + acc_scale * max(X[s, _AE] - thr, 0.0)
                 else:
                     dens = acc_variance
                 lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
-                X[_ALP, s], X[_ALP + 1, s], X[_ALP + 2, s] = lpx, lpy, lpz
+                X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = lpx, lpy, lpz
                 if converged and not ekf1:  # linear residual of the low-passed specific force
                     wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
                     zx, zy = way / gravity, -wax / gravity
@@ -662,9 +725,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 a12 = 0.5 * (a12 + a21)
             else:
                 flags |= _F_ACC_INV
-                if X[_ALP_OK, s] > 0.5:
-                    lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[_ALP, s], X[_ALP + 1, s], X[_ALP + 2, s])
-                    X[_ALP, s], X[_ALP + 1, s], X[_ALP + 2, s] = lpx, lpy, lpz
+                if X[s, _ALP_OK] > 0.5:
+                    lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2])
+                    X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = lpx, lpy, lpz
             if acc_disturbed:
                 flags |= _F_ACC_D
             # ---- 5. magnetometer
@@ -672,17 +735,17 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             m_use = False
             cmx, cmy, cmz = 0.0, 0.0, 0.0
             if mag_ok:
-                cmx, cmy, cmz = mx - X[_BM, s], my - X[_BM + 1, s], mz - X[_BM + 2, s]
+                cmx, cmy, cmz = mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2]
                 m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= mag_min_norm
             if m_use and ekf1:
                 # EKF#1: full 3-D update against the reference reset from the previous field (thesis)
-                X[_MAG_SEEN, s] = 1.0
+                X[s, _MAG_SEEN] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[_MR_SOK, s] < 0.5:
-                    X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s] = mux, muy, muz
-                    X[_MR_SOK, s] = 1.0
-                vx, vy, vz = _rotate(qw, qx, qy, qz, X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s])
+                if X[s, _MR_SOK] < 0.5:
+                    X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = mux, muy, muz
+                    X[s, _MR_SOK] = 1.0
+                vx, vy, vz = _rotate(qw, qx, qy, qz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
                 rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
                 uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
                 has_zm, czm = True, math.atan2(uxw, uyw)
@@ -710,106 +773,122 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
                     b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
                     a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
-                X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s] = mux, muy, muz
+                X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = mux, muy, muz
                 heading_from_mag = True
             elif m_use:
-                X[_MAG_SEEN, s] = 1.0
+                X[s, _MAG_SEEN] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[_MR_SOK, s] < 0.5:
-                    X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s] = mux, muy, muz
-                    X[_MR_MS, s], X[_MR_MS + 1, s], X[_MR_MS + 2, s] = mux, muy, muz
-                    X[_MR_NF, s] = n
-                    X[_MR_IS, s] = _angle_vec(upx, upy, upz, mux, muy, muz)
-                    X[_MR_SOK, s] = 1.0
-                a_fast = 1.0 - math.exp(-dt / mag_fast_tau)
-                a_slow = 1.0 - math.exp(-dt / mag_slow_tau)
+                if X[s, _MR_SOK] < 0.5:
+                    X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = mux, muy, muz
+                    X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = mux, muy, muz
+                    X[s, _MR_NF] = n
+                    X[s, _MR_IS] = _angle_vec(upx, upy, upz, mux, muy, muz)
+                    X[s, _MR_SOK] = 1.0
+                a_fast = _alpha(dt, dt_nom, mag_fast_tau, al_nom[s, 4])
+                a_slow = _alpha(dt, dt_nom, mag_slow_tau, al_nom[s, 5])
                 # fast: carry by eq. 4.19 then blend the sample
-                fx, fy, fz = _rotate(dw, -dx, -dy, -dz, X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s])
+                fx, fy, fz = _rotate(dw, -dx, -dy, -dz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
                 fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
                 fn = math.sqrt(fx * fx + fy * fy + fz * fz)
                 fx, fy, fz = fx / fn, fy / fn, fz / fn
-                X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s] = fx, fy, fz
+                X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = fx, fy, fz
                 # slow: prediction of the previous field (eq. 4.19) and its residual
-                sx, sy, sz = _rotate(dw, -dx, -dy, -dz, X[_MR_MS, s], X[_MR_MS + 1, s], X[_MR_MS + 2, s])
+                sx, sy, sz = _rotate(dw, -dx, -dy, -dz, X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2])
                 sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
-                residual = _angle_vec(fx, fy, fz, sx / sn_, sy / sn_, sz / sn_)
+                # 4.19 residual angle; below its threshold only comparisons use it, so the
+                # sine (|a × b|, same order) stands in and the atan2 is skipped
+                psx, psy, psz = sx / sn_, sy / sn_, sz / sn_
+                rcx = fy * psz - fz * psy
+                rcy = fz * psx - fx * psz
+                rcz = fx * psy - fy * psx
+                rsin = math.sqrt(rcx * rcx + rcy * rcy + rcz * rcz)
+                rcos = fx * psx + fy * psy + fz * psz
+                if rcos > 0.0 and rsin < sin_innov_thr:
+                    residual = rsin
+                else:
+                    residual = math.atan2(rsin, rcos)
                 sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
                 sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
-                X[_MR_MS, s], X[_MR_MS + 1, s], X[_MR_MS + 2, s] = sx / sn_, sy / sn_, sz / sn_
-                X[_MR_NF, s] += a_fast * (n - X[_MR_NF, s])
+                X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = sx / sn_, sy / sn_, sz / sn_
+                X[s, _MR_NF] += a_fast * (n - X[s, _MR_NF])
                 incl = _angle_vec(upx, upy, upz, fx, fy, fz)
-                incl_change = abs(incl - X[_MR_IS, s])
-                X[_MR_IS, s] += a_slow * (incl - X[_MR_IS, s])
+                incl_change = abs(incl - X[s, _MR_IS])
+                X[s, _MR_IS] += a_slow * (incl - X[s, _MR_IS])
                 dip = 0.5 * math.pi - incl
                 use = True
                 ref_reset = False
-                if X[_MR_READY, s] < 0.5:
+                if X[s, _MR_READY] < 0.5:
                     if acc_ok:
                         dotp = aux * mux + auy * muy + auz * muz
                     else:
                         dotp = upx * mux + upy * muy + upz * muz
-                    X[_MR_INS, s] += n
-                    X[_MR_IDS, s] += math.asin(min(max(dotp, -1.0), 1.0))
-                    X[_MR_IC, s] += 1.0
-                    X[_MR_IT, s] += dt
-                    if X[_MR_IT, s] >= mag_init_s:
-                        X[_MR_NREF, s] = X[_MR_INS, s] / X[_MR_IC, s]
-                        X[_MR_DREF, s] = X[_MR_IDS, s] / X[_MR_IC, s]
-                        X[_MR_READY, s] = 1.0
+                    X[s, _MR_INS] += n
+                    X[s, _MR_IDS] += math.asin(min(max(dotp, -1.0), 1.0))
+                    X[s, _MR_IC] += 1.0
+                    X[s, _MR_IT] += dt
+                    if X[s, _MR_IT] >= mag_init_s:
+                        X[s, _MR_NREF] = X[s, _MR_INS] / X[s, _MR_IC]
+                        X[s, _MR_DREF] = X[s, _MR_IDS] / X[s, _MR_IC]
+                        X[s, _MR_READY] = 1.0
                     mdens = mag_variance
                 else:
                     if omega_norm <= mag_mu:
                         mdens = mag_variance + mag_innov_scale * max(residual - mag_innov_thr, 0.0)
                     else:
                         mdens = mag_variance + mag_incl_scale * max(incl_change - mag_incl_thr, 0.0)
-                    gated = abs(X[_MR_NF, s] / X[_MR_NREF, s] - 1.0) > norm_gate or abs(dip - X[_MR_DREF, s]) > dip_gate
+                    gated = abs(X[s, _MR_NF] / X[s, _MR_NREF] - 1.0) > norm_gate or abs(dip - X[s, _MR_DREF]) > dip_gate
                     if not gated:
-                        X[_MR_REJ, s] = 0.0
-                        X[_MR_CT, s] = 0.0
+                        X[s, _MR_REJ] = 0.0
+                        X[s, _MR_CT] = 0.0
                         if mdens <= 2.0 * mag_variance:
-                            a_ref = 1.0 - math.exp(-dt / ref_tau)
-                            X[_MR_NREF, s] += a_ref * (X[_MR_NF, s] - X[_MR_NREF, s])
-                            X[_MR_DREF, s] += a_ref * (dip - X[_MR_DREF, s])
+                            a_ref = _alpha(dt, dt_nom, ref_tau, al_nom[s, 6])
+                            X[s, _MR_NREF] += a_ref * (X[s, _MR_NF] - X[s, _MR_NREF])
+                            X[s, _MR_DREF] += a_ref * (dip - X[s, _MR_DREF])
                         if mdens > 2.0 * mag_variance:
                             flags |= _F_MAG_D
                     else:
                         flags |= _F_MAG_D
-                        X[_MR_REJ, s] += dt
+                        X[s, _MR_REJ] += dt
                         stable = (
-                            X[_MR_CT, s] > 0.0
-                            and abs(X[_MR_NF, s] / X[_MR_CN, s] - 1.0) < 0.5 * norm_gate
-                            and abs(dip - X[_MR_CD, s]) < 0.5 * dip_gate
+                            X[s, _MR_CT] > 0.0
+                            and abs(X[s, _MR_NF] / X[s, _MR_CN] - 1.0) < 0.5 * norm_gate
+                            and abs(dip - X[s, _MR_CD]) < 0.5 * dip_gate
                             and residual < mag_innov_thr
                         )
                         if stable:
-                            X[_MR_CN, s] += a_slow * (X[_MR_NF, s] - X[_MR_CN, s])
-                            X[_MR_CD, s] += a_slow * (dip - X[_MR_CD, s])
-                            X[_MR_CT, s] += dt
+                            X[s, _MR_CN] += a_slow * (X[s, _MR_NF] - X[s, _MR_CN])
+                            X[s, _MR_CD] += a_slow * (dip - X[s, _MR_CD])
+                            X[s, _MR_CT] += dt
                         else:
-                            X[_MR_CN, s] = X[_MR_NF, s]
-                            X[_MR_CD, s] = dip
-                            X[_MR_CT, s] = dt
-                        if X[_MR_REJ, s] >= max_reject and X[_MR_CT, s] >= new_field_s:
-                            X[_MR_NREF, s] = X[_MR_CN, s]
-                            X[_MR_DREF, s] = X[_MR_CD, s]
-                            X[_MR_REJ, s] = 0.0
-                            X[_MR_CT, s] = 0.0
+                            X[s, _MR_CN] = X[s, _MR_NF]
+                            X[s, _MR_CD] = dip
+                            X[s, _MR_CT] = dt
+                        if X[s, _MR_REJ] >= max_reject and X[s, _MR_CT] >= new_field_s:
+                            X[s, _MR_NREF] = X[s, _MR_CN]
+                            X[s, _MR_DREF] = X[s, _MR_CD]
+                            X[s, _MR_REJ] = 0.0
+                            X[s, _MR_CT] = 0.0
                             ref_reset = True
                         else:
                             use = False
                 if use:
                     uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
                     h2 = uxw * uxw + uyw * uyw
-                    zm = _wrap(math.atan2(uxw, uyw) - X[_MR_PSI, s])
+                    psi = X[s, _MR_PSI]
+                    if psi == 0.0:
+                        zm = math.atan2(uxw, uyw)
+                    else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
+                        cp, sp = math.cos(psi), math.sin(psi)
+                        zm = math.atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
                     if mag_heading_only:
                         hx, hy = 0.0, 0.0
                     else:
                         hx = -uzw * uxw / h2
                         hy = -uzw * uyw / h2
                     if ref_reset:  # the smoothed field's current heading becomes the reference
-                        fwx, fwy, _ = _rotate(qw, qx, qy, qz, X[_MR_MF, s], X[_MR_MF + 1, s], X[_MR_MF + 2, s])
-                        X[_MR_PSI, s] = math.atan2(fwx, fwy)
+                        fwx, fwy, _ = _rotate(qw, qx, qy, qz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
+                        X[s, _MR_PSI] = math.atan2(fwx, fwy)
                         zm = 0.0
                         flags |= _F_RESET
                     has_zm, czm = True, zm
@@ -837,92 +916,94 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         heading_from_mag = True
             else:
                 flags |= _F_MAG_INV
-                if long_absent or X[_MR_SOK, s] < 0.5:
-                    X[_MR_SOK, s] = 0.0
+                if long_absent or X[s, _MR_SOK] < 0.5:
+                    X[s, _MR_SOK] = 0.0
                 else:  # a short absence: carry the smoothed fields by the gyroscope (eq. 4.19)
                     for o in (_MR_MF, _MR_MS):
-                        vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[o, s], X[o + 1, s], X[o + 2, s])
+                        vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[s, o], X[s, o + 1], X[s, o + 2])
                         vn = math.sqrt(vx * vx + vy * vy + vz * vz)
-                        X[o, s], X[o + 1, s], X[o + 2, s] = vx / vn, vy / vn, vz / vn
+                        X[s, o], X[s, o + 1], X[s, o + 2] = vx / vn, vy / vn, vz / vn
             if not heading_from_mag:
                 flags |= _F_GYRO_ONLY
             # ---- 6. apply the fused correction and renormalise
             ew, ex, ey, ez = _expmap(d0, d1, d2)
             qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            X[_Q, s], X[_Q + 1, s], X[_Q + 2, s], X[_Q + 3, s] = qw, qx, qy, qz
-            X[_P, s], X[_P + 1, s], X[_P + 2, s] = a00, a01, a02
-            X[_P + 3, s], X[_P + 4, s], X[_P + 5, s] = a01, a11, a12
-            X[_P + 6, s], X[_P + 7, s], X[_P + 8, s] = a02, a12, a22
+            X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3] = qw, qx, qy, qz
+            X[s, _P], X[s, _P + 1], X[s, _P + 2] = a00, a01, a02
+            X[s, _P + 3], X[s, _P + 4], X[s, _P + 5] = a01, a11, a12
+            X[s, _P + 6], X[s, _P + 7], X[s, _P + 8] = a02, a12, a22
             tilt_sigma = math.sqrt(max(a00, a11))
             if not converged:  # converged once the low-passed residuals are small
-                a_c = 1.0 - math.exp(-dt / conv_s)
-                first = X[_CONV_AGE, s] == 0.0
+                a_c = _alpha(dt, dt_nom, conv_s, al_nom[s, 7])
+                first = X[s, _CONV_AGE] == 0.0
                 if has_za:
                     if first:
-                        X[_CONV_ZA, s], X[_CONV_ZA + 1, s] = cza0, cza1
+                        X[s, _CONV_ZA], X[s, _CONV_ZA + 1] = cza0, cza1
                     else:
-                        X[_CONV_ZA, s] += a_c * (cza0 - X[_CONV_ZA, s])
-                        X[_CONV_ZA + 1, s] += a_c * (cza1 - X[_CONV_ZA + 1, s])
+                        X[s, _CONV_ZA] += a_c * (cza0 - X[s, _CONV_ZA])
+                        X[s, _CONV_ZA + 1] += a_c * (cza1 - X[s, _CONV_ZA + 1])
                 if has_zm:
-                    X[_CONV_ZM, s] = czm if first else X[_CONV_ZM, s] + a_c * (czm - X[_CONV_ZM, s])
-                X[_CONV_AGE, s] += dt
+                    X[s, _CONV_ZM] = czm if first else X[s, _CONV_ZM] + a_c * (czm - X[s, _CONV_ZM])
+                X[s, _CONV_AGE] += dt
                 small = (
-                    max(abs(X[_CONV_ZA, s]), abs(X[_CONV_ZA + 1, s])) < conv_sigma and abs(X[_CONV_ZM, s]) < conv_sigma
+                    max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
                 )
-                if (small and X[_CONV_AGE, s] >= 2.0 * conv_s) or X[_CONV_AGE, s] >= conv_max_s:
-                    X[_CONV, s] = 1.0
+                if (small and X[s, _CONV_AGE] >= 2.0 * conv_s) or X[s, _CONV_AGE] >= conv_max_s:
+                    X[s, _CONV] = 1.0
             elif tilt_sigma > 3.0 * conv_sigma:  # lost (e.g. a long gap): converge again
-                X[_CONV, s] = 0.0
-                X[_CONV_AGE, s] = 0.0
-            if X[_CONV, s] < 0.5:
+                X[s, _CONV] = 0.0
+                X[s, _CONV_AGE] = 0.0
+            if X[s, _CONV] < 0.5:
                 flags |= _F_CONV
             # ---- 7. online calibration (eq. 4.18)
             if acc_calib and quasi_static and not acc_disturbed:
-                X[_BA_T, s] += dt
-                if X[_BA_T, s] >= acc_cal_int:
-                    step_time = X[_BA_T, s]
-                    X[_BA_T, s] = 0.0
+                X[s, _BA_T] += dt
+                if X[s, _BA_T] >= acc_cal_int:
+                    step_time = X[s, _BA_T]
+                    X[s, _BA_T] = 0.0
                     gx2, gy2, gz2 = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
                     _acc_calib_step(X, s, step_time, gx2, gy2, gz2, tilt_var, pv)
             else:
-                X[_BA_T, s] = 0.0
+                X[s, _BA_T] = 0.0
             if mag_calib:
                 if not mag_ok:
                     if long_absent:
-                        X[_BM_HAS, s] = 0.0
-                    elif X[_BM_HAS, s] > 0.5:  # keep turning the anchor until the next field sample
+                        X[s, _BM_HAS] = 0.0
+                    elif X[s, _BM_HAS] > 0.5:  # keep turning the anchor until the next field sample
                         cw, cx, cy, cz = _qmul(
-                            X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s], dw, dx, dy, dz
+                            X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3], dw, dx, dy, dz
                         )
                         cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s] = cw, cx, cy, cz
-                        X[_BM_AT, s] += dt
-                elif X[_BM_HAS, s] < 0.5:
-                    X[_BM_AM, s], X[_BM_AM + 1, s], X[_BM_AM + 2, s] = mx, my, mz
-                    X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s] = 1.0, 0.0, 0.0, 0.0
-                    X[_BM_AT, s] = 0.0
-                    X[_BM_HAS, s] = 1.0
+                        X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = cw, cx, cy, cz
+                        X[s, _BM_AT] += dt
+                elif X[s, _BM_HAS] < 0.5:
+                    X[s, _BM_AM], X[s, _BM_AM + 1], X[s, _BM_AM + 2] = mx, my, mz
+                    X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = 1.0, 0.0, 0.0, 0.0
+                    X[s, _BM_AT] = 0.0
+                    X[s, _BM_HAS] = 1.0
                 else:
                     cw, cx, cy, cz = _qmul(
-                        X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s], dw, dx, dy, dz
+                        X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3], dw, dx, dy, dz
                     )
                     cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                    X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s] = cw, cx, cy, cz
-                    X[_BM_AT, s] += dt
-                    turn = 2.0 * math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), abs(cw))
-                    if turn >= mb_angle or X[_BM_AT, s] >= mb_max_s:
-                        if turn >= 0.5 * mb_angle:
+                    X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = cw, cx, cy, cz
+                    X[s, _BM_AT] += dt
+                    vn = math.sqrt(cx * cx + cy * cy + cz * cz)
+                    # turn ≥ θ  ⇔  |v| ≥ tan(θ/2)·|w|  (no atan2 per sample)
+                    if vn >= tan_half * abs(cw) or X[s, _BM_AT] >= mb_max_s:
+                        turn = 2.0 * math.atan2(vn, abs(cw))
+                        if vn >= tan_quarter * abs(cw):
                             if _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
-                                X[_MR_SOK, s] = 0.0
-                        X[_BM_AM, s], X[_BM_AM + 1, s], X[_BM_AM + 2, s] = mx, my, mz
-                        X[_BM_AQ, s], X[_BM_AQ + 1, s], X[_BM_AQ + 2, s], X[_BM_AQ + 3, s] = 1.0, 0.0, 0.0, 0.0
-                        X[_BM_AT, s] = 0.0
+                                X[s, _MR_SOK] = 0.0
+                        X[s, _BM_AM], X[s, _BM_AM + 1], X[s, _BM_AM + 2] = mx, my, mz
+                        X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = 1.0, 0.0, 0.0, 0.0
+                        X[s, _BM_AT] = 0.0
             # ---- outputs
-            out_q[t, 0, s], out_q[t, 1, s], out_q[t, 2, s], out_q[t, 3, s] = qw, qx, qy, qz
+            out_q[t, s, 0], out_q[t, s, 1], out_q[t, s, 2], out_q[t, s, 3] = qw, qx, qy, qz
             for i in range(9):
-                out_P[t, i, s] = X[_P + i, s]
-            out_b[t, 0, s], out_b[t, 1, s], out_b[t, 2, s] = X[_BG, s], X[_BG + 1, s], X[_BG + 2, s]
+                out_P[t, s, i] = X[s, _P + i]
+            out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
             out_flags[t, s] = flags
 
 
@@ -945,9 +1026,9 @@ def run_block(
     T, S = gyr.shape[:2]
     if state.n_sensors != S:
         raise ValueError(f"fusion: state has {state.n_sensors} sensors but the data has {S}")
-    g = np.ascontiguousarray(gyr.transpose(0, 2, 1))
-    a = np.ascontiguousarray(np.asarray(acc, dtype=np.float64).transpose(0, 2, 1))
-    m = np.ascontiguousarray(np.asarray(mag, dtype=np.float64).transpose(0, 2, 1))
+    g = np.ascontiguousarray(gyr)
+    a = np.ascontiguousarray(acc, dtype=np.float64)
+    m = np.ascontiguousarray(mag, dtype=np.float64)
     has_time = t_ns is not None
     if has_time:
         tt = np.asarray(t_ns, dtype=np.int64)
@@ -956,15 +1037,15 @@ def run_block(
         tt = np.zeros((1, S), dtype=np.int64)
     X = state.pack()
     t_prev = state.t_prev_ns.copy()
-    out_q = np.empty((T, 4, S))
-    out_P = np.empty((T, 9, S))
-    out_b = np.empty((T, 3, S))
-    out_flags = np.empty((T, S), dtype=np.int64)
+    out_q = np.empty((T, S, 4))
+    out_P = np.empty((T, S, 9))
+    out_b = np.empty((T, S, 3))
+    out_flags = np.empty((T, S), dtype=np.uint16)
     _run_block(X, t_prev, g, a, m, tt, has_time, params_array(params), out_q, out_P, out_b, out_flags)
     outputs = {
-        "q_world_from_sensor": out_q.transpose(0, 2, 1),
-        "cov": out_P.transpose(0, 2, 1).reshape(T, S, 3, 3),
-        "gyro_bias": out_b.transpose(0, 2, 1),
-        "flags": out_flags.astype(np.uint16),
+        "q_world_from_sensor": out_q,
+        "cov": out_P.reshape(T, S, 3, 3),
+        "gyro_bias": out_b,
+        "flags": out_flags,
     }
     return Ekf2State.unpack(X, t_prev), outputs

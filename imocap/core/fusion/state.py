@@ -2,9 +2,9 @@
 
 The state is what changes every sample, kept apart from the parameters so that it can be
 saved (``to_dict``), restored (``from_dict``), split between service replicas (``select``) and
-joined again (``concat``). The compiled filter (ekf2.py) works on a packed structure-of-arrays
-copy, ``X [n_rows, S]``, one row per scalar, so that its inner loops run over sensors with unit
-stride (SIMD); :meth:`Ekf2State.pack` and :meth:`Ekf2State.unpack` convert.
+joined again (``concat``). The compiled filter (ekf2.py) works on a packed copy, ``X [S, n_rows]``,
+one row per sensor holding all its scalars (one sensor's state is ~1.5 kB, a few cache lines);
+:meth:`Ekf2State.pack` and :meth:`Ekf2State.unpack` convert.
 
 ``FIELDS`` lists every field: name, per-sensor shape, meaning. The first block is the filter
 proper; the others belong to the node-side bias estimator (gyro_bias.py), the quasi-static
@@ -153,22 +153,22 @@ class Ekf2State:
 
     # --- packing for the compiled filter -------------------------------------------------------
     def pack(self) -> np.ndarray:
-        """Structure-of-arrays copy X [N_ROWS, S] (one row per scalar, sensors contiguous)."""
+        """Packed copy X [S, N_ROWS]: one row per sensor, one column per scalar (see OFFSETS)."""
         S = self.n_sensors
-        X = np.empty((N_ROWS, S))
+        X = np.empty((S, N_ROWS))
         for name, shape, _ in FIELDS:
             k = int(np.prod(shape)) if shape else 1
-            X[OFFSETS[name] : OFFSETS[name] + k] = self.data[name].reshape(S, k).T
+            X[:, OFFSETS[name] : OFFSETS[name] + k] = self.data[name].reshape(S, k)
         return X
 
     @classmethod
     def unpack(cls, X: np.ndarray, t_prev_ns: np.ndarray) -> Ekf2State:
         """Inverse of :meth:`pack`."""
-        S = X.shape[1]
+        S = X.shape[0]
         data = {}
         for name, shape, _ in FIELDS:
             k = int(np.prod(shape)) if shape else 1
-            data[name] = np.ascontiguousarray(X[OFFSETS[name] : OFFSETS[name] + k].T).reshape(S, *shape)
+            data[name] = X[:, OFFSETS[name] : OFFSETS[name] + k].copy().reshape(S, *shape)
         return cls(data=data, t_prev_ns=np.asarray(t_prev_ns, dtype=np.int64).copy())
 
     # --- save, restore, shard ------------------------------------------------------------------
