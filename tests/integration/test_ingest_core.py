@@ -94,3 +94,34 @@ def test_the_example_configuration_loads():
 
     doc = read_file(Path(__file__).resolve().parents[2] / "services" / "ingest" / "example.json5")
     assert len(load_ingest_config(doc, {}).nodes) == 6 and bus_config(doc, {}).connect == ("tcp/127.0.0.1:7447",)
+
+
+def test_ble_notifications_reach_the_same_pipeline_as_hub_frames():
+    import threading
+
+    from imocap.core.hub import ble
+    from services.ingest.ble_source import BleSource
+    from services.ingest.config import BleNode
+
+    src = BleSource((BleNode("C0:FF:EE:00:00:07", 7),), threading.Event())  # not started: no radio here
+    for seq in range(3):
+        src.packets.put(
+            (
+                7,
+                ble.encode_packet(
+                    node_id=7,
+                    seq=seq,
+                    t0_us=seq * 20_000,
+                    dt_us=5000,
+                    acc=np.full((4, 3), 2048),
+                    gyr=np.zeros((4, 3)),
+                    mag=np.zeros((4, 3)),
+                ),
+                1,
+            )
+        )
+    fr = src.drain()
+    assert fr.n_frames == 12 and np.array_equal(fr.t_ns, np.arange(12) * 5_000_000)
+    cfg = load_ingest_config({}, {}, port="x", nodes="7=head")
+    out = IngestPipeline(cfg).process(fr)
+    assert len(out) == 1 and len(out[0]) == 10 and np.allclose(out[0].acc[:, 0], 9.80665)
