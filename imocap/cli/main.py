@@ -17,7 +17,7 @@ from imocap.cli.errors import CliError
 __all__ = ["CliError", "app", "main"]
 
 #: Subcommand modules under imocap.cli, in the order they appear in ``imocap --help``.
-SUBCOMMANDS: tuple[str, ...] = ("plot", "synth", "data")
+SUBCOMMANDS: tuple[str, ...] = ("plot", "synth", "data", "fusion", "bench")
 
 app = typer.Typer(
     name="imocap",

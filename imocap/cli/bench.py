@@ -1,0 +1,45 @@
+"""``imocap bench``: benchmarks whose figures go to docs/benchmarks.md (logic in imocap.bench)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from imocap.cli.errors import CliError
+
+bench_app = typer.Typer(help="Benchmarks (figures and the commands that reproduce them: docs/benchmarks.md).")
+
+
+@bench_app.command("fusion-broad")
+def fusion_broad(
+    json_out: Path = typer.Option(None, "--json", help="Also write all per-trial figures to this JSON file."),
+    only: list[str] = typer.Option(None, "--only", help="Trials whose name starts with this (repeatable)."),
+) -> None:
+    """Accuracy on BROAD: EKF#2, EKF#1, VQF 9D and Madgwick (β = 0.1), RMSE per trial and group."""
+    from imocap.bench import fusion_broad as fb
+
+    try:
+        fb.main(json_path=json_out, only=only or None)
+    except FileNotFoundError as e:
+        raise CliError(str(e)) from e
+    except ImportError as e:
+        raise CliError(f"{e}: the peer VQF needs the dev extra (pip install -e '.[dev]')") from e
+
+
+@bench_app.command("fusion-speed")
+def fusion_speed(
+    repeat: int = typer.Option(5, "--repeat", help="Runs per figure; the best and the range are reported."),
+    seconds: float = typer.Option(120.0, "--seconds", help="Length of the 1-stream signal (s)."),
+    streams: int = typer.Option(60, "--streams", help="Streams batched in one call."),
+) -> None:
+    """Sensor-samples per second on one core: EKF#2 on 1 and N streams, VQF in the same run."""
+    from imocap.bench import fusion_speed as fs
+
+    if repeat < 1 or streams < 1 or seconds <= 0:
+        raise CliError("--repeat and --streams must be ≥ 1 and --seconds > 0")
+    fs.main(repeat=repeat, seconds=seconds, streams=streams)
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(bench_app, name="bench")
