@@ -8,18 +8,9 @@ from imocap.cli.errors import CliError
 
 
 def _services():
-    """Import the service adapters (services/ beside imocap/ in a checkout or an image)."""
-    try:
-        import services.ingest.service as mod
-    except ModuleNotFoundError:
-        import sys
-        from pathlib import Path
+    """Import the service adapter (the ``services`` package, installed beside ``imocap``)."""
+    import services.ingest.service as mod
 
-        root = Path(__file__).resolve().parents[2]
-        if not (root / "services" / "ingest" / "service.py").exists():
-            raise CliError("the services/ folder is not installed beside imocap/; run from a checkout") from None
-        sys.path.insert(0, str(root))
-        import services.ingest.service as mod
     return mod
 
 

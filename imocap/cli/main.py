@@ -17,7 +17,18 @@ from imocap.cli.errors import CliError
 __all__ = ["CliError", "app", "main"]
 
 #: Subcommand modules under imocap.cli, in the order they appear in ``imocap --help``.
-SUBCOMMANDS: tuple[str, ...] = ("plot", "synth", "data", "fusion", "bench")
+SUBCOMMANDS: tuple[str, ...] = (
+    "demo",
+    "router",
+    "ingest",
+    "hubsim",
+    "echo",
+    "fusion",
+    "synth",
+    "data",
+    "plot",
+    "bench",
+)
 
 app = typer.Typer(
     name="imocap",

@@ -187,23 +187,29 @@ def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
 def from_two_vectors(v_from: np.ndarray, v_to: np.ndarray) -> np.ndarray:
     """Shortest-arc rotation q with ``rotate(q, v_from) ∥ v_to``. [..., 3] → [..., 4].
 
-    Antiparallel inputs give a 180° rotation about an axis perpendicular to ``v_from``.
+    Within ~0.1° of antiparallel the shortest arc is ill-conditioned (``1 + a·b`` cancels); there the
+    rotation goes through a vector perpendicular to ``v_from`` (two well-conditioned 90° arcs), which
+    still maps ``v_from`` exactly onto ``v_to`` and is within 0.1° of the shortest arc.
     """
     a = np.asarray(v_from, dtype=float)
     b = np.asarray(v_to, dtype=float)
     a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), _EPS)
     b = b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), _EPS)
     a, b = np.broadcast_arrays(a, b)
-    d = np.sum(a * b, axis=-1, keepdims=True)
-    c = np.cross(a, b)
-    q = np.concatenate([1.0 + d, c], axis=-1)
-    # Antiparallel: pick any axis perpendicular to a.
-    anti = (1.0 + d[..., 0]) < 1e-9
+    q = _shortest_arc_unit(a, b)
+    anti = np.sum(a * b, axis=-1) < -1.0 + 1e-6
     if np.any(anti):
         helper = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
-        axis = np.cross(a, helper)
-        q = np.where(anti[..., None], np.concatenate([np.zeros_like(d), axis], -1), q)
-    return normalize(q)
+        p = cross(a, helper)
+        p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+        via = mul(_shortest_arc_unit(p, b), _shortest_arc_unit(a, p))
+        q = np.where(anti[..., None], via, q)
+    return q
+
+
+def _shortest_arc_unit(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Shortest arc between unit vectors [..., 3] that are not antiparallel → [..., 4]."""
+    return normalize(np.concatenate([1.0 + np.sum(a * b, axis=-1, keepdims=True), cross(a, b)], axis=-1))
 
 
 def integrate_rate(q: np.ndarray, omega_body: np.ndarray, dt: np.ndarray | float) -> np.ndarray:

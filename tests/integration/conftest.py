@@ -18,22 +18,15 @@ import re
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 from collections import defaultdict
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from imocap.cli._proc import command_argv
-
-# services/ is not an installed package (yet): make `import services.<name>` work from a checkout.
-_ROOT = str(Path(__file__).resolve().parents[2])
-if _ROOT not in sys.path:
-    sys.path.insert(0, _ROOT)
 
 SENSORS = ("left_wrist", "right_wrist", "left_lower_leg", "right_lower_leg", "head", "pelvis")
 
