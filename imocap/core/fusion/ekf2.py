@@ -70,6 +70,7 @@ _BG_MOK = OFFSETS["bg_m_ok"]
 _BG_G0 = OFFSETS["bg_g0"]
 _BG_M0 = OFFSETS["bg_m0"]
 _BG_MN0 = OFFSETS["bg_m_norm0"]
+_BG_DEV = OFFSETS["bg_dev2"]
 _BA = OFFSETS["ba"]
 _BA_A = OFFSETS["ba_A"]
 _BA_T = OFFSETS["ba_qs_time"]
@@ -115,7 +116,7 @@ _F_RATE = int(Flag.RATE_CHANGE)
 _F_CONV = int(Flag.CONVERGING)
 _F_RESET = int(Flag.MAG_REF_RESET)
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": {"arcp", "contract"}}
 
 
 # --- small scalar helpers ----------------------------------------------------------------------
@@ -207,7 +208,9 @@ def _sym_mul(i00, i01, i02, i11, i12, i22, x, y, z):
 
 
 @nb.njit(**_JIT)
-def _solve_interval(X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau, pv_mag_noise, pv_norm_tol, pv_angle):
+def _solve_interval(
+    X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau, pv_mag_noise, pv_norm_tol, pv_angle, sway_var
+):
     """gyro_bias.interval_rate_update for sensor s (3 Gauss–Newton iterations); writes bg and bg_P.
 
     Scalar code (no temporary arrays): with H = [v]× T, HᵀH = T²(|v|² I − v vᵀ) and
@@ -250,7 +253,7 @@ def _solve_interval(X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau
             g1 += wt * (rz * vx - rx * vz)
             g2 += wt * (rx * vy - ry * vx)
         if pv_angle > 0.0:
-            wp = (T / pv_angle) ** 2
+            wp = 1.0 / ((pv_angle / T) ** 2 + sway_var)
             i00 += wp
             i11 += wp
             i22 += wp
@@ -608,16 +611,20 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     for i in range(9):
                         X[s, _BG_P0 + i] = X[s, _BG_P + i]
                     X[s, _BG_MN0] = X[s, _BG_MN] if X[s, _BG_MOK] > 0.5 else 0.0
+                    X[s, _BG_DEV] = X[s, _QS_GD]
                 else:
                     X[s, _BG_T] += dt
                     X[s, _BG_SINCE] += dt
+                    X[s, _BG_DEV] = max(X[s, _BG_DEV], X[s, _QS_GD])
                     X[s, _BG_INT] += gx * dt
                     X[s, _BG_INT + 1] += gy * dt
                     X[s, _BG_INT + 2] += gz * dt
                     if X[s, _BG_SINCE] >= bias_update_s:
                         X[s, _BG_SINCE] = 0.0
+                        Ti = X[s, _BG_T]
+                        sway = max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
                         _solve_interval(
-                            X, s, X[s, _BG_T], gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma
+                            X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
                         )
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
             if mag_ok and mag_delay > 0.0:

@@ -135,7 +135,15 @@ class Ekf2Reference:
             g_read = float(np.linalg.norm(self.qs.acc_mean - self.acc_cal.b))
             self.g_ref += (1.0 - np.exp(-dt / p.gravity_tau)) * (g_read - self.g_ref)
         self.bias.update(
-            w_now, acc if acc_ok else None, mag if mag_ok else None, quasi_static, self.g_ref, dt, p, long_absent
+            w_now,
+            acc if acc_ok else None,
+            mag if mag_ok else None,
+            quasi_static,
+            self.g_ref,
+            dt,
+            p,
+            long_absent,
+            self.qs.gyr_dev2,
         )
         # the magnetometer lags the gyroscope: turn its reading forward by the rotation over the delay
         if mag_ok and p.mag_delay > 0.0:

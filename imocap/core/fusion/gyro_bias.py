@@ -16,7 +16,10 @@ What we fixed or added, and why (docs/fusion.md):
   ``bias_update_s``): the baseline grows with T and the rate resolution with 1/T
   (≈3e-5 rad/s after 30 s on BROAD's accelerometer).
 - A pseudo-measurement "the net turn over the interval is 0 ± ``qs_angle_sigma``" makes the
-  axis about gravity observable when the field is unusable (no magnetometer, or disturbed).
+  axis about gravity observable when the field is unusable (no magnetometer, or disturbed). It is
+  loosened by the sway the gyroscope itself shows (its deviation beyond white noise): a still
+  sensor on a table gets a tight prior, a swaying head a loose one — otherwise a slow head turn
+  during "quasi-static" standing is taken for bias (measured: 10 mrad/s errors on synthetic sway).
 - The field is used only while its norm stays within ``bias_mag_norm_tol`` of its value at the
   interval's start (a magnet moving near a still sensor would otherwise read as a turn).
 - Between intervals the bias variance grows as a random walk (``bias_random_walk``); the bias
@@ -45,13 +48,15 @@ def interval_rate_update(
     vectors: list[tuple[np.ndarray, np.ndarray, float]],
     angle_sigma: float,
     iterations: int = 3,
+    sway_var: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 4.6/4.7 solved for the mean true rate over an interval of length T.
 
     omega_prior: [3] rad/s, ω̃ of eq. 4.5; P_prior: [3, 3] (rad/s)²; vectors: (v_start, v_now,
     sigma) per reference vector — unit directions in the sensor frame at the start of the interval
     and now, sigma the 1-σ per-axis noise of each direction; angle_sigma: rad, 1-σ of the net turn
-    (pseudo-measurement ω = 0). Returns (ω_corrected [3], its covariance [3, 3]).
+    (pseudo-measurement ω = 0); sway_var: (rad/s)², variance a swaying body adds to that
+    pseudo-measurement (0 for a still sensor). Returns (ω_corrected [3], its covariance [3, 3]).
 
     A world-fixed vector seen by a sensor that turned by θ = ω T reads
     ``v_pred(ω) = q_Δ* ⊗ v_start ⊗ q_Δ`` (eq. 4.6/4.7), and v_pred(ω_l + δ) ≈ v_pred(ω_l) +
@@ -73,8 +78,8 @@ def interval_rate_update(
             w = 1.0 / (2.0 * sigma**2)  # both directions are noisy
             info += w * H.T @ H
             grad += w * H.T @ (v_now - v_pred)
-        if angle_sigma > 0:  # pseudo-measurement: the mean true rate is 0 ± angle_sigma / T
-            w = (T / angle_sigma) ** 2
+        if angle_sigma > 0:  # pseudo-measurement: the mean true rate is 0 ± √((angle_sigma/T)² + sway)
+            w = 1.0 / ((angle_sigma / T) ** 2 + sway_var)
             info += w * np.eye(3)
             grad += w * (0.0 - omega)
         P_post = np.linalg.inv(info)
@@ -102,6 +107,7 @@ class GyroBiasEstimator:
     g0: np.ndarray = field(default_factory=lambda: np.zeros(3))
     m0: np.ndarray = field(default_factory=lambda: np.zeros(3))
     m_norm0: float = 0.0
+    dev2_max: float = 0.0  # (rad/s)², largest low-passed gyro deviation in the interval (sway evidence)
 
     @classmethod
     def create(cls, p: Ekf2Params, b_init: np.ndarray | None = None) -> GyroBiasEstimator:
@@ -121,10 +127,12 @@ class GyroBiasEstimator:
         dt: float,
         p: Ekf2Params,
         mag_long_absent: bool = True,
+        gyr_dev2: float = 0.0,
     ) -> None:
         """One sample: gyr rad/s [3] (calibrated), acc m/s² [3] or None (invalid), mag µT [3] or None;
         gravity: m/s², gravity magnitude as read (scales the direction noise); dt: s;
-        mag_long_absent: the field has been absent longer than ``mag_absent_s``."""
+        mag_long_absent: the field has been absent longer than ``mag_absent_s``; gyr_dev2: (rad/s)²,
+        the quasi-static detector's low-passed squared gyro deviation (evidence of sway)."""
         self.P = self.P + np.eye(3) * (p.bias_random_walk**2 * dt)
         if acc is None:
             self.active = False
@@ -163,8 +171,10 @@ class GyroBiasEstimator:
             self.g0 = self.g_lp.copy()
             self.m0 = self.m_lp.copy()
             self.m_norm0 = self.m_norm_lp if self.m_ok else 0.0
+            self.dev2_max = gyr_dev2
             return
         self.T += dt
+        self.dev2_max = max(self.dev2_max, gyr_dev2)
         self.since_update += dt
         self.gyr_integral = self.gyr_integral + gyr * dt
         if self.since_update < p.bias_update_s:
@@ -178,6 +188,8 @@ class GyroBiasEstimator:
         if self.m_ok and self.m_norm0 > 0 and abs(self.m_norm_lp / self.m_norm0 - 1.0) < p.bias_mag_norm_tol:
             sig_m = (p.mag_noise / self.m_norm0) / np.sqrt(2.0 * p.bias_vec_tau)
             vectors.append((self.m0, self.m_lp, sig_m))
-        omega_post, P_post = interval_rate_update(omega_prior, P_prior, T, vectors, p.qs_angle_sigma)
+        # sway: gyro deviation beyond its noise is true motion; its mean over T has variance ≈ rms²·2τ/T
+        sway = max(self.dev2_max / 3.0 - p.gyro_noise**2 / dt, 0.0) * 2.0 * p.qs_tau / T
+        omega_post, P_post = interval_rate_update(omega_prior, P_prior, T, vectors, p.qs_angle_sigma, sway_var=sway)
         self.b = self.b0 + (omega_prior - omega_post)
         self.P = P_post

@@ -61,6 +61,7 @@ FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("bg_g0", (3,), "unit up direction at the interval's start"),
     ("bg_m0", (3,), "unit field direction at the interval's start"),
     ("bg_m_norm0", (), "µT, field norm at the interval's start (0: no field)"),
+    ("bg_dev2", (), "(rad/s)², largest low-passed gyro deviation in the interval (sway evidence)"),
     ("ba", (3,), "m/s², accelerometer bias (online calibration)"),
     ("ba_A", (3, 3), "(m/s²)⁻², normal matrix of the bias estimator"),
     ("ba_qs_time", (), "s, quasi-static time since the last Gauss–Newton step"),
