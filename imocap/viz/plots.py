@@ -45,20 +45,23 @@ def plot_skeleton_frames(motion: Motion, out: str | Path, n_frames: int = 6) -> 
     pos = pos @ R_ENU_FROM_SMPL.T
     frames = np.linspace(0, motion.n_frames - 1, n_frames).round().astype(int)
     lo, hi = pos.reshape(-1, 3).min(0), pos.reshape(-1, 3).max(0)
-    half = 0.5 * max(hi - lo) + 0.05
+    half = 0.5 * max(hi[:2] - lo[:2]) + 0.2  # m, horizontal half-width of every panel
     mid = 0.5 * (lo + hi)
-    fig = plt.figure(figsize=(2.6 * n_frames, 3.4))
+    height = hi[2] - lo[2] + 0.1
+    fig = plt.figure(figsize=(2.2 * n_frames, 4.0))
     for k, f in enumerate(frames):
         ax = fig.add_subplot(1, n_frames, k + 1, projection="3d")
         for j in range(1, len(PARENTS)):
             a, b = pos[f, PARENTS[j]], pos[f, j]
             ax.plot(*np.stack([a, b]).T, color=_bone_colour(j), lw=2)
-        ax.set(xlim=(mid[0] - half, mid[0] + half), ylim=(mid[1] - half, mid[1] + half), zlim=(lo[2], lo[2] + 2 * half))
+        ax.set(xlim=(mid[0] - half, mid[0] + half), ylim=(mid[1] - half, mid[1] + half), zlim=(lo[2], lo[2] + height))
         ax.set_title(f"t = {f / motion.rate_hz:.2f} s", fontsize=9)
         ax.set_xticklabels([])
         ax.set_yticklabels([])
         ax.view_init(elev=12, azim=-60)
+        ax.set_box_aspect((2 * half, 2 * half, height), zoom=1.2)  # equal scale on every axis
     fig.suptitle(f"{motion.name}: skeleton (ENU, blue = left)", fontsize=10)
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=0.9, wspace=0)
     return _save(fig, out)
 
 
