@@ -8,6 +8,8 @@ script being on PATH. The module also makes sure the bus commands are registered
 from __future__ import annotations
 
 import logging
+import signal
+import subprocess
 import sys
 
 #: CLI modules of the bus and ingest commands (registered here if the main registry lacks them).
@@ -16,6 +18,18 @@ BUS_MODULES = ("router", "echo", "ingest", "hubsim", "demo")
 
 def command_argv(*args: str) -> list[str]:
     return [sys.executable, "-m", "imocap.cli._proc", *map(str, args)]
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> int:
+    """SIGTERM a child, wait up to ``timeout`` s, then SIGKILL it. Returns its exit status."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
 
 
 def setup_logging(verbose: bool = False) -> None:

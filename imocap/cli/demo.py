@@ -30,7 +30,7 @@ from pathlib import Path
 import typer
 
 from imocap.bus.config import DEFAULT_ROUTER
-from imocap.cli._proc import command_argv
+from imocap.cli._proc import command_argv, stop_process
 from imocap.cli.errors import CliError
 
 
@@ -133,15 +133,9 @@ class Child:
                 raise CliError(f"demo: {self.spec.name} was not ready within {self.spec.ready_timeout_s:g} s")
 
     def stop(self, timeout: float = 5.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        rc = stop_process(self.proc, timeout)
         self._thread.join(timeout=1.0)
-        return self.proc.returncode
+        return rc
 
 
 def _free_endpoint(preferred: str) -> str:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import re
-import signal
 import socket
 import subprocess
 import threading
@@ -26,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from imocap.cli._proc import command_argv
+from imocap.cli._proc import command_argv, stop_process
 
 SENSORS = ("left_wrist", "right_wrist", "left_lower_leg", "right_lower_leg", "head", "pelvis")
 
@@ -101,15 +100,9 @@ class Proc:
         return rc
 
     def terminate(self, timeout: float = 10.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        rc = stop_process(self.proc, timeout)
         self._thread.join(timeout=2.0)
-        return self.proc.returncode
+        return rc
 
 
 class Processes:
