@@ -24,6 +24,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "hubsim",
     "echo",
     "fusion",
+    "fusion_serve",
     "synth",
     "data",
     "plot",

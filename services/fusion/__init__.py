@@ -1,0 +1,1 @@
+"""The fusion service: raw samples → orientation per sensor, batched over sensors, sharded, resumable."""

@@ -1,0 +1,131 @@
+"""The filter states of every sensor one fusion replica handles, stepped together in one call.
+
+A replica keeps the EKF#2 state of all its sensors packed, one row per sensor (``X [S, N_ROWS]``,
+the layout of :mod:`imocap.core.fusion.state`), and runs each tick's samples of *all* sensors in
+one call of the compiled filter loop. Sensors arrive as separate streams, ~10 samples a message,
+not at the same instants and not always the same number per tick, so the tick's block
+``[T, S, 3]`` is ragged: sensor s has T_s ≤ T real samples. The rows after them are *padding*
+with a hub time not after the sensor's previous one; the filter treats such a row as a sample
+whose time went backwards — it writes the unchanged state as output and changes nothing
+(ekf2.py, step 1) — and the padded outputs are thrown away. So batching changes no result:
+each sensor's outputs are exactly those of the filter run over that sensor's stream alone
+(tests/services/fusion/test_bank.py holds them equal to ``run_block`` and ``run_filter``).
+
+Why not call :func:`imocap.core.fusion.ekf2.run_block` per tick: it packs and unpacks the
+``Ekf2State`` dict (about 70 arrays) on every call, ~0.3 ms, which is several times the filter
+work of a 60-sample tick (bench/fusion_service_bench.py). The bank keeps the packed array
+between ticks and calls the same compiled loop (``ekf2._run_block``) that ``run_block`` calls;
+it unpacks one sensor to an ``Ekf2State`` only to save a checkpoint. This reaches into a private
+function of the core; a public "run on a packed state" entry in ekf2.py would be the clean form
+(noted in services/fusion/README.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from imocap.core.fusion import ekf2 as _ekf2
+from imocap.core.fusion.params import DEFAULT, Ekf2Params, params_array
+from imocap.core.fusion.state import N_ROWS, OFFSETS, Ekf2State
+
+SensorKey = tuple[str, str]  # (subject, sensor)
+
+_HAS_T = OFFSETS["has_t_prev"]
+
+
+@dataclass
+class Block:
+    """T_s samples of one sensor for a tick: gyr rad/s, acc m/s², mag µT [T_s, 3]; t_ns [T_s] int64 hub time."""
+
+    gyr: np.ndarray
+    acc: np.ndarray
+    mag: np.ndarray
+    t_ns: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t_ns.shape[0])
+
+
+@dataclass
+class BlockOutput:
+    """Filter outputs of one sensor's block: q [T_s, 4], cov [T_s, 3, 3] rad², gyro_bias [T_s, 3] rad/s,
+    flags [T_s] uint16 (imocap.core.fusion.flags.Flag)."""
+
+    q_world_from_sensor: np.ndarray
+    cov: np.ndarray
+    gyro_bias: np.ndarray
+    flags: np.ndarray
+
+
+class SensorBank:
+    """Packed EKF#2 states of S sensors, by (subject, sensor); see the module docstring."""
+
+    def __init__(self, params: Ekf2Params = DEFAULT) -> None:
+        self.params = params
+        self._pv = params_array(params)
+        self.keys: list[SensorKey] = []
+        self.index: dict[SensorKey, int] = {}
+        self.X = np.empty((0, N_ROWS))
+        self.t_prev = np.zeros(0, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def __contains__(self, key: SensorKey) -> bool:
+        return key in self.index
+
+    def add(self, key: SensorKey, state: Ekf2State) -> None:
+        """Add one sensor with its state (``Ekf2State`` of one sensor: initial, or from a checkpoint)."""
+        if key in self.index:
+            raise ValueError(f"fusion: sensor {key[0]} {key[1]} is already in the bank")
+        if state.n_sensors != 1:
+            raise ValueError(f"fusion: add one sensor's state at a time (got {state.n_sensors})")
+        self.index[key] = len(self.keys)
+        self.keys.append(key)
+        self.X = np.ascontiguousarray(np.vstack([self.X, state.pack()]))
+        self.t_prev = np.concatenate([self.t_prev, state.t_prev_ns.astype(np.int64)])
+
+    def state(self, key: SensorKey) -> Ekf2State:
+        """The current state of one sensor (a copy), e.g. to save it."""
+        i = self.index[key]
+        return Ekf2State.unpack(self.X[i : i + 1], self.t_prev[i : i + 1])
+
+    def step(self, blocks: dict[SensorKey, Block]) -> dict[SensorKey, BlockOutput]:
+        """Run every sensor's block of this tick in one filter call; returns each sensor's outputs.
+
+        Sensors without a block this tick are left out of the call (their state does not move).
+        """
+        items = [(k, b) for k, b in blocks.items() if len(b)]
+        if not items:
+            return {}
+        idx = np.array([self.index[k] for k, _ in items], dtype=np.intp)
+        S = len(items)
+        T = max(len(b) for _, b in items)
+        g = np.full((T, S, 3), np.nan)
+        a = np.full((T, S, 3), np.nan)
+        m = np.full((T, S, 3), np.nan)
+        tt = np.empty((T, S), dtype=np.int64)
+        t_prev = self.t_prev[idx].copy()
+        for s, (_, b) in enumerate(items):
+            n = len(b)
+            g[:n, s], a[:n, s], m[:n, s] = b.gyr, b.acc, b.mag
+            t = np.asarray(b.t_ns, dtype=np.int64)
+            tt[:n, s] = t
+            if n < T:
+                # padding: not after the sensor's last time, whatever the block does (ignored rows)
+                tt[n:, s] = min(int(t.min()), int(t_prev[s])) if self.X[idx[s], _HAS_T] > 0.5 else int(t.min())
+        X = np.ascontiguousarray(self.X[idx])
+        out_q = np.empty((T, S, 4))
+        out_P = np.empty((T, S, 9))
+        out_b = np.empty((T, S, 3))
+        out_f = np.empty((T, S), dtype=np.uint16)
+        _ekf2._run_block(X, t_prev, g, a, m, tt, True, self._pv, out_q, out_P, out_b, out_f)
+        self.X[idx] = X
+        self.t_prev[idx] = t_prev
+        out: dict[SensorKey, BlockOutput] = {}
+        for s, (k, b) in enumerate(items):
+            n = len(b)
+            out[k] = BlockOutput(out_q[:n, s].copy(), out_P[:n, s].reshape(n, 3, 3), out_b[:n, s].copy(), out_f[:n, s])
+        return out

@@ -1,0 +1,159 @@
+"""Per-sensor checkpoints of the filter state, and the rule that decides whether to resume from one.
+
+One file per sensor, ``<state_dir>/<site>/<person>/<sensor>.npz``, so that replicas sharing a
+directory (a compose volume) never write the same file, and a sensor that moves to another
+replica when the number of shards changes is resumed there. A file holds the sensor's full
+``Ekf2State`` (``to_dict``: orientation, covariance, biases, magnetic reference, detectors) plus
+
+- ``t_last_ns``: hub time of the last sample folded into the state (its orientation was published
+  before the file was written: the service saves only after publishing);
+- ``rx_last_ns``: that sample's receive time (ingest's wall clock, 0 when unknown);
+- ``wall_ns``: when the file was written; ``filter`` and ``params_json``: how the state was made.
+
+Written atomically (a temporary file, then ``os.replace``), so a replica killed mid-write leaves
+the previous checkpoint. See services/fusion/README.md, "Restart and resume", for the rule.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from imocap.core.fusion.state import Ekf2State
+
+FORMAT = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file exists but cannot be used; the message says which and why."""
+
+
+@dataclass
+class Checkpoint:
+    subject: str
+    sensor: str
+    state: Ekf2State  # one sensor
+    t_last_ns: int
+    rx_last_ns: int
+    wall_ns: int
+    filter: str
+    params_json: str
+    writer: str = ""
+
+    def already_published(self, t_ns: np.ndarray, rx_ns: np.ndarray | None) -> np.ndarray:
+        """[T] bool: samples at or before the saved state's last one, received no later (replayed history).
+
+        A sample with an earlier hub time but a later receive time belongs to a new hub session
+        (the hub restarted while the replica was down) and is not skipped.
+        """
+        old = np.asarray(t_ns, dtype=np.int64) <= self.t_last_ns
+        if rx_ns is not None and self.rx_last_ns > 0:
+            old &= np.asarray(rx_ns, dtype=np.int64) <= self.rx_last_ns
+        return old
+
+
+def path_for(state_dir: Path, subject: str, sensor: str) -> Path:
+    site, person = subject.split("/")
+    return Path(state_dir) / site / person / f"{sensor}.npz"
+
+
+def save(state_dir: Path, ck: Checkpoint) -> Path:
+    """Write ``ck`` atomically; returns the file's path."""
+    path = path_for(state_dir, ck.subject, ck.sensor)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    arrays = {f"state.{k}": v for k, v in ck.state.to_dict().items()}
+    meta = {
+        "format": FORMAT,
+        "subject": ck.subject,
+        "sensor": ck.sensor,
+        "t_last_ns": int(ck.t_last_ns),
+        "rx_last_ns": int(ck.rx_last_ns),
+        "wall_ns": int(ck.wall_ns),
+        "filter": ck.filter,
+        "writer": ck.writer,
+    }
+    with open(tmp, "wb") as f:
+        np.savez(f, meta=np.array(json.dumps(meta)), params_json=np.array(ck.params_json), **arrays)
+    os.replace(tmp, path)
+    return path
+
+
+def load(state_dir: Path, subject: str, sensor: str) -> Checkpoint | None:
+    """The checkpoint of one sensor, None when there is none; CheckpointError when it is unusable."""
+    path = path_for(state_dir, subject, sensor)
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            params_json = str(z["params_json"])
+            d = {k.removeprefix("state."): z[k] for k in z.files if k.startswith("state.")}
+    except Exception as e:  # noqa: BLE001 - any unreadable file is reported, not raised through
+        raise CheckpointError(f"saved state {path} is unreadable ({type(e).__name__}: {e})") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"saved state {path} has format {meta.get('format')!r}, this version reads {FORMAT}")
+    try:
+        state = Ekf2State.from_dict(d)
+    except ValueError as e:
+        raise CheckpointError(f"saved state {path}: {e}") from None
+    if state.n_sensors != 1:
+        raise CheckpointError(f"saved state {path} holds {state.n_sensors} sensors, expected 1")
+    return Checkpoint(
+        subject=subject,
+        sensor=sensor,
+        state=state,
+        t_last_ns=int(meta["t_last_ns"]),
+        rx_last_ns=int(meta.get("rx_last_ns", 0)),
+        wall_ns=int(meta["wall_ns"]),
+        filter=str(meta.get("filter", "")),
+        params_json=params_json,
+        writer=str(meta.get("writer", "")),
+    )
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Whether to resume a sensor from its checkpoint, and why (a sentence for the log and the event)."""
+
+    resume: bool
+    reason: str
+    age_s: float = float("nan")  # wall-clock age of the checkpoint
+    gap_s: float = float("nan")  # hub time from the checkpoint's last sample to the next sample
+
+
+def decide(
+    ck: Checkpoint | None,
+    first_t_ns: int,
+    *,
+    filter: str,
+    params_json: str,
+    max_age_s: float,
+    max_gap_s: float,
+    now_wall_ns: int | None = None,
+) -> Decision:
+    """Resume only a state that was made by the same filter and parameters, is at most ``max_age_s``
+    old (wall clock) and leaves at most ``max_gap_s`` of hub time before the next sample ``first_t_ns``."""
+    if ck is None:
+        return Decision(False, "no saved state")
+    now = time.time_ns() if now_wall_ns is None else now_wall_ns
+    age = (now - ck.wall_ns) * 1e-9
+    gap = (int(first_t_ns) - ck.t_last_ns) * 1e-9
+    if ck.filter.split("/")[0] != filter.split("/")[0]:
+        return Decision(False, f"saved state is of filter {ck.filter!r}, this replica runs {filter!r}", age, gap)
+    if json.loads(ck.params_json) != json.loads(params_json):
+        return Decision(False, "saved state was made with other filter parameters", age, gap)
+    if age > max_age_s:
+        return Decision(False, f"saved state too old ({age:.1f} s > {max_age_s:g} s)", age, gap)
+    if gap <= 0:
+        return Decision(False, f"hub time went back {-gap:.3f} s since the saved state (hub restarted?)", age, gap)
+    if gap > max_gap_s:
+        why = f"{gap:.1f} s of samples missing since the saved state (limit {max_gap_s:g} s)"
+        return Decision(False, why, age, gap)
+    why = f"saved state of age {age:.1f} s, {gap * 1e3:.0f} ms of hub time before the next sample"
+    return Decision(True, why, age, gap)

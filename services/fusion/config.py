@@ -1,0 +1,221 @@
+"""Fusion service configuration: the ``fusion`` section of the json5 file, then environment, then flags.
+
+    fusion: {
+      shard: "0/1",               // replica i of n: handles the sensors whose subject/sensor hashes to i
+      subjects: ["*/*"],          // subscription: '<site>/<person>' patterns, '*' for any chunk
+      filter: "ekf2",             // "ekf2" (adaptive, default) or "ekf1" (thesis baseline)
+      params: null,               // JSON file of Ekf2Params fields to change (docs/fusion.md)
+      calibration: null,          // triad calibration JSON, applied to batches ingest did not calibrate
+      rate_hz: null,              // nominal rate of every sensor, Hz (null: from each stream's first time steps)
+      state_dir: "~/.local/state/imocap/fusion",   // per-sensor checkpoints ("" or "none": no checkpoints)
+      checkpoint_period_s: 1.0,   // how often changed states are saved (and at SIGTERM)
+      resume_max_age_s: 60.0,     // a saved state older than this (wall clock) is not resumed
+      resume_max_gap_s: 5.0,      // …nor one whose last sample is this much hub time before the next sample
+      batch_wait_ms: 2.0,         // after the first message of a tick, wait this long for the other sensors
+      max_block_samples: 2000,    // samples of one sensor in one filter call (a replayed backlog is split)
+      cache_messages: 10000,      // recovery cache of each orientation publisher (messages)
+    }
+
+Environment: IMOCAP_FUSION_SHARD ("1/3"), IMOCAP_FUSION_SUBJECTS ("clinicA/*,demo/s01"),
+IMOCAP_FUSION_FILTER, IMOCAP_FUSION_PARAMS, IMOCAP_FUSION_CALIBRATION, IMOCAP_FUSION_RATE_HZ,
+IMOCAP_FUSION_STATE_DIR. The state directory defaults to ``$XDG_STATE_HOME/imocap/fusion``
+(``~/.local/state/imocap/fusion``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from imocap.bus import keys
+from imocap.bus.config import ConfigError
+from imocap.bus.lossless import DEFAULT_CACHE
+from imocap.core.fusion.params import DEFAULT, Ekf1Params, Ekf2Params
+from imocap.core.fusion.sharding import owns, parse_shard
+
+FILTERS = ("ekf2", "ekf1")
+
+_KNOWN = {
+    "shard",
+    "subjects",
+    "filter",
+    "params",
+    "calibration",
+    "rate_hz",
+    "state_dir",
+    "checkpoint_period_s",
+    "resume_max_age_s",
+    "resume_max_gap_s",
+    "batch_wait_ms",
+    "max_block_samples",
+    "cache_messages",
+}
+
+
+def default_state_dir(env: Mapping[str, str] | None = None) -> Path:
+    """``$XDG_STATE_HOME/imocap/fusion``, or ``~/.local/state/imocap/fusion``."""
+    env = os.environ if env is None else env
+    base = env.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "imocap" / "fusion"
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    shard: tuple[int, int] = (0, 1)
+    subjects: tuple[str, ...] = ("*/*",)
+    filter: str = "ekf2"
+    params: Ekf2Params = DEFAULT
+    params_file: str | None = None
+    calibration: str | None = None
+    rate_hz: float | None = None
+    state_dir: Path | None = None  # None: no checkpoints, no resume
+    checkpoint_period_s: float = 1.0
+    resume_max_age_s: float = 60.0
+    resume_max_gap_s: float = 5.0
+    batch_wait_ms: float = 2.0
+    max_block_samples: int = 2000
+    cache_messages: int = DEFAULT_CACHE
+    source_file: str | None = None
+
+    @property
+    def shard_text(self) -> str:
+        return f"{self.shard[0]}/{self.shard[1]}"
+
+    def owns(self, subject: str, sensor: str) -> bool:
+        """True if this replica handles ``subject/sensor`` (the stable hash of imocap.core.fusion.sharding)."""
+        return owns(subject, sensor, self.shard)
+
+    def subscriptions(self) -> list[str]:
+        """Raw key expressions this replica subscribes to, one per subject pattern."""
+        return [keys.pattern("raw", subject=s) for s in self.subjects]
+
+    @property
+    def filter_id(self) -> str:
+        """What OrientationBatch.filter carries: filter name and the imocap version, e.g. ``ekf2/0.1.0``."""
+        import imocap
+
+        return f"{self.filter}/{imocap.__version__}"
+
+
+def _subject_pattern(text: str, where: str) -> str:
+    parts = text.strip().split("/")
+    if len(parts) == 1 and parts[0] == "*":
+        parts = ["*", "*"]
+    if len(parts) != 2:
+        raise ConfigError(f"{where}: subject pattern {text!r} must be '<site>/<person>' (either may be '*')")
+    for what, p in zip(("site", "person"), parts, strict=True):
+        if p != "*":
+            try:
+                keys.validate_name(what, p)
+            except keys.BadKey as e:
+                raise ConfigError(f"{where}: subject pattern {text!r}: {e}") from None
+    return "/".join(parts)
+
+
+def _load_params(filter: str, path: str | None, where: str) -> Ekf2Params:
+    base: Any = Ekf2Params() if filter == "ekf2" else Ekf1Params()
+    if path:
+        try:
+            changes = json.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{where}: fusion params file {path} does not exist") from None
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"{where}: fusion params file {path} is not JSON ({e})") from None
+        if not isinstance(changes, dict):
+            raise ConfigError(f"{where}: fusion params file {path} must hold one JSON object of parameter names")
+        try:
+            base = base.replace(**changes)
+        except TypeError as e:
+            raise ConfigError(f"{where}: fusion params file {path}: {e} (names and units: docs/fusion.md)") from None
+    return base if isinstance(base, Ekf2Params) else base.to_ekf2()
+
+
+def _positive(name: str, value: Any, where: str, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}: fusion.{name} must be a number (got {value!r})") from None
+    if not (v > 0 or (allow_zero and v == 0)):
+        raise ConfigError(f"{where}: fusion.{name} must be {'≥' if allow_zero else '>'} 0 (got {v:g})")
+    return v
+
+
+def load_fusion_config(
+    doc: Mapping[str, Any] | None = None,
+    env: Mapping[str, str] | None = None,
+    *,
+    shard: str | None = None,
+    subjects: str | None = None,
+    filter: str | None = None,
+    params: str | None = None,
+    calibration: str | None = None,
+    rate_hz: float | None = None,
+    state_dir: str | None = None,
+    resume_max_age_s: float | None = None,
+    resume_max_gap_s: float | None = None,
+    checkpoint_period_s: float | None = None,
+    batch_wait_ms: float | None = None,
+    source_file: str | None = None,
+) -> FusionConfig:
+    """Merge the file's ``fusion`` section, the environment and flags; raise ConfigError saying what to fix."""
+    env = os.environ if env is None else env
+    where = source_file or "the fusion configuration"
+    sec = dict((doc or {}).get("fusion") or {})
+    unknown = set(sec) - _KNOWN
+    if unknown:
+        raise ConfigError(f"{where}: unknown fusion setting(s) {sorted(unknown)}; known: {', '.join(sorted(_KNOWN))}")
+
+    shard_text = shard or env.get("IMOCAP_FUSION_SHARD") or sec.get("shard") or "0/1"
+    try:
+        shard_t = parse_shard(str(shard_text))
+    except ValueError as e:
+        raise ConfigError(f"{where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
+
+    subj = subjects or env.get("IMOCAP_FUSION_SUBJECTS") or sec.get("subjects") or ["*/*"]
+    if isinstance(subj, str):
+        subj = [s for s in subj.split(",") if s.strip()]
+    subj_t = tuple(dict.fromkeys(_subject_pattern(s, where) for s in subj))
+
+    filt = filter or env.get("IMOCAP_FUSION_FILTER") or sec.get("filter") or "ekf2"
+    if filt not in FILTERS:
+        raise ConfigError(f"{where}: fusion filter {filt!r}: choose ekf2 or ekf1")
+    params_file = params or env.get("IMOCAP_FUSION_PARAMS") or sec.get("params")
+    p = _load_params(filt, params_file, where)
+
+    cal = calibration or env.get("IMOCAP_FUSION_CALIBRATION") or sec.get("calibration")
+    rate = rate_hz if rate_hz is not None else env.get("IMOCAP_FUSION_RATE_HZ") or sec.get("rate_hz")
+    rate = None if rate in (None, "") else _positive("rate_hz", rate, where)
+
+    sd = state_dir if state_dir is not None else env.get("IMOCAP_FUSION_STATE_DIR", sec.get("state_dir"))
+    if sd is None:
+        sd_path: Path | None = default_state_dir(env)
+    elif str(sd).strip().lower() in ("", "none", "off"):
+        sd_path = None
+    else:
+        sd_path = Path(str(sd)).expanduser()
+
+    def num(name: str, flag: float | None, default: float, allow_zero: bool = True) -> float:
+        return _positive(name, flag if flag is not None else sec.get(name, default), where, allow_zero)
+
+    cfg = FusionConfig(
+        shard=shard_t,
+        subjects=subj_t,
+        filter=filt,
+        params=p,
+        params_file=params_file,
+        calibration=cal,
+        rate_hz=rate,
+        state_dir=sd_path,
+        checkpoint_period_s=num("checkpoint_period_s", checkpoint_period_s, 1.0, allow_zero=False),
+        resume_max_age_s=num("resume_max_age_s", resume_max_age_s, 60.0),
+        resume_max_gap_s=num("resume_max_gap_s", resume_max_gap_s, 5.0),
+        batch_wait_ms=num("batch_wait_ms", batch_wait_ms, 2.0),
+        max_block_samples=int(_positive("max_block_samples", sec.get("max_block_samples", 2000), where)),
+        cache_messages=int(_positive("cache_messages", sec.get("cache_messages", DEFAULT_CACHE), where)),
+        source_file=source_file,
+    )
+    return cfg
