@@ -45,6 +45,12 @@ def synth(
     no_joint_truth: bool = typer.Option(
         False, "--no-joint-truth", help="Do not store the 24 joint rotations at every sample (smaller files)."
     ),
+    calibration_out: Path = typer.Option(
+        None,
+        "--calibration-out",
+        help="Also write the sensors' true calibration (S, mean b per triad) as a calibration JSON, "
+        "e.g. for 'imocap fusion run --calibration' (a perfect ch. 3 calibration).",
+    ),
 ) -> None:
     """Synthesize accelerometer, gyroscope and magnetometer signals of six body-worn sensors.
 
@@ -90,6 +96,11 @@ def synth(
         except SynthError as e:
             raise CliError(str(e)) from e
     path = rec.save(out)
+    if calibration_out is not None:
+        import json
+
+        calibration_out.write_text(json.dumps(rec.meta["truth_calibration"], indent=1))
+        typer.echo(f"wrote {calibration_out}: true calibration of {len(rec.sensors)} sensors")
     elapsed = time.perf_counter() - t_start
     import numpy as np
 

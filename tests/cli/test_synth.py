@@ -1,5 +1,6 @@
 """imocap synth: writes a recording from a motion file, reports clear errors, has useful help."""
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -89,3 +90,34 @@ def test_synth_walk_at_1khz_marks_the_half_rate_magnetometer(tmp_path):
     assert rec.n_samples == 2000
     assert np.array_equal(np.isnan(rec.mag[:, 0, 0]), np.arange(2000) % 2 == 1)  # MMC3416 at 500 Hz
     assert rec.meta["motion"]["name"].startswith("walk")
+
+
+def test_synth_writes_the_true_calibration_that_fusion_reads(tmp_path):
+    from imocap.core.calibration.triad import load_calibration
+
+    rec, cal = tmp_path / "rec.npz", tmp_path / "cal.json"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "imocap.cli.main",
+            "synth",
+            "-m",
+            "rest",
+            "-s",
+            "1",
+            "-r",
+            "100",
+            "-o",
+            str(rec),
+            "--calibration-out",
+            str(cal),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    sensors = load_calibration(cal)
+    assert set(sensors) == {"left_wrist", "right_wrist", "left_lower_leg", "right_lower_leg", "head", "pelvis"}
+    assert all(abs(c.mag.b).max() > 0 for c in sensors.values())  # node hard iron is part of the truth
