@@ -353,15 +353,25 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     s0, s1, s2 = _sym_mul(i00, i01, i02, i11, i12, i22, wv * jy0, wv * jy1, wv * jy2)
     b0, b1, b2 = b0 - s0, b1 - s1, b2 - s2
     changed = False
-    d0, d1, d2 = b0 - X[s, _BM], b1 - X[s, _BM + 1], b2 - X[s, _BM + 2]
+    # apply only where determined: W = (I + C²)⁻¹ with C = cov/σ_a², cov = A⁻¹
+    sa2 = pv[_PI.mag_bias_apply_sigma] ** 2
+    c00, c01, c02, c11, c12, c22 = i00 / sa2, i01 / sa2, i02 / sa2, i11 / sa2, i12 / sa2, i22 / sa2
+    m00 = 1.0 + c00 * c00 + c01 * c01 + c02 * c02
+    m01 = c00 * c01 + c01 * c11 + c02 * c12
+    m02 = c00 * c02 + c01 * c12 + c02 * c22
+    m11 = 1.0 + c01 * c01 + c11 * c11 + c12 * c12
+    m12 = c01 * c02 + c11 * c12 + c12 * c22
+    m22 = 1.0 + c02 * c02 + c12 * c12 + c22 * c22
+    w00, w01, w02, w11, w12, w22 = _inv3_sym(m00, m01, m02, m11, m12, m22)
+    n0, n1, n2 = _sym_mul(w00, w01, w02, w11, w12, w22, b0, b1, b2)
+    d0, d1, d2 = n0 - X[s, _BM], n1 - X[s, _BM + 1], n2 - X[s, _BM + 2]
     ad0, ad1, ad2 = _sym_mul(A00, A01, A02, A11, A12, A22, d0, d1, d2)
-    max_var = max(i00, max(i11, i22))
     significant = (d0 * ad0 + d1 * ad1 + d2 * ad2) > pv[_PI.mag_bias_apply_sigmas] ** 2 and math.sqrt(
         d0 * d0 + d1 * d1 + d2 * d2
     ) > pv[_PI.mag_bias_min_change]
-    if math.sqrt(max_var) < pv[_PI.mag_bias_apply_sigma] and (X[s, _BM_ENG] > 0.5 or significant):
+    if X[s, _BM_ENG] > 0.5 or significant:
         X[s, _BM_ENG] = 1.0
-        X[s, _BM], X[s, _BM + 1], X[s, _BM + 2] = b0, b1, b2
+        X[s, _BM], X[s, _BM + 1], X[s, _BM + 2] = n0, n1, n2
         changed = True
     X[s, _BM_EST], X[s, _BM_EST + 1], X[s, _BM_EST + 2] = b0, b1, b2
     X[s, _BM_A], X[s, _BM_A + 1], X[s, _BM_A + 2] = A00, A01, A02

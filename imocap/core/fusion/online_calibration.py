@@ -18,9 +18,10 @@ by the gyroscope, both with the bias removed: ``y = (m_k − b) − R_Δᵀ (m_j
 sensor (a magnet on the board, a phone) shows up as soon as the sensor turns, while the Earth's
 field turns with the world. Pairs are taken a turn of ``mag_bias_angle`` apart (consecutive
 samples turn too little to see anything through the noise). Huber weights limit the pull of
-world-fixed disturbances, which violate the model. The estimate is *applied* only once it is
-determined (σ below ``mag_bias_apply_sigma``) and differs significantly from the applied value
-(a χ² test) by more than ``mag_bias_min_change`` — otherwise a wandering estimate would add
+world-fixed disturbances, which violate the model. The estimate is *applied* only in the directions it has
+determined (weight (I + (cov/σ_a²)²)⁻¹, σ_a = ``mag_bias_apply_sigma``: a segment that turns about
+one axis leaves the offset along that axis unobservable) and only once it differs significantly
+from the applied value (a χ² test) by more than ``mag_bias_min_change`` — otherwise a wandering estimate would add
 heading noise in clean fields, where the raw field *is* the heading reference. From the first
 such change on, the applied offset follows the estimate (a magnet, once seen, may move). A run of
 ``mag_bias_reset_count`` outlier steps means the offset changed again (the magnet was removed):
@@ -150,10 +151,15 @@ class MagBiasEstimator:
             self.outliers = 0
         self.A = f * (A - A0) + A0 + (w / var) * (J.T @ J)
         self.b_est = self.b_est - np.linalg.solve(self.A, (w / var) * (J.T @ y))
-        cov = np.linalg.inv(self.A)
-        d = self.b_est - self.b
+        # apply only where the estimate is determined: W = (I + (cov/σ_a²)²)⁻¹ is ≈ I along directions
+        # known better than σ_a and ≈ 0 along unobservable ones (the axis a body segment turns about)
+        # (the offline calibration's offset, 0 here, is the prior the change is measured from)
+        C = np.linalg.inv(self.A) / p.mag_bias_apply_sigma**2  # covariance in units of σ_a²
+        W = np.linalg.inv(np.eye(3) + C @ C)  # ≈ I where σ ≪ σ_a, ≈ 0 where σ ≫ σ_a
+        b_new = W @ self.b_est
+        d = b_new - self.b
         significant = d @ self.A @ d > p.mag_bias_apply_sigmas**2 and np.linalg.norm(d) > p.mag_bias_min_change
-        if np.sqrt(np.max(np.diag(cov))) < p.mag_bias_apply_sigma and (self.engaged or significant):
+        if self.engaged or significant:
             self.engaged = True
-            self.b = self.b_est.copy()
+            self.b = b_new
             self.changed = True

@@ -118,7 +118,7 @@ class Ekf2Params:
     mag_bias_field_var: float = 1.0  # µT²; change of the world field between compared samples (indoor gradients)
     mag_bias_huber: float = 3.0  # residuals beyond this many σ get Huber weights (outlier fields)
     mag_bias_reset_count: int = 3  # this many outlier steps in a row mean the offset changed: forget the past
-    mag_bias_apply_sigma: float = 1.5  # µT; the estimate is applied once its 1-σ is below this
+    mag_bias_apply_sigma: float = 1.5  # µT; applied in the directions where its 1-σ is well below this
     mag_bias_apply_sigmas: float = 3.0  # …and it differs from the applied offset by this many σ
     mag_bias_min_change: float = 3.0  # µT; …and by at least this much (calibration residuals are ≲1–2 µT)
 

@@ -78,7 +78,10 @@ def test_mag_bias_estimator_finds_a_hard_iron_offset_while_the_sensor_turns():
     for k in range(1, len(mag)):
         q_delta = rot.mul(rot.conj(q[k - 1]), q[k])
         est.update(mag[k], q_delta, 1 / 200, P)
-    assert np.linalg.norm(est.b - offset) < 1.0  # µT (the field itself is 44 µT)
+    # the estimate itself is within 0.5 µT; the applied offset holds back a few % along the axes
+    # it knows least (weight (I + (cov/σ_a²)²)⁻¹), so allow 1.5 µT (the field itself is 44 µT)
+    assert np.linalg.norm(est.b_est - offset) < 0.5
+    assert np.linalg.norm(est.b - offset) < 1.5
     assert est.engaged
 
 
