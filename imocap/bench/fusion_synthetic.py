@@ -106,7 +106,7 @@ def evaluate(seed: int = 0) -> dict:
 
 def to_markdown(res: dict) -> str:
     lines = [
-        "Heading error (deg, mean over 6 sensors of the per-sensor value), after the first 10 s:",
+        "Heading error (deg), RMS and maximum over the 6 sensors and all samples after the first 10 s:",
         "",
         "| scenario | " + " | ".join(f"{f} RMSE / max" for f in FILTERS) + " |",
         "|---|" + "---|" * len(FILTERS),
@@ -133,10 +133,11 @@ def plot(res: dict, path: Path) -> Path:
 
     fig, axes = plt.subplots(len(res), 1, figsize=(9, 2.6 * len(res)), constrained_layout=True)
     for ax, (name, r) in zip(np.atleast_1d(axes), res.items(), strict=True):
+        k = int(2.0 * RATE_HZ)  # after the initial convergence
         for f in FILTERS:
-            ax.plot(r["t_s"], r["errors"][f].mean(axis=1), lw=0.8, label=f)
+            ax.plot(r["t_s"][k:], np.sqrt(np.mean(r["errors"][f][k:] ** 2, axis=1)), lw=0.7, label=f)
         ax.set_title(name)
-        ax.set_ylabel("heading error (°)")
+        ax.set_ylabel("heading error,\nRMS of 6 sensors (°)")
         ax.set_xlabel("t (s)")
         ax.legend(loc="upper left")
     path = Path(path)

@@ -41,5 +41,35 @@ def fusion_speed(
     fs.main(repeat=repeat, seconds=seconds, streams=streams)
 
 
+@bench_app.command("fusion-synthetic")
+def fusion_synthetic(
+    plot: Path = typer.Option(None, "--plot", help="Also draw heading error over time to this PNG."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the synthetic recordings."),
+) -> None:
+    """Heading error over time on synthetic scenarios (indoor walk, magnet at rest, fast arms): EKF#2, EKF#1, VQF."""
+    from imocap.bench import fusion_synthetic as fs
+
+    try:
+        fs.main(plot_path=plot, seed=seed)
+    except ImportError as e:
+        raise CliError(f"{e}: the peer VQF needs the dev extra (pip install -e '.[dev]')") from e
+
+
+@bench_app.command("fusion-calibration")
+def fusion_calibration(
+    minutes: float = typer.Option(30.0, "--minutes", help="Length of the synthetic session (min)."),
+    offline: str = typer.Option("scale-only", "--offline", help="Offline calibration: scale-only or switch-on."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the synthetic session."),
+) -> None:
+    """Online calibration (thesis Table 4.2): gyro-bias error, accelerometer and magnetometer norm deviation."""
+    from imocap.bench import fusion_calibration as fc
+
+    if offline not in ("scale-only", "switch-on"):
+        raise CliError(f"--offline {offline!r}: choose scale-only or switch-on")
+    if minutes <= 1.0:
+        raise CliError("--minutes must be more than 1 (the first minute is not scored)")
+    fc.main(minutes=minutes, seed=seed, offline=offline)
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")

@@ -94,9 +94,9 @@ class Ekf2Params:
 
     # --- node-side quasi-static detection and gyro bias, eq. 4.5–4.7 ------------------------------
     qs_tau: float = 0.25  # s; low-pass of the detector (mean and deviation of gyro and acc)
-    qs_gyr_dev: float = 0.03  # rad/s; gyro deviation from its mean below which the sensor is steady
-    qs_acc_dev: float = 0.3  # m/s²; accelerometer deviation below which the sensor is steady
-    qs_rate: float = 0.05  # rad/s; bias-corrected mean rate must be below this (slow turns are motion)
+    qs_gyr_dev: float = 0.015  # rad/s; gyro deviation (RMS of 3 axes) below which steady (noise alone: 0.003)
+    qs_acc_dev: float = 0.15  # m/s²; accelerometer deviation below which steady (noise alone: 0.09)
+    qs_rate: float = 0.02  # rad/s; bias-corrected mean rate must be below this (slow turns are motion)
     qs_min_s: float = 0.5  # s; steady this long before the interval counts as quasi-static
     bias_vec_tau: float = 0.1  # s; low-pass of gravity and field directions used by eq. 4.6/4.7
     bias_update_s: float = 0.5  # s; the small EKF re-solves the interval this often

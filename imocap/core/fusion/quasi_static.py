@@ -7,6 +7,12 @@ bias-corrected mean rate is below ``qs_rate``; it is *quasi-static* once it has 
 ``qs_min_s``. The mean-rate test is needed because a slow, steady turn has small deviations yet
 is motion; the thesis' point that quasi-static is not "rate zero" (body-worn sensors sway) is kept
 by the bias estimator, which measures the residual turn (gyro_bias.py).
+
+The thresholds are tight — about twice what sensor noise alone gives at rest — because what
+the bias EKF measures the turn with, the gravity direction, is itself moved by body acceleration:
+0.15 m/s² sideways is 0.9°, as large as the turns it measures. With looser thresholds (0.03 rad/s,
+0.3 m/s²) a swaying arm's pendulum acceleration was read as a turn and put 8 mrad/s errors into the
+bias on synthetic standing (docs/fusion.md).
 """
 
 from __future__ import annotations
