@@ -1,0 +1,188 @@
+"""Two fusion replicas behind router, hub-sim (pty) and ingest: six sensors split, every sample fused once.
+
+The same run checks the live result against the offline path (``run_filter`` on the very raw
+samples the bus carried: bit-identical, batching changes nothing) and against the recording's
+truth with the offline metric (imocap.core.fusion.metrics).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from imocap.bus import codec, keys
+from imocap.bus.lossless import declare_lossless_subscriber
+from imocap.core.fusion.metrics import error_angles
+from imocap.core.fusion.run import run_filter
+from imocap.core.fusion.sharding import shard_of
+from imocap.core.recording import Recording
+from services.ingest.config import DEFAULT_SENSORS as SENSORS
+
+pytestmark = pytest.mark.integration
+
+SUBJECT = "demo/s01"
+RATE = 1000.0
+SECONDS = 10.0
+
+
+class BySource:
+    """Lossless subscriber keeping, per key, the decoded messages and the zenoh session id that sent each."""
+
+    def __init__(self, session, keyexpr: str) -> None:
+        self.messages: dict[str, list] = defaultdict(list)
+        self.sources: dict[str, set[str]] = defaultdict(set)
+        self._lock = threading.Lock()
+        self.sub, self.listener = declare_lossless_subscriber(session, keyexpr, self._on)
+
+    def _on(self, sample) -> None:
+        key = str(sample.key_expr)
+        m = codec.decode(key, sample.payload.to_bytes())
+        src = sample.source_info
+        zid = str(src.source_id.zid) if src is not None and src.source_id is not None else "?"
+        with self._lock:
+            self.messages[key].append(m)
+            self.sources[key].add(zid)
+
+    def n_samples(self) -> int:
+        with self._lock:
+            return sum(len(m) for ms in self.messages.values() for m in ms)
+
+    def wait(self, predicate, timeout: float) -> bool:
+        import time
+
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate(self):
+                return True
+            time.sleep(0.05)
+        return predicate(self)
+
+
+def walk_recording(path, seconds: float, seed: int) -> Recording:
+    """A synthetic walk in a homogeneous field as calibrated sensors deliver it after ingest (noise, quantisation,
+    bias drift, timing; no calibration or iron errors, those are the calibration stage's), field at the full rate."""
+    from imocap.core.sim import synthesize_recording
+    from imocap.core.sim.errors import ErrorConfig
+
+    rec = synthesize_recording(
+        "walk", seconds, RATE, seed=seed, mag_rate_hz=RATE, errors=ErrorConfig(calibration=False, sensor_iron=False)
+    )
+    rec.save(path)
+    return rec
+
+
+def start_pipeline(processes, router, tmp_path, rec_path, seconds):
+    pty = tmp_path / "hub"
+    hub = processes.start(
+        "hub-sim",
+        "hub-sim",
+        "--recording",
+        str(rec_path),
+        "--pty",
+        str(pty),
+        "--rate",
+        f"{RATE:g}",
+        "--mag-divider",
+        "1",
+        "--seconds",
+        f"{seconds:g}",
+        "--wait-start",
+    )
+    hub.wait_for("waiting for START")
+    ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint, "--subject", SUBJECT)
+    ing.wait_for("ingest: publishing")
+    return hub, ing
+
+
+def stream(msgs, fields: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The messages' arrays joined along time."""
+    return {f: np.concatenate([getattr(m, f) for m in msgs]) for f in fields}
+
+
+RAW = ("t_ns", "acc", "gyr", "mag")
+ORI = ("t_ns", "q_world_from_sensor", "cov", "flags")
+
+
+def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
+    router, processes, bus_session, collector, tmp_path
+):
+    rec = walk_recording(tmp_path / "walk.npz", SECONDS, seed=0)
+    raw = BySource(bus_session, keys.pattern("raw", subject=SUBJECT))
+    ori = BySource(bus_session, keys.pattern("orientation", subject=SUBJECT))
+    status = collector(keys.pattern("status", service="fusion"), lossless=False)
+    reps = []
+    for i in range(2):
+        p = processes.start(
+            f"fusion-{i}",
+            "fusion",
+            "serve",
+            "--shard",
+            f"{i}/2",
+            "--instance",
+            f"shard{i}",
+            "--router",
+            router.endpoint,
+            "--state-dir",
+            str(tmp_path / "state"),
+        )
+        reps.append(p)
+    for i, p in enumerate(reps):
+        p.wait_for(f"fusion: shard {i}/2")
+    hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", SECONDS)
+    assert hub.wait(timeout=SECONDS + 30) == 0
+    n = int(SECONDS * RATE)
+    assert raw.wait(lambda c: c.n_samples() >= 6 * n, timeout=20), f"raw {raw.n_samples()} of {6 * n}"
+    assert ori.wait(lambda c: c.n_samples() >= 6 * n, timeout=20), f"orientations {ori.n_samples()} of {6 * n}"
+
+    # every raw sample → exactly one orientation sample, same hub time, and no orientation without a raw one
+    assert sorted(ori.messages) == sorted(keys.imu_orientation(SUBJECT, s) for s in SENSORS)
+    t0 = min(int(raw.messages[keys.imu_raw(SUBJECT, s)][0].t_ns[0]) for s in SENSORS)
+    owners = {}
+    med = {}
+    for s in SENSORS:
+        r = stream(raw.messages[keys.imu_raw(SUBJECT, s)], RAW)
+        o = stream(ori.messages[keys.imu_orientation(SUBJECT, s)], ORI)
+        assert r["t_ns"].shape[0] == n and np.all(np.diff(r["t_ns"]) == 1_000_000), f"{s}: raw stream not whole"
+        assert np.array_equal(o["t_ns"], r["t_ns"]), f"{s}: orientation times differ from raw times"
+        # one replica per sensor: all of a sensor's orientation messages come from one zenoh session
+        assert len(ori.sources[keys.imu_orientation(SUBJECT, s)]) == 1, f"{s} published by two replicas"
+        owners[s] = next(iter(ori.sources[keys.imu_orientation(SUBJECT, s)]))
+        # live = offline on the same samples, bit for bit (batching across sensors changes nothing)
+        off = run_filter(r["acc"], r["gyr"], r["mag"], RATE, t_ns=r["t_ns"])
+        assert np.array_equal(o["q_world_from_sensor"], off.q_world_from_sensor), f"{s}: live ≠ offline"
+        assert np.array_equal(o["cov"], off.cov) and np.array_equal(o["flags"], off.flags.astype(np.uint32))
+        # against the truth: hub frame i plays recording sample i (same rate); settled after 3 s
+        idx = (r["t_ns"] - t0) // 1_000_000
+        err = error_angles(o["q_world_from_sensor"], rec.q_world_from_sensor[idx, rec.sensors.index(s)])["total"]
+        med[s] = float(np.degrees(np.median(err[idx >= 3000])))
+    assert len(set(owners.values())) == 2, "both replicas should own sensors (six sensors, hash split)"
+
+    # the shard each sensor went to is the one its hash names, seen in the replicas' own status counters
+    def per_replica(c):
+        last = {}
+        for ms in c.snapshot().values():
+            for m in ms:
+                last[m.instance] = m
+        return {
+            inst: {k.split(".")[1].split("/")[-1]: v for k, v in st.counters.items() if k.startswith("sensor.")}
+            for inst, st in last.items()
+        }
+
+    def complete(c):
+        pr = per_replica(c)
+        return len(pr) == 2 and sum(sum(d.values()) for d in pr.values()) == 6 * n
+
+    assert status.wait(complete, timeout=5), per_replica(status)
+    pr = per_replica(status)
+    for i in range(2):
+        mine = {s for s in SENSORS if shard_of(SUBJECT, s, 2) == i}
+        assert set(pr[f"shard{i}"]) == mine and all(v == n for v in pr[f"shard{i}"].values()), pr
+    # Accuracy, with the offline metric: median total error after settling. The bound belongs to the filter, not
+    # the service (live = offline above, so this is the core EKF#2 on these signals); VQF 9D reaches 0.8–1.7° per
+    # sensor on the ideal signals of a walk like this. Every sensor under 4°, their median under 2°. Deterministic:
+    # same recording, same hub counts, same filter (measured 1.0–2.7°).
+    print("median total error after 3 s, degrees:", {s: round(v, 2) for s, v in med.items()})
+    assert max(med.values()) < 4.0 and float(np.median(list(med.values()))) < 2.0, med
