@@ -91,6 +91,71 @@ def to_markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+#: EKF#2 with one design choice undone each (docs/fusion.md says why each is the default).
+ABLATIONS: dict[str, dict] = {
+    "defaults": {},
+    "thesis eq. 4.8: averaged rate ½(ω_k + ω_{k−1})": {"rate_average": True},
+    "thesis eq. 4.11: unit-vector residual after convergence": {"acc_linear_residual": False},
+    "no specific-force prefilter": {"acc_prefilter_tau": 0.0},
+    "no magnetometer lag estimate (lag 0)": {"mag_delay_estimate": False},
+    "fixed lag 15 ms (measured with BROAD's ground truth)": {"mag_delay_estimate": False, "mag_delay": 0.015},
+    "heading-only field update (H = [0, 0, 1])": {"mag_heading_only": True},
+    "no online hard-iron estimate": {"mag_calib": False},
+    "no online accelerometer bias": {"acc_calib": False},
+    "per-sample innovation gating, thesis-like (4.13: thr 0.03, ×50 at 0.1)": {
+        "acc_scale": 5e-3,
+        "acc_threshold": 0.03,
+        "acc_prefilter_tau": 0.0,
+    },
+    "Q grows 100× faster with the rate (q_scale 1e-4)": {"q_scale": 1e-4},
+    "loose quasi-static thresholds (0.03 rad/s, 0.3 m/s², 0.05 rad/s)": {
+        "qs_gyr_dev": 0.03,
+        "qs_acc_dev": 0.3,
+        "qs_rate": 0.05,
+    },
+    "no quasi-static prior on the net turn": {"qs_angle_sigma": 0.0},
+}
+
+
+def ablation(directory: Path | None = None) -> dict:
+    """EKF#2 with each of ABLATIONS; returns {name: {"overall": …, "groups": …}} of total RMSE (deg)."""
+    from imocap.core.fusion.params import Ekf2Params
+    from imocap.core.fusion.run import run_filter
+
+    trials = load_trials(directory)
+    out = {}
+    for name, changes in ABLATIONS.items():
+        p = Ekf2Params(**changes)
+        per = []
+        for tr in trials:
+            q = run_filter(tr.acc, tr.gyr, tr.mag, tr.rate_hz, params=p).q_world_from_sensor
+            per.append((tr.report_group, rmse_deg(q, tr.quat_gt, tr.movement)))
+        out[name] = {
+            "overall": {m: float(np.mean([r[m] for _, r in per])) for m in METRICS},
+            "groups": {
+                g: float(np.mean([r["total"] for gg, r in per if gg == g]))
+                for g in GROUP_ORDER
+                if any(gg == g for gg, _ in per)
+            },
+        }
+    return out
+
+
+def ablation_markdown(res: dict) -> str:
+    groups = list(next(iter(res.values()))["groups"])
+    lines = [
+        "EKF#2 with one choice undone, mean RMSE (deg): total / heading / inclination overall, then total per group:",
+        "",
+        "| variant | all | " + " | ".join(groups) + " |",
+        "|---|---|" + "---|" * len(groups),
+    ]
+    for name, r in res.items():
+        o = r["overall"]
+        cells = " | ".join(f"{r['groups'][g]:.2f}" for g in groups)
+        lines.append(f"| {name} | {o['total']:.2f} / {o['heading']:.2f} / {o['inclination']:.2f} | {cells} |")
+    return "\n".join(lines)
+
+
 def main(json_path: Path | None = None, only: list[str] | None = None, peers: list[str] | None = None) -> dict:
     result = evaluate(peers=peers, only=only)
     print(to_markdown(result))

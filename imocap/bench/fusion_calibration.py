@@ -7,8 +7,8 @@ in a homogeneous field. The offline calibration knows the sensitivities S but no
 online calibration finds the rest), or also the biases at switch-on (``--offline switch-on``: only
 their drift is left). Compared:
 
-- with online calibration: EKF#2 defaults plus ``acc_calib=True`` (the node-side gyro bias and
-  the magnetometer hard-iron estimate are on by default);
+- with online calibration: EKF#2 defaults (node-side gyro bias, accelerometer bias, magnetometer
+  hard-iron offset);
 - without: the same filter with the gyro-bias update and both online calibrations off.
 
 Figures (maximum over sensors and time, after the first minute): gyro bias error |b̂ − b|∞ (rad/s);
@@ -93,7 +93,7 @@ def evaluate(minutes: float = 30.0, seed: int = 0, offline: str = "scale-only") 
     g = 9.81
     skip = int(60 * RATE_HZ)
     variants = {
-        "with online calibration": DEFAULT.replace(acc_calib=True),
+        "with online calibration": DEFAULT,
         "without": DEFAULT.replace(qs_min_s=1e9, acc_calib=False, mag_calib=False),
     }
     out = {"minutes": minutes, "sensors": rec.sensors, "offline": offline}

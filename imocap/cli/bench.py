@@ -15,11 +15,15 @@ bench_app = typer.Typer(help="Benchmarks (figures and the commands that reproduc
 def fusion_broad(
     json_out: Path = typer.Option(None, "--json", help="Also write all per-trial figures to this JSON file."),
     only: list[str] = typer.Option(None, "--only", help="Trials whose name starts with this (repeatable)."),
+    ablation: bool = typer.Option(False, "--ablation", help="Instead: EKF#2 with each design choice undone."),
 ) -> None:
     """Accuracy on BROAD: EKF#2, EKF#1, VQF 9D and Madgwick (β = 0.1), RMSE per trial and group."""
     from imocap.bench import fusion_broad as fb
 
     try:
+        if ablation:
+            typer.echo(fb.ablation_markdown(fb.ablation()))
+            return
         fb.main(json_path=json_out, only=only or None)
     except FileNotFoundError as e:
         raise CliError(str(e)) from e

@@ -48,6 +48,14 @@ _GREF = OFFSETS["g_ref"]
 _ALP = OFFSETS["acc_lp"]
 _ALP_OK = OFFSETS["acc_lp_ok"]
 _AE = OFFSETS["acc_e_lp"]
+_ML_LAG = OFFSETS["ml_lag"]
+_ML_NUM = OFFSETS["ml_num"]
+_ML_DEN = OFFSETS["ml_den"]
+_ML_AM = OFFSETS["ml_anchor_m"]
+_ML_AW = OFFSETS["ml_anchor_w"]
+_ML_AQ = OFFSETS["ml_anchor_q"]
+_ML_AT = OFFSETS["ml_anchor_t"]
+_ML_OK = OFFSETS["ml_ok"]
 _QS_GM = OFFSETS["qs_gyr_mean"]
 _QS_AM = OFFSETS["qs_acc_mean"]
 _QS_GD = OFFSETS["qs_gyr_dev2"]
@@ -419,6 +427,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     q_threshold = pv[_PI.q_threshold]
     acc_variance = pv[_PI.acc_variance]
     acc_pre_tau = pv[_PI.acc_prefilter_tau]
+    acc_linear = pv[_PI.acc_linear_residual] > 0.5
     acc_scale = pv[_PI.acc_scale]
     acc_threshold = pv[_PI.acc_threshold]
     acc_thr_sig = pv[_PI.acc_threshold_sigmas]
@@ -427,6 +436,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mag_variance = pv[_PI.mag_variance]
     mag_heading_only = pv[_PI.mag_heading_only] > 0.5
     mag_delay = pv[_PI.mag_delay]
+    ml_estimate = pv[_PI.mag_delay_estimate] > 0.5
+    ml_max = pv[_PI.mag_delay_max]
+    ml_tau = pv[_PI.mag_delay_tau]
+    ml_sigma = pv[_PI.mag_delay_sigma]
+    ml_span = pv[_PI.mag_delay_span]
     mag_absent_s = pv[_PI.mag_absent_s]
     ekf1 = pv[_PI.ekf1_mode] > 0.5
     mag_mu = pv[_PI.mag_mu]
@@ -524,6 +538,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[s, _BM_HAS] = 0.0
                 X[s, _MR_SOK] = 0.0
                 X[s, _ALP_OK] = 0.0
+                X[s, _ML_OK] = 0.0
             # ---- 2. quasi-static detector
             bgx, bgy, bgz = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
             quasi_static = False
@@ -637,11 +652,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
                         )
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
-            if mag_ok and mag_delay > 0.0:
-                lw, lx, ly, lz = _expmap(
-                    (gx - X[s, _BG]) * mag_delay, (gy - X[s, _BG + 1]) * mag_delay, (gz - X[s, _BG + 2]) * mag_delay
-                )
-                mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
             # ---- 3. prediction (eq. 4.8–4.10)
             if rate_average:
                 wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
@@ -667,6 +677,47 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             if gyr_ok:
                 X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
                 X[s, _HAS_GPREV] = 1.0
+            # ---- magnetometer lag (mag_latency.MagLatency), then turn the reading forward over it
+            wcx, wcy, wcz = gx - X[s, _BG], gy - X[s, _BG + 1], gz - X[s, _BG + 2]
+            lag = mag_delay
+            if ml_estimate:
+                if not mag_ok:
+                    X[s, _ML_OK] = 0.0
+                else:
+                    ux_, uy_, uz_ = mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2]
+                    anchor = True
+                    if X[s, _ML_OK] > 0.5:
+                        cw, cx, cy, cz = _qmul(
+                            X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3], dw, dx, dy, dz
+                        )
+                        cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
+                        X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3] = cw, cx, cy, cz
+                        X[s, _ML_AT] += dt
+                        if X[s, _ML_AT] < ml_span:
+                            anchor = False
+                        else:
+                            px, py, pz = _rotate(cw, -cx, -cy, -cz, X[s, _ML_AM], X[s, _ML_AM + 1], X[s, _ML_AM + 2])
+                            ex, ey, ez = ux_ - px, uy_ - py, uz_ - pz
+                            dwx, dwy, dwz = wcx - X[s, _ML_AW], wcy - X[s, _ML_AW + 1], wcz - X[s, _ML_AW + 2]
+                            vx_ = dwy * uz_ - dwz * uy_
+                            vy_ = dwz * ux_ - dwx * uz_
+                            vz_ = dwx * uy_ - dwy * ux_
+                            f_ml = math.exp(-X[s, _ML_AT] / ml_tau)
+                            X[s, _ML_NUM] = f_ml * X[s, _ML_NUM] + (ex * vx_ + ey * vy_ + ez * vz_)
+                            X[s, _ML_DEN] = f_ml * X[s, _ML_DEN] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
+                            den0 = 2.0 * mag_noise * mag_noise / dt / (ml_sigma * ml_sigma)
+                            est = (X[s, _ML_NUM] + mag_delay * den0) / (X[s, _ML_DEN] + den0)
+                            X[s, _ML_LAG] = min(max(est, 0.0), ml_max)
+                    if anchor:
+                        X[s, _ML_AM], X[s, _ML_AM + 1], X[s, _ML_AM + 2] = ux_, uy_, uz_
+                        X[s, _ML_AW], X[s, _ML_AW + 1], X[s, _ML_AW + 2] = wcx, wcy, wcz
+                        X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3] = 1.0, 0.0, 0.0, 0.0
+                        X[s, _ML_AT] = 0.0
+                        X[s, _ML_OK] = 1.0
+                lag = X[s, _ML_LAG]
+            if mag_ok and lag > 0.0:
+                lw, lx, ly, lz = _expmap(wcx * lag, wcy * lag, wcz * lag)
+                mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
             tilt_var = max(p00, p11)
@@ -697,9 +748,17 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     dens = acc_variance
                 lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
                 X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = lpx, lpy, lpz
-                if converged and not ekf1:  # linear residual of the low-passed specific force
+                if converged and not ekf1:  # residual of the low-passed specific force
                     wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
-                    zx, zy = way / gravity, -wax / gravity
+                    if acc_linear:
+                        zx, zy = way / gravity, -wax / gravity
+                    else:  # exact angle of the unit vector (eq. 4.11 as written), kept for comparison
+                        zx, zy = way, -wax
+                        sn = math.sqrt(zx * zx + zy * zy)
+                        ang = math.atan2(sn, waz)
+                        kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
+                        zx *= kk
+                        zy *= kk
                 else:  # eq. 4.12, exact-angle residual of the unit reading
                     wax, way, waz = _rotate(qw, qx, qy, qz, aux, auy, auz)
                     zx, zy = way, -wax

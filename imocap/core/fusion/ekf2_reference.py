@@ -39,6 +39,7 @@ from imocap.core.fusion.adaptive_covariance import acc_density, acc_density_conv
 from imocap.core.fusion.flags import Flag
 from imocap.core.fusion.gyro_bias import GyroBiasEstimator
 from imocap.core.fusion.information_fusion import fuse
+from imocap.core.fusion.mag_latency import MagLatency
 from imocap.core.fusion.mag_reference import MagReference
 from imocap.core.fusion.mag_update import field_update_3d, heading_residual, heading_update
 from imocap.core.fusion.online_calibration import AccBiasEstimator, MagBiasEstimator
@@ -77,6 +78,7 @@ class Ekf2Reference:
         self.acc_cal = AccBiasEstimator.create(p)
         self.mag_cal = MagBiasEstimator.create(p)
         self.mag_ref = MagReference()
+        self.mag_lat = MagLatency.create(p)
         self.m_prev: np.ndarray | None = None  # EKF#1: previous unit field (reference reset)
         self.mag_absent = 0.0  # s since the last valid field sample
 
@@ -124,6 +126,7 @@ class Ekf2Reference:
             self.mag_ref.restart_smoothing()
             self.m_prev = None
             self.acc_pre.reset()
+            self.mag_lat.ok = False
         # 2. node side: quasi-static detection, gravity magnitude, gyro bias (eq. 4.5–4.7)
         quasi_static = False
         if gyr_ok and acc_ok:
@@ -145,9 +148,6 @@ class Ekf2Reference:
             long_absent,
             self.qs.gyr_dev2,
         )
-        # the magnetometer lags the gyroscope: turn its reading forward by the rotation over the delay
-        if mag_ok and p.mag_delay > 0.0:
-            mag = rot.rotate(rot.conj(rot.from_rotvec((w_now - self.bias.b) * p.mag_delay)), mag)
         # 3. prediction (eq. 4.8–4.10)
         w = 0.5 * (w_now + w_prev) if p.rate_average else w_now
         omega = w - self.bias.b
@@ -162,6 +162,11 @@ class Ekf2Reference:
             np.fill_diagonal(P_pred, np.maximum(np.diag(P_pred), p.converge_floor**2))
         if gyr_ok:
             self.gyr_prev = w_now
+        # the magnetometer lags the gyroscope: estimate the lag (mag_latency.py), turn the reading forward
+        w_c = w_now - self.bias.b
+        lag = self.mag_lat.update(mag - self.mag_cal.b if mag_ok else None, w_c, q_delta, dt, p)
+        if mag_ok and lag > 0.0:
+            mag = rot.rotate(rot.conj(rot.from_rotvec(w_c * lag)), mag)
         g_pred = predicted_gravity(q_pred)
         tilt_var = max(P_pred[0, 0], P_pred[1, 1])
         # 4. accelerometer (eq. 4.11–4.17, adaptive covariance eq. 4.12 / 4.13)
@@ -176,7 +181,10 @@ class Ekf2Reference:
             a_lp = self.acc_pre.update(a_c, q_delta, float(innov_raw), dt, p.acc_prefilter_tau)
             if self.converged and not p.ekf1_mode:  # eq. 4.13 on the low-passed evidence; linear residual
                 density = float(acc_density(self.acc_pre.e_lp, np.sqrt(tilt_var), p))
-                z_a, _ = tilt_residual_linear(q_pred, a_lp, self.g_ref)
+                if p.acc_linear_residual:
+                    z_a, _ = tilt_residual_linear(q_pred, a_lp, self.g_ref)
+                else:  # eq. 4.11 as written (unit vector), kept for comparison
+                    z_a, _ = tilt_residual(q_pred, a_lp / np.linalg.norm(a_lp))
             else:  # eq. 4.12; exact-angle residual of the unit reading (converges from any start)
                 density = float(acc_density_converging(a_norm, self.g_ref, p))
                 z_a, _ = tilt_residual(q_pred, acc_unit)

@@ -62,6 +62,7 @@ class Ekf2Params:
     q_threshold: float = 0.1  # rad/s; rate below which only the baseline variance applies
 
     # --- accelerometer, eq. 4.12 (converging) / 4.13 (after): R = (variance + scale·excess)/dt ----
+    acc_linear_residual: bool = True  # after convergence: residual of a (linear) vs of a/|a| (eq. 4.11 as written)
     acc_prefilter_tau: float = 1.0  # s; gyro-carried low-pass of the specific force before the update (0: off)
     acc_variance: float = 1.8e-5  # rad²·s; floor → tilt time constant √(acc_variance/q_variance) = 3 s at rest
     acc_scale: float = 1.0e-5  # rad²·s per rad of low-passed innovation beyond threshold (×1.6 at 1 rad excess)
@@ -71,8 +72,12 @@ class Ekf2Params:
     acc_norm_threshold: float = 0.5  # m/s²; eq. 4.12 threshold on the norm deviation while converging
 
     # --- magnetometer latency ---------------------------------------------------------------------
-    mag_delay: float = 0.015  # s; the field lags the gyro by this much; readings are turned forward by ω·delay
-    #   (measured on BROAD's myon aktos-t: 4–5 samples at 285.7 Hz in every trial; 0 for synchronous sensors)
+    mag_delay: float = 0.0  # s; prior of the field's lag behind the gyro (readings are turned forward by ω·lag)
+    mag_delay_estimate: bool = True  # estimate the lag online (mag_latency.py); BROAD's sensor: 14–16 ms
+    mag_delay_sigma: float = 0.01  # s; prior 1-σ of the lag
+    mag_delay_max: float = 0.05  # s; the estimate is kept within [0, this]
+    mag_delay_tau: float = 300.0  # s; memory of the lag estimator
+    mag_delay_span: float = 0.1  # s; the estimator compares field samples this far apart
 
     # --- magnetometer heading: R = (variance + scale·excess)/(dt·h²), h = horizontal fraction ------
     mag_heading_only: bool = False  # True: H = [0, 0, 1]; False: exact H, a tilt error about north shifts the heading
@@ -106,7 +111,7 @@ class Ekf2Params:
     bias_mag_norm_tol: float = 0.03  # relative field-norm change over the interval above which mag is unused
 
     # --- online calibration, eq. 4.18 (recursive Gauss–Newton on the innovation loss) ----------
-    acc_calib: bool = False  # estimate the accelerometer bias in quasi-static intervals (off: see docs/fusion.md)
+    acc_calib: bool = True  # estimate the accelerometer bias in quasi-static intervals
     acc_bias_sigma: float = 0.1  # m/s²; prior 1-σ of the residual accelerometer bias
     acc_bias_forget_s: float = 600.0  # s; memory of the accelerometer bias estimator
     acc_calib_interval_s: float = 0.5  # s; one Gauss–Newton step per this much quasi-static time
@@ -170,6 +175,7 @@ class Ekf1Params:
             acc_prefilter_tau=0.0,
             mag_variance=self.mag_variance,
             mag_delay=0.0,
+            mag_delay_estimate=False,
             init_sigma=self.init_sigma,
             acc_calib=False,
             mag_calib=False,

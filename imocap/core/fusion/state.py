@@ -39,6 +39,14 @@ FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("acc_lp", (3,), "m/s², gyro-carried low-pass of the specific force, sensor frame (acc_update.py)"),
     ("acc_lp_ok", (), "bool"),
     ("acc_e_lp", (), "rad, low-passed innovation magnitude of the raw specific force (eq. 4.13 evidence)"),
+    ("ml_lag", (), "s, magnetometer lag behind the gyroscope (mag_latency.py)"),
+    ("ml_num", (), "µT²·rad/s, lag estimator: Σ e·u"),
+    ("ml_den", (), "(µT·rad/s)², lag estimator: Σ |u|²"),
+    ("ml_anchor_m", (3,), "µT, bias-corrected field at the anchor (before lag compensation)"),
+    ("ml_anchor_w", (3,), "rad/s, bias-corrected rate at the anchor"),
+    ("ml_anchor_q", (4,), "sensor rotation since the anchor, q_anchor_from_now"),
+    ("ml_anchor_t", (), "s since the anchor"),
+    ("ml_ok", (), "bool, anchor set"),
     ("qs_gyr_mean", (3,), "rad/s, detector low-pass of the gyroscope"),
     ("qs_acc_mean", (3,), "m/s², detector low-pass of the accelerometer"),
     ("qs_gyr_dev2", (), "(rad/s)², low-passed squared gyro deviation"),
@@ -141,6 +149,7 @@ class Ekf2State:
         data["P"][:] = np.eye(3) * params.init_sigma**2
         data["dt_nom"][:] = 1.0 / np.broadcast_to(np.asarray(rate_hz, dtype=float), (S,))
         data["g_ref"][:] = params.gravity
+        data["ml_lag"][:] = params.mag_delay
         data["qs_gyr_dev2"][:] = 1.0
         data["qs_acc_dev2"][:] = 1.0
         if gyr_bias is not None:
@@ -150,6 +159,7 @@ class Ekf2State:
         data["ba_A"][:] = np.eye(3) / params.acc_bias_sigma**2
         data["bm_A"][:] = np.eye(3) / params.mag_bias_sigma**2
         data["bm_anchor_q"][:] = rot.identity()
+        data["ml_anchor_q"][:] = rot.identity()
         return cls(data=data, t_prev_ns=np.zeros(S, dtype=np.int64))
 
     # --- packing for the compiled filter -------------------------------------------------------

@@ -137,3 +137,17 @@ def test_reference_accepts_a_stable_new_field_only_after_max_reject_time():
     resets = [k for k, o in enumerate(obs) if o.ref_reset]
     assert len(resets) == 1 and resets[0] * 0.01 == pytest.approx(3.0, abs=0.05)
     assert obs[-1].use
+
+
+@pytest.mark.parametrize("lag_samples", [0, 3])
+def test_magnetometer_lag_is_estimated_from_field_changes_against_the_gyro(lag_samples):
+    from imocap.core.fusion.mag_latency import MagLatency
+
+    rate = 200.0
+    d = synth(seconds=40.0, rate=rate, rate_fn=lambda t: 2.0 * wobble(3.0 * t), seed=7)  # fast turns
+    mag = np.roll(d["mag"], lag_samples, axis=0)  # the field lags by lag_samples / rate
+    est = MagLatency.create(P)
+    q = d["q"]
+    for k in range(1, len(mag)):
+        lag = est.update(mag[k], d["gyr"][k], rot.mul(rot.conj(q[k - 1]), q[k]), 1 / rate, P)
+    assert lag == pytest.approx(lag_samples / rate, abs=0.003)  # s
