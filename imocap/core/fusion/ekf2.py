@@ -3,8 +3,9 @@
 The algorithm is exactly that of ekf2_reference.py (read that one to understand it); a test holds
 the two equal sample by sample. What differs is only how it is computed:
 
-- the state is packed structure-of-arrays, ``X [n_rows, S]`` (state.py), and inputs are
-  transposed to ``[T, 3, S]``, so the loops over sensors have unit stride;
+- the state is packed, ``X [S, n_rows]`` (one row per sensor, state.py), and all sensors of a
+  block run in one call (:func:`run_block` from an ``Ekf2State``, :func:`step_packed` on a packed
+  state kept between calls);
 - the accelerometer and magnetometer corrections are applied as one joint update in sequential
   form (acc, then heading on the acc-corrected covariance, both linearised at the prediction),
   which is algebraically identical to the corrected information fusion of eq. 4.22–4.23 but
@@ -13,10 +14,11 @@ the two equal sample by sample. What differs is only how it is computed:
 - rare events (solving a quasi-static interval, a Gauss–Newton calibration step) call small
   helper functions.
 
-Why numba: a numpy version batched over sensors spends ~1 µs per array operation whatever S is,
-and one filter step needs a few hundred of them — ~0.3 ms per step, i.e. 0.2 M sensor-samples/s
-for 60 sensors, against the 15 M/s target (measured: docs/fusion.md, "Speed"). Compiled with
-``cache=True``, the first call in a fresh environment takes a few seconds.
+Why numba: a numpy version batched over sensors spends ~1 µs per array operation whatever S is;
+the prediction and accelerometer update alone reach at most 0.4 M sensor-samples/s for 60 sensors
+(measured by ``imocap bench fusion-speed``), against ~4–5 M/s here. Each sensor's step is scalar
+code (not SIMD across sensors; see docs/fusion.md, "Speed"). Compiled with ``cache=True``, the
+first call in a fresh environment takes ~20 s.
 """
 
 from __future__ import annotations
@@ -1081,6 +1083,41 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 out_P[t, s, i] = X[s, _P + i]
             out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
             out_flags[t, s] = flags
+
+
+def step_packed(
+    X: np.ndarray,
+    t_prev_ns: np.ndarray,
+    gyr: np.ndarray,
+    acc: np.ndarray,
+    mag: np.ndarray,
+    t_ns: np.ndarray | None = None,
+    params: Ekf2Params = DEFAULT,
+    params_vector: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Run a block on an already packed state, in place (for services that keep X between ticks).
+
+    X: [S, N_ROWS] float64, ``Ekf2State.pack()`` layout, updated in place; t_prev_ns: [S] int64,
+    updated in place; gyr/acc/mag: [T, S, 3] C-contiguous float64; t_ns: [T, S] int64 or None;
+    params_vector: ``params_array(params)`` precomputed (optional). Returns the outputs of
+    :func:`run_block`. A sample whose time does not advance changes nothing (use it to pad ragged
+    blocks: its output repeats the previous one and is flagged TIME_BACKWARDS).
+    """
+    T, S = gyr.shape[:2]
+    has_time = t_ns is not None
+    tt = np.ascontiguousarray(t_ns, dtype=np.int64) if has_time else np.zeros((1, S), dtype=np.int64)
+    pv = params_array(params) if params_vector is None else params_vector
+    out_q = np.empty((T, S, 4))
+    out_P = np.empty((T, S, 9))
+    out_b = np.empty((T, S, 3))
+    out_flags = np.empty((T, S), dtype=np.uint16)
+    _run_block(X, t_prev_ns, gyr, acc, mag, tt, has_time, pv, out_q, out_P, out_b, out_flags)
+    return {
+        "q_world_from_sensor": out_q,
+        "cov": out_P.reshape(T, S, 3, 3),
+        "gyro_bias": out_b,
+        "flags": out_flags,
+    }
 
 
 def run_block(

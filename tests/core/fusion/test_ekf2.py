@@ -238,3 +238,21 @@ def test_field_is_north_in_enu_output():
     m_world = rot.rotate(res.q_world_from_sensor[-1], d["mag"][-1])
     assert np.degrees(np.arctan2(m_world[0], m_world[1])) == pytest.approx(0.0, abs=2.0)
     assert m_world[1] == pytest.approx(FIELD_ENU[1], abs=2.0)
+
+
+def test_step_packed_in_place_equals_run_block_and_pads_with_repeated_time():
+    from imocap.core.fusion.ekf2 import step_packed
+
+    d = synth(seconds=3.0, rate=100.0, rate_fn=wobble)
+    g, a, m = (np.ascontiguousarray(d[k][:, None]) for k in ("gyr", "acc", "mag"))
+    t = (np.arange(300) * 1e7).astype(np.int64)[:, None]
+    _, ref = run_block(Ekf2State.initial(1, 100.0), g, a, m, t[:, 0])
+    st = Ekf2State.initial(1, 100.0)
+    X, tp = st.pack(), st.t_prev_ns.copy()
+    first = step_packed(X, tp, g[:200], a[:200], m[:200], np.ascontiguousarray(t[:200]))
+    # a padded row (time not advancing) changes nothing
+    pad = step_packed(X, tp, g[199:200], a[199:200], m[199:200], np.ascontiguousarray(t[199:200]))
+    assert pad["flags"][0, 0] & Flag.TIME_BACKWARDS
+    second = step_packed(X, tp, g[200:], a[200:], m[200:], np.ascontiguousarray(t[200:]))
+    q = np.concatenate([first["q_world_from_sensor"], second["q_world_from_sensor"]])
+    assert np.array_equal(q, ref["q_world_from_sensor"])
