@@ -33,6 +33,25 @@ class CheckpointError(ValueError):
     """A checkpoint file exists but cannot be used; the message says which and why."""
 
 
+@dataclass(frozen=True)
+class Mark:
+    """The last sample a sensor's published orientations cover: hub time, and receive time (0: unknown)."""
+
+    t_ns: int
+    rx_ns: int = 0
+
+    def covers(self, t_ns: np.ndarray, rx_ns: np.ndarray | None) -> np.ndarray:
+        """[T] bool: samples at or before the mark, received no later (replayed history, redelivery).
+
+        A sample with an earlier hub time but a later receive time belongs to a new hub session
+        (the hub restarted while the replica was down) and is not covered.
+        """
+        old = np.asarray(t_ns, dtype=np.int64) <= self.t_ns
+        if rx_ns is not None and self.rx_ns > 0:
+            old &= np.asarray(rx_ns, dtype=np.int64) <= self.rx_ns
+        return old
+
+
 @dataclass
 class Checkpoint:
     subject: str
@@ -45,16 +64,13 @@ class Checkpoint:
     params_json: str
     writer: str = ""
 
-    def already_published(self, t_ns: np.ndarray, rx_ns: np.ndarray | None) -> np.ndarray:
-        """[T] bool: samples at or before the saved state's last one, received no later (replayed history).
+    @property
+    def mark(self) -> Mark:
+        return Mark(self.t_last_ns, self.rx_last_ns)
 
-        A sample with an earlier hub time but a later receive time belongs to a new hub session
-        (the hub restarted while the replica was down) and is not skipped.
-        """
-        old = np.asarray(t_ns, dtype=np.int64) <= self.t_last_ns
-        if rx_ns is not None and self.rx_last_ns > 0:
-            old &= np.asarray(rx_ns, dtype=np.int64) <= self.rx_last_ns
-        return old
+    def already_published(self, t_ns: np.ndarray, rx_ns: np.ndarray | None) -> np.ndarray:
+        """[T] bool: samples the saved state already holds (see :meth:`Mark.covers`)."""
+        return self.mark.covers(t_ns, rx_ns)
 
 
 def path_for(state_dir: Path, subject: str, sensor: str) -> Path:

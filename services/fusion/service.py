@@ -82,6 +82,7 @@ class Fusion:
         self._deferred: dict[SensorKey, list[Pending]] = {}  # waiting for a second time stamp (rate)
         self._pubs: dict[SensorKey, object] = {}
         self._checkpoints: dict[SensorKey, ckpt.Checkpoint | None] = {}
+        self._marks: dict[SensorKey, ckpt.Mark | None] = {}  # what earlier runs published, per sensor
         self._saved_t: dict[SensorKey, int] = {}
         self._rx_last: dict[SensorKey, int] = {}
         self._hop_ns: deque[int] = deque(maxlen=20_000)
@@ -251,14 +252,15 @@ class Fusion:
         for k, msgs in batch.items():
             c.inc("messages_in", len(msgs))
             c.inc("samples_in", sum(len(m.batch) for m in msgs))
-            msgs = self._deferred.pop(k, []) + msgs
+            msgs = self._skip_published(k, self._deferred.pop(k, []) + msgs)
+            if not msgs:
+                continue
             if k not in self.bank:
-                msgs = self._skip_published(k, msgs)
-                if not msgs:
-                    continue
-                if not self._init_sensor(k, msgs):
+                ready = self._init_sensor(k, msgs)
+                if ready is None:
                     self._deferred[k] = msgs
                     continue
+                msgs = ready
             work[k] = deque(self._calibrated(k, m) for m in msgs)
         limit = self.cfg.max_block_samples
         while work:
@@ -286,13 +288,17 @@ class Fusion:
                 self._publish(k, take, outs[k])
 
     def _skip_published(self, k: SensorKey, msgs: list[Pending]) -> list[Pending]:
-        """Drop samples the checkpointed state already holds (raw history replayed after a restart)."""
-        ck = self._checkpoint_for(k)
-        if ck is None:
+        """Drop samples whose orientation a previous run already published (raw history replayed after a
+        restart, or delivered twice): those at or before the sensor's mark (checkpoint.Mark)."""
+        if k not in self._marks:
+            ck = self._checkpoint_for(k)
+            self._marks[k] = ck.mark if ck is not None else None
+        mark = self._marks[k]
+        if mark is None:
             return msgs
         out = []
         for m in msgs:
-            old = ck.already_published(m.batch.t_ns, m.batch.rx_ns)
+            old = mark.covers(m.batch.t_ns, m.batch.rx_ns)
             if old.any():
                 self.svc.counters.inc("samples_skipped_already_published", int(old.sum()))
                 if old.all():
@@ -313,11 +319,77 @@ class Fusion:
         self._checkpoints[k] = ck
         return ck
 
-    def _init_sensor(self, k: SensorKey, msgs: list[Pending]) -> bool:
-        """Resume ``k`` from its checkpoint or initialise it; False while its rate is not known yet."""
+    def _fetch_gap(self, k: SensorKey, mark: ckpt.Mark, before_t: int) -> list[Pending]:
+        """Raw samples after ``mark`` and before ``before_t`` from the ingest's recovery cache, in time order.
+
+        A restarted replica normally gets them as the subscriber's history; measured here, that history
+        is sometimes lost when the replica starts within a second or two of its predecessor's exit
+        (zenoh 1.10.2: the live samples are delivered first, the late history replies are then dropped
+        as old). So the gap is asked for explicitly: the advanced publisher's cache answers queries on
+        ``<key>/@adv/**`` with every message it holds.
+        """
+        import zenoh
+
+        key = keys.imu_raw(*k)
+        got: list[ImuSamples] = []
+        try:
+            replies = self.svc.session.get(
+                f"{key}/@adv/**",
+                consolidation=zenoh.ConsolidationMode.NONE,
+                accept_replies=zenoh.ReplyKeyExpr.ANY,
+                timeout=2.0,
+            )
+            for r in replies:
+                if r.ok is None:
+                    continue
+                try:
+                    b = decode_imu(r.ok.payload.to_bytes())
+                except Exception:  # noqa: BLE001 - a bad cached message is skipped like a live one
+                    continue
+                keep = ~mark.covers(b.t_ns, b.rx_ns) & (b.t_ns < before_t)
+                if keep.any():
+                    got.append(b if keep.all() else _take(b, keep))
+        except Exception as e:  # noqa: BLE001 - the fill is best effort; the filter handles a gap
+            self.svc.error(f"fusion: could not query the raw cache of {k[0]} {k[1]} ({e})")
+        got.sort(key=lambda b: int(b.t_ns[0]))
+        out, last = [], mark.t_ns
+        now = time.time_ns()
+        for b in got:  # strictly increasing hub time across messages (two caches may overlap)
+            keep = b.t_ns > last
+            if keep.any():
+                b = b if keep.all() else _take(b, keep)
+                out.append(Pending(b, now))
+                last = int(b.t_ns[-1])
+        return out
+
+    def _init_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
+        """Resume ``k`` from its checkpoint or initialise it; returns the messages to fuse (a gap since the
+        checkpoint filled from the raw cache first), or None while its rate is not known yet."""
         subject, sensor = k
-        first_t = int(msgs[0].batch.t_ns[0])
         ck = self._checkpoint_for(k)
+        if ck is not None:
+            first_t = int(msgs[0].batch.t_ns[0])
+            dt_ns = float(ck.state.dt_nom[0]) * 1e9
+            if first_t - ck.t_last_ns > 1.5 * dt_ns:
+                filled = self._fetch_gap(k, ck.mark, first_t)
+                n = sum(len(m.batch) for m in filled)
+                left = (first_t - (int(filled[-1].batch.t_ns[-1]) if filled else ck.t_last_ns)) * 1e-9
+                log.info(
+                    "fusion: %s %s: %d sample(s) since the saved state fetched from the raw cache%s",
+                    subject,
+                    sensor,
+                    n,
+                    f"; {left * 1e3:.0f} ms of samples before the next one are not there"
+                    if left * 1e9 > 1.5 * dt_ns
+                    else "",
+                )
+                self.svc.counters.inc("samples_fetched_from_cache", n)
+                if filled:
+                    msgs = filled + msgs
+                    last = filled[-1].batch
+                    rx = int(last.rx_ns.max()) if last.rx_ns is not None and len(last.rx_ns) else 0
+                    self._marks[k] = ckpt.Mark(int(last.t_ns[-1]), max(rx, ck.rx_last_ns))
+        first_t = int(msgs[0].batch.t_ns[0])
         d = ckpt.decide(
             ck,
             first_t,
@@ -330,14 +402,13 @@ class Fusion:
             state = ck.state
             rate = 1.0 / float(state.dt_nom[0])
         else:
-            rate = self.cfg.rate_hz
+            rate = self.cfg.rate_hz or (1.0 / float(ck.state.dt_nom[0]) if ck is not None else None)
             if rate is None:
                 rate = estimate_rate_hz(np.concatenate([m.batch.t_ns for m in msgs]))
                 if rate is None:
-                    return False  # one sample so far: wait for the next message
+                    return None  # one sample so far: wait for the next message
             state = Ekf2State.initial(1, rate, self.cfg.params)
         self.bank.add(k, state)
-        self._checkpoints.pop(k, None)  # from now on the filter's own time check applies
         self._pubs[k] = declare_lossless_publisher(
             self.svc.session, keys.imu_orientation(subject, sensor), cache_samples=self.cfg.cache_messages
         )
@@ -362,7 +433,7 @@ class Fusion:
             values=values,
             labels={"fusion": action, "reason": d.reason, "shard": self.cfg.shard_text},
         )
-        return True
+        return msgs
 
     def _calibrated(self, k: SensorKey, m: Pending) -> Pending:
         cal = self.calibration.get(k[1])

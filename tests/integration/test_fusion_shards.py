@@ -7,103 +7,19 @@ truth with the offline metric (imocap.core.fusion.metrics).
 
 from __future__ import annotations
 
-import threading
-from collections import defaultdict
-
 import numpy as np
 import pytest
+from fusion_helpers import ORI, RATE, RAW, SUBJECT, BySource, start_pipeline, stream, walk_recording
 
-from imocap.bus import codec, keys
-from imocap.bus.lossless import declare_lossless_subscriber
+from imocap.bus import keys
 from imocap.core.fusion.metrics import error_angles
 from imocap.core.fusion.run import run_filter
 from imocap.core.fusion.sharding import shard_of
-from imocap.core.recording import Recording
 from services.ingest.config import DEFAULT_SENSORS as SENSORS
 
 pytestmark = pytest.mark.integration
 
-SUBJECT = "demo/s01"
-RATE = 1000.0
 SECONDS = 10.0
-
-
-class BySource:
-    """Lossless subscriber keeping, per key, the decoded messages and the zenoh session id that sent each."""
-
-    def __init__(self, session, keyexpr: str) -> None:
-        self.messages: dict[str, list] = defaultdict(list)
-        self.sources: dict[str, set[str]] = defaultdict(set)
-        self._lock = threading.Lock()
-        self.sub, self.listener = declare_lossless_subscriber(session, keyexpr, self._on)
-
-    def _on(self, sample) -> None:
-        key = str(sample.key_expr)
-        m = codec.decode(key, sample.payload.to_bytes())
-        src = sample.source_info
-        zid = str(src.source_id.zid) if src is not None and src.source_id is not None else "?"
-        with self._lock:
-            self.messages[key].append(m)
-            self.sources[key].add(zid)
-
-    def n_samples(self) -> int:
-        with self._lock:
-            return sum(len(m) for ms in self.messages.values() for m in ms)
-
-    def wait(self, predicate, timeout: float) -> bool:
-        import time
-
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate(self):
-                return True
-            time.sleep(0.05)
-        return predicate(self)
-
-
-def walk_recording(path, seconds: float, seed: int) -> Recording:
-    """A synthetic walk in a homogeneous field as calibrated sensors deliver it after ingest (noise, quantisation,
-    bias drift, timing; no calibration or iron errors, those are the calibration stage's), field at the full rate."""
-    from imocap.core.sim import synthesize_recording
-    from imocap.core.sim.errors import ErrorConfig
-
-    rec = synthesize_recording(
-        "walk", seconds, RATE, seed=seed, mag_rate_hz=RATE, errors=ErrorConfig(calibration=False, sensor_iron=False)
-    )
-    rec.save(path)
-    return rec
-
-
-def start_pipeline(processes, router, tmp_path, rec_path, seconds):
-    pty = tmp_path / "hub"
-    hub = processes.start(
-        "hub-sim",
-        "hub-sim",
-        "--recording",
-        str(rec_path),
-        "--pty",
-        str(pty),
-        "--rate",
-        f"{RATE:g}",
-        "--mag-divider",
-        "1",
-        "--seconds",
-        f"{seconds:g}",
-        "--wait-start",
-    )
-    hub.wait_for("waiting for START")
-    ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint, "--subject", SUBJECT)
-    ing.wait_for("ingest: publishing")
-    return hub, ing
-
-
-def stream(msgs, fields: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The messages' arrays joined along time."""
-    return {f: np.concatenate([getattr(m, f) for m in msgs]) for f in fields}
-
-
-RAW = ("t_ns", "acc", "gyr", "mag")
-ORI = ("t_ns", "q_world_from_sensor", "cov", "flags")
 
 
 def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(

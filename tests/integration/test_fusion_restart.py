@@ -1,0 +1,91 @@
+"""A fusion replica stopped (SIGTERM) and restarted while the hub streams: it resumes from its checkpoint and
+the orientation stream goes on as if nothing happened; with a checkpoint too old it re-initialises and says so."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fusion_helpers import ORI, RATE, RAW, SUBJECT, BySource, start_fusion, start_pipeline, stream, walk_recording
+
+from imocap.bus import keys
+from imocap.core.fusion.flags import Flag
+from imocap.core.fusion.metrics import error_angles
+from imocap.core.fusion.run import run_filter
+from services.ingest.config import DEFAULT_SENSORS as SENSORS
+
+pytestmark = pytest.mark.integration
+
+SECONDS = 12.0
+
+
+def _events(collector_):
+    return [e for ms in collector_.snapshot().values() for e in ms]
+
+
+def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialised_with_a_reason(
+    router, processes, bus_session, collector, tmp_path
+):
+    rec = walk_recording(tmp_path / "walk.npz", SECONDS, seed=2)
+    state = tmp_path / "state"
+    raw = BySource(bus_session, keys.pattern("raw", subject=SUBJECT))
+    ori = BySource(bus_session, keys.pattern("orientation", subject=SUBJECT))
+    events = collector(keys.events(SUBJECT))
+    first = start_fusion(processes, router, state, "fusion-a")
+    hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", SECONDS)
+    n = int(SECONDS * RATE)
+
+    # A runs ~4 s of hub time, then SIGTERM: it fuses what it received, saves every state, exits 0
+    assert ori.wait(lambda c: c.n_samples() >= 6 * 4000, timeout=20)
+    assert first.terminate() == 0
+    assert "fusion: stopped" in first.output
+    assert len(list((state / "demo" / "s01").glob("*.npz"))) == 6
+    # B starts at once: every sensor resumed from its checkpoint, the raw history of the gap replayed
+    second = start_fusion(processes, router, state, "fusion-b")
+    for s in SENSORS:
+        second.wait_for(f"fusion: resumed {SUBJECT} {s} from the saved state of age", timeout=10)
+    assert ori.wait(lambda c: c.n_samples() >= 6 * 8000, timeout=20)
+    assert second.terminate() == 0
+    # C with a limit of 0 s: every checkpoint is too old, so every sensor is re-initialised and says why
+    third = start_fusion(processes, router, state, "fusion-c", "--resume-max-age", "0")
+    for s in SENSORS:
+        third.wait_for(rf"fusion: re-initialised {SUBJECT} {s} at 1000 Hz \(saved state too old", timeout=10)
+    assert hub.wait(timeout=SECONDS + 30) == 0
+    assert raw.wait(lambda c: c.n_samples() >= 6 * n, timeout=20)
+    assert ori.wait(lambda c: c.n_samples() >= 6 * n, timeout=30), f"{ori.n_samples()} of {6 * n}"
+
+    t0 = min(int(raw.messages[keys.imu_raw(SUBJECT, s)][0].t_ns[0]) for s in SENSORS)
+    after = {}
+    for s in SENSORS:
+        k = keys.imu_orientation(SUBJECT, s)
+        r = stream(raw.messages[keys.imu_raw(SUBJECT, s)], RAW)
+        o = stream(ori.messages[k], ORI)
+        # across both restarts: every raw sample fused exactly once (none lost, none twice), in order
+        assert np.array_equal(o["t_ns"], r["t_ns"]), f"{s}: {o['t_ns'].shape[0]} orientations for {n} samples"
+        sizes = np.array([len(m) for m in ori.messages[k]])
+        who = np.repeat(np.array(ori.sent_by[k]), sizes)
+        a, b, c = (np.flatnonzero(who == z) for z in dict.fromkeys(ori.sent_by[k]))
+        assert len(set(ori.sent_by[k])) == 3 and a[-1] < b[0] and b[-1] < c[0], f"{s}: three replicas in turn"
+        # A → B: resumed from the SIGTERM checkpoint, B continues bit for bit what one uninterrupted run gives
+        whole = run_filter(r["acc"], r["gyr"], r["mag"], RATE, t_ns=r["t_ns"])
+        upto_c = slice(0, c[0])
+        assert np.array_equal(o["q_world_from_sensor"][upto_c], whole.q_world_from_sensor[upto_c]), s
+        # …so the error right after the restart is that of the settled filter (first 0.5 s of B)
+        idx = (r["t_ns"] - t0) // 1_000_000
+        err = error_angles(o["q_world_from_sensor"], rec.q_world_from_sensor[idx, rec.sensors.index(s)])["total"]
+        after[s] = float(np.degrees(np.median(err[b[0] : b[0] + 500])))
+        # B → C: a fresh filter from C's first sample on, converging again (its flags say so)
+        fresh = run_filter(r["acc"][c], r["gyr"][c], r["mag"][c], RATE, t_ns=r["t_ns"][c])
+        assert np.array_equal(o["q_world_from_sensor"][c], fresh.q_world_from_sensor), f"{s}: C is not a fresh start"
+        assert o["flags"][c[0]] & Flag.CONVERGING
+
+    # The error bound is the filter's (B equals the uninterrupted run above); pooled over the sensors, as the
+    # core EKF#2 has excursions of tens of degrees on a lower leg at some instants of this walk.
+    print("median total error in the 0.5 s after the restart, degrees:", {s: round(v, 2) for s, v in after.items()})
+    assert float(np.median(list(after.values()))) < 3.0, after
+
+    assert events.wait(lambda e: len(_events(e)) >= 18, timeout=5)
+    labels = [(e.sensor, e.labels["fusion"], e.labels["reason"]) for e in _events(events)]
+    for s in SENSORS:
+        acts = [a for x, a, _ in labels if x == s]
+        assert acts == ["initialised", "resumed", "reinitialised"], f"{s}: {acts}"
+    assert all("too old" in why for _, a, why in labels if a == "reinitialised")
