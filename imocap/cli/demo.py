@@ -1,12 +1,12 @@
 """``imocap demo``: the live pipeline as separate processes with an embedded router.
 
-router → hub-sim (a virtual hub on a pty) → ingest → … Each process is a :class:`ProcessSpec` made
+router → hub-sim (a virtual hub on a pty) → ingest → fusion → … Each process is a :class:`ProcessSpec` made
 by one function of ``PIPELINE`` from the shared :class:`DemoContext`; a later service joins the demo
 by appending its function, e.g.::
 
-    def fusion_spec(ctx):
-        return ProcessSpec("fusion", command_argv("fusion", "--router", ctx.router), ready="fusion: on the bus")
-    PIPELINE.append(fusion_spec)
+    def anatomy_spec(ctx):
+        return ProcessSpec("anatomy", command_argv("anatomy", "serve", "--router", ctx.router), ready="anatomy: …")
+    PIPELINE.append(anatomy_spec)
 
 Processes start in order, each once the previous printed its ready line; their output is shown
 prefixed with their name. Ctrl-C (or ``--seconds``) stops them in reverse order with SIGTERM.
@@ -88,8 +88,14 @@ def ingest_spec(ctx: DemoContext) -> ProcessSpec:
     return ProcessSpec("ingest", argv, ready="ingest: publishing")
 
 
+def fusion_spec(ctx: DemoContext) -> ProcessSpec:
+    """One fusion replica for every sensor (``--shard 0/1``), checkpoints in the demo's folder."""
+    argv = command_argv("fusion", "serve", "--router", ctx.router, "--state-dir", ctx.workdir / "fusion-state")
+    return ProcessSpec("fusion", argv, ready="fusion: shard")
+
+
 #: The demo's processes, in start order. Later services append their spec function here.
-PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [router_spec, hubsim_spec, ingest_spec]
+PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [router_spec, hubsim_spec, ingest_spec, fusion_spec]
 
 
 class Child:
