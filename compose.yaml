@@ -53,3 +53,38 @@ services:
       timeout: 5s
       retries: 3
       start_period: 10s
+
+  # Fusion, two replicas that split the sensors by a stable hash of subject/sensor. To run n of them,
+  # copy a stanza per replica with its own IMOCAP_FUSION_SHARD "i/n" and IMOCAP_INSTANCE (stop the old
+  # set before starting a new n). They share the state volume: per-sensor checkpoints, so a restarted
+  # replica (or the one a sensor moves to) resumes its sensors (services/fusion/README.md).
+  fusion-0: &fusion
+    <<: *imocap
+    command: ["fusion", "serve"]
+    environment: &fusion-env
+      <<: *env
+      IMOCAP_FUSION_SHARD: 0/2
+      IMOCAP_INSTANCE: shard-0-of-2
+      IMOCAP_FUSION_STATE_DIR: /var/lib/imocap/fusion
+    volumes:
+      - fusion-state:/var/lib/imocap/fusion
+    stop_grace_period: 10s   # SIGTERM: fuse what arrived, save every state, then exit
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD-SHELL", "imocap health fusion --instance \"$$IMOCAP_INSTANCE\""]
+      interval: 10s
+      timeout: 5s
+      retries: 3
+      start_period: 10s
+
+  fusion-1:
+    <<: *fusion
+    environment:
+      <<: *fusion-env
+      IMOCAP_FUSION_SHARD: 1/2
+      IMOCAP_INSTANCE: shard-1-of-2
+
+volumes:
+  fusion-state:

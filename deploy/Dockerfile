@@ -13,9 +13,13 @@ COPY services ./services
 COPY models ./models
 COPY deploy/router-*.json5 ./deploy/
 RUN pip install . \
- && useradd --system --uid 10001 --gid dialout --home /opt/imocap imocap
+ && useradd --system --uid 10001 --gid dialout --home /opt/imocap imocap \
+ && mkdir -p /var/lib/imocap/fusion && chown -R imocap:dialout /var/lib/imocap
+# Fusion checkpoints live in /var/lib/imocap/fusion (a volume in compose.yaml; the folder exists here so
+# that a new volume is owned by the service user). numba's compiled-code cache cannot go beside the
+# root-owned sources, so it goes to /tmp.
 # services/ is found from the working directory (the service adapters live beside the package).
-ENV PYTHONPATH=/opt/imocap IMOCAP_ROUTER=tcp/router:7447
+ENV PYTHONPATH=/opt/imocap IMOCAP_ROUTER=tcp/router:7447 NUMBA_CACHE_DIR=/tmp/numba-cache
 USER imocap
 ENTRYPOINT ["imocap"]
 CMD ["--help"]
