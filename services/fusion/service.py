@@ -115,6 +115,7 @@ class Fusion:
                     f"fusion: cannot write checkpoints to {cfg.state_dir} ({e.strerror}); give a writable "
                     "--state-dir (or IMOCAP_FUSION_STATE_DIR), or --state-dir none to run without resume"
                 ) from None
+        self._warm_up()
         with Service("fusion", bus=self.bus, instance=self.instance) as svc:
             self.svc = svc
             svc.info.update(
@@ -160,6 +161,16 @@ class Fusion:
                         len(self.bank),
                     )
         return 0
+
+    def _warm_up(self) -> None:
+        """One filter call on a scratch bank, so that loading (or, in a fresh environment, compiling) the
+        filter's machine code happens before the first samples wait for it."""
+        t0 = time.monotonic()
+        bank = SensorBank(self.cfg.params)
+        bank.add(("warm/up", "x"), Ekf2State.initial(1, 100.0, self.cfg.params))
+        z = np.zeros((2, 3))
+        bank.step({("warm/up", "x"): Block(z, z + [0.0, 0.0, 9.81], z + [20.0, 0.0, -40.0], np.array([0, 10**7]))})
+        log.debug("fusion: filter ready in %.2f s", time.monotonic() - t0)
 
     def _loop(self, deadline: float | None) -> None:
         svc = self.svc
