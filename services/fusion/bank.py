@@ -9,15 +9,13 @@ with a hub time not after the sensor's previous one; the filter treats such a ro
 whose time went backwards — it writes the unchanged state as output and changes nothing
 (ekf2.py, step 1) — and the padded outputs are thrown away. So batching changes no result:
 each sensor's outputs are exactly those of the filter run over that sensor's stream alone
-(tests/services/fusion/test_bank.py holds them equal to ``run_block`` and ``run_filter``).
+(tests/services/fusion/test_fusion_bank.py holds them equal to ``run_block`` and ``run_filter``).
 
 Why not call :func:`imocap.core.fusion.ekf2.run_block` per tick: it packs and unpacks the
-``Ekf2State`` dict (about 70 arrays) on every call, ~0.3 ms, which is several times the filter
-work of a 60-sample tick (bench/fusion_service_bench.py). The bank keeps the packed array
-between ticks and calls the same compiled loop (``ekf2._run_block``) that ``run_block`` calls;
-it unpacks one sensor to an ``Ekf2State`` only to save a checkpoint. This reaches into a private
-function of the core; a public "run on a packed state" entry in ekf2.py would be the clean form
-(noted in services/fusion/README.md).
+``Ekf2State`` dict (about 70 arrays) on every call, several times the filter work of a 60-sample
+tick (bench/fusion_service_bench.py). The bank keeps the packed array between ticks and calls
+:func:`imocap.core.fusion.ekf2.step_packed`, the same compiled loop on a packed state in place;
+it unpacks one sensor to an ``Ekf2State`` only to save a checkpoint.
 """
 
 from __future__ import annotations
@@ -26,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from imocap.core.fusion import ekf2 as _ekf2
+from imocap.core.fusion.ekf2 import step_packed
 from imocap.core.fusion.params import DEFAULT, Ekf2Params, params_array
 from imocap.core.fusion.state import N_ROWS, OFFSETS, Ekf2State
 
@@ -117,15 +115,16 @@ class SensorBank:
                 # padding: not after the sensor's last time, whatever the block does (ignored rows)
                 tt[n:, s] = min(int(t.min()), int(t_prev[s])) if self.X[idx[s], _HAS_T] > 0.5 else int(t.min())
         X = np.ascontiguousarray(self.X[idx])
-        out_q = np.empty((T, S, 4))
-        out_P = np.empty((T, S, 9))
-        out_b = np.empty((T, S, 3))
-        out_f = np.empty((T, S), dtype=np.uint16)
-        _ekf2._run_block(X, t_prev, g, a, m, tt, True, self._pv, out_q, out_P, out_b, out_f)
+        o = step_packed(X, t_prev, g, a, m, tt, self.params, params_vector=self._pv)
         self.X[idx] = X
         self.t_prev[idx] = t_prev
         out: dict[SensorKey, BlockOutput] = {}
         for s, (k, b) in enumerate(items):
             n = len(b)
-            out[k] = BlockOutput(out_q[:n, s].copy(), out_P[:n, s].reshape(n, 3, 3), out_b[:n, s].copy(), out_f[:n, s])
+            out[k] = BlockOutput(
+                o["q_world_from_sensor"][:n, s].copy(),
+                o["cov"][:n, s].copy(),
+                o["gyro_bias"][:n, s].copy(),
+                o["flags"][:n, s].copy(),
+            )
         return out
