@@ -85,6 +85,29 @@ def bench_step(rec) -> dict:
     c0 = time.process_time()
     st, _ = run_block(st, rec.gyr, rec.acc, rec.mag, t)
     out["core run_block, whole recording in one call (offline)"] = (time.process_time() - c0) / (T * S)
+
+    # what the service adds per message besides the bus: protobuf decode of the raw, encode of the orientation
+    from imocap.bus.codec import ImuSamples, Orientations, decode_imu, encode_imu, encode_orientation
+
+    sl = slice(0, MSG)
+    raw = encode_imu(ImuSamples(SUBJECT, "x", t[sl], rec.acc[sl, 0], rec.gyr[sl, 0], rec.mag[sl, 0], rx_ns=t[sl]))
+    o = Orientations(
+        SUBJECT,
+        "x",
+        t[sl],
+        np.tile([1.0, 0, 0, 0], (MSG, 1)),
+        np.zeros((MSG, 3, 3)),
+        np.zeros((MSG, 3)),
+        np.zeros(MSG, np.uint32),
+        t[sl],
+        "ekf2/x",
+    )
+    n = 5000
+    c0 = time.process_time()
+    for _ in range(n):
+        decode_imu(raw)
+        encode_orientation(o)
+    out["protobuf: decode ImuBatch + encode OrientationBatch (10 samples)"] = (time.process_time() - c0) / (n * MSG)
     return out
 
 
