@@ -99,6 +99,6 @@ def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
     # Accuracy, with the offline metric: median total error after settling. The bound belongs to the filter, not
     # the service (live = offline above, so this is the core EKF#2 on these signals); VQF 9D reaches 0.8–1.7° per
     # sensor on the ideal signals of a walk like this. Every sensor under 4°, their median under 2°. Deterministic:
-    # same recording, same hub counts, same filter (measured 1.0–2.7°).
+    # same recording, same hub counts, same filter (measured 1.0–2.9°).
     print("median total error after 3 s, degrees:", {s: round(v, 2) for s, v in med.items()})
     assert max(med.values()) < 4.0 and float(np.median(list(med.values()))) < 2.0, med
