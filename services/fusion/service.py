@@ -435,9 +435,12 @@ class Fusion:
         values = {"rate_hz": rate}
         if ck is not None:
             values.update({"state_age_s": d.age_s, "hub_gap_s": d.gap_s})
+        kind = {"resumed": Event.FILTER_RESUMED, "initialised": Event.FILTER_INITIALISED}.get(
+            action, Event.FILTER_REINITIALISED
+        )
         self.svc.publish_event(
             subject,
-            Event.KIND_UNSPECIFIED,
+            kind,
             text,
             sensor=sensor,
             t_ns=first_t,

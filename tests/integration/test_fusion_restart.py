@@ -8,6 +8,7 @@ import pytest
 from fusion_helpers import ORI, RATE, RAW, SUBJECT, BySource, start_fusion, start_pipeline, stream, walk_recording
 
 from imocap.bus import keys
+from imocap.bus.codec import Event
 from imocap.core.fusion.flags import Flag
 from imocap.core.fusion.metrics import error_angles
 from imocap.core.fusion.run import run_filter
@@ -89,3 +90,7 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
         acts = [a for x, a, _ in labels if x == s]
         assert acts == ["initialised", "resumed", "reinitialised"], f"{s}: {acts}"
     assert all("too old" in why for _, a, why in labels if a == "reinitialised")
+    kinds = {"initialised": Event.FILTER_INITIALISED, "resumed": Event.FILTER_RESUMED}
+    fusion_events = [e for e in _events(events) if e.labels.get("fusion")]  # ingest events have no such label
+    got = [(e.labels["fusion"], e.kind) for e in fusion_events]
+    assert all(k == kinds.get(a, Event.FILTER_REINITIALISED) for a, k in got), sorted(set(got))

@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x12imocap/event.proto\x12\timocap.v1\"\x94\x04\n\x05\x45vent\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12#\n\x04kind\x18\x02 \x01(\x0e\x32\x15.imocap.v1.Event.Kind\x12\x0c\n\x04t_ns\x18\x03 \x01(\x03\x12\x0f\n\x07wall_ns\x18\x04 \x01(\x03\x12\x0e\n\x06sensor\x18\x05 \x01(\t\x12\x0e\n\x06source\x18\x06 \x01(\t\x12\x0f\n\x07message\x18\x07 \x01(\t\x12,\n\x06values\x18\x08 \x03(\x0b\x32\x1c.imocap.v1.Event.ValuesEntry\x12,\n\x06labels\x18\t \x03(\x0b\x32\x1c.imocap.v1.Event.LabelsEntry\x1a-\n\x0bValuesEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a-\n\x0bLabelsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\t:\x02\x38\x01\"\xca\x01\n\x04Kind\x12\x14\n\x10KIND_UNSPECIFIED\x10\x00\x12\x18\n\x14\x43\x41LIBRATION_ACCEPTED\x10\x01\x12\x18\n\x14\x43\x41LIBRATION_REJECTED\x10\x02\x12\x1c\n\x18\x44RIFT_CORRECTION_APPLIED\x10\x03\x12\x0f\n\x0bSENSOR_LOST\x10\x04\x12\x14\n\x10SENSOR_RECOVERED\x10\x05\x12\x11\n\rMODE_SWITCHED\x10\x06\x12\r\n\tPORT_LOST\x10\x07\x12\x11\n\rPORT_RESTORED\x10\x08\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x12imocap/event.proto\x12\timocap.v1\"\xda\x04\n\x05\x45vent\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12#\n\x04kind\x18\x02 \x01(\x0e\x32\x15.imocap.v1.Event.Kind\x12\x0c\n\x04t_ns\x18\x03 \x01(\x03\x12\x0f\n\x07wall_ns\x18\x04 \x01(\x03\x12\x0e\n\x06sensor\x18\x05 \x01(\t\x12\x0e\n\x06source\x18\x06 \x01(\t\x12\x0f\n\x07message\x18\x07 \x01(\t\x12,\n\x06values\x18\x08 \x03(\x0b\x32\x1c.imocap.v1.Event.ValuesEntry\x12,\n\x06labels\x18\t \x03(\x0b\x32\x1c.imocap.v1.Event.LabelsEntry\x1a-\n\x0bValuesEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a-\n\x0bLabelsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\t:\x02\x38\x01\"\x90\x02\n\x04Kind\x12\x14\n\x10KIND_UNSPECIFIED\x10\x00\x12\x18\n\x14\x43\x41LIBRATION_ACCEPTED\x10\x01\x12\x18\n\x14\x43\x41LIBRATION_REJECTED\x10\x02\x12\x1c\n\x18\x44RIFT_CORRECTION_APPLIED\x10\x03\x12\x0f\n\x0bSENSOR_LOST\x10\x04\x12\x14\n\x10SENSOR_RECOVERED\x10\x05\x12\x11\n\rMODE_SWITCHED\x10\x06\x12\r\n\tPORT_LOST\x10\x07\x12\x11\n\rPORT_RESTORED\x10\x08\x12\x16\n\x12\x46ILTER_INITIALISED\x10\t\x12\x12\n\x0e\x46ILTER_RESUMED\x10\n\x12\x18\n\x14\x46ILTER_REINITIALISED\x10\x0b\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -36,11 +36,11 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_EVENT_LABELSENTRY']._loaded_options = None
   _globals['_EVENT_LABELSENTRY']._serialized_options = b'8\001'
   _globals['_EVENT']._serialized_start=34
-  _globals['_EVENT']._serialized_end=566
+  _globals['_EVENT']._serialized_end=636
   _globals['_EVENT_VALUESENTRY']._serialized_start=269
   _globals['_EVENT_VALUESENTRY']._serialized_end=314
   _globals['_EVENT_LABELSENTRY']._serialized_start=316
   _globals['_EVENT_LABELSENTRY']._serialized_end=361
   _globals['_EVENT_KIND']._serialized_start=364
-  _globals['_EVENT_KIND']._serialized_end=566
+  _globals['_EVENT_KIND']._serialized_end=636
 # @@protoc_insertion_point(module_scope)

@@ -20,6 +20,9 @@ class Event(_message.Message):
         MODE_SWITCHED: _ClassVar[Event.Kind]
         PORT_LOST: _ClassVar[Event.Kind]
         PORT_RESTORED: _ClassVar[Event.Kind]
+        FILTER_INITIALISED: _ClassVar[Event.Kind]
+        FILTER_RESUMED: _ClassVar[Event.Kind]
+        FILTER_REINITIALISED: _ClassVar[Event.Kind]
     KIND_UNSPECIFIED: Event.Kind
     CALIBRATION_ACCEPTED: Event.Kind
     CALIBRATION_REJECTED: Event.Kind
@@ -29,6 +32,9 @@ class Event(_message.Message):
     MODE_SWITCHED: Event.Kind
     PORT_LOST: Event.Kind
     PORT_RESTORED: Event.Kind
+    FILTER_INITIALISED: Event.Kind
+    FILTER_RESUMED: Event.Kind
+    FILTER_REINITIALISED: Event.Kind
     class ValuesEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]

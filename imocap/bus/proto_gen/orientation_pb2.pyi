@@ -10,17 +10,31 @@ DESCRIPTOR: _descriptor.FileDescriptor
 class OrientationFlag(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
     ORIENTATION_FLAG_NONE: _ClassVar[OrientationFlag]
-    ORIENTATION_FLAG_INITIALIZING: _ClassVar[OrientationFlag]
-    ORIENTATION_FLAG_ACC_REJECTED: _ClassVar[OrientationFlag]
-    ORIENTATION_FLAG_MAG_REJECTED: _ClassVar[OrientationFlag]
-    ORIENTATION_FLAG_MAG_ABSENT: _ClassVar[OrientationFlag]
-    ORIENTATION_FLAG_GAP: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_QUASI_STATIC: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_ACC_DISTURBED: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_MAG_DISTURBED: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_HEADING_GYRO_ONLY: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_GYR_INVALID: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_ACC_INVALID: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_MAG_INVALID: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_TIME_BACKWARDS: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_TIME_GAP: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_RATE_CHANGE: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_CONVERGING: _ClassVar[OrientationFlag]
+    ORIENTATION_FLAG_MAG_REF_RESET: _ClassVar[OrientationFlag]
 ORIENTATION_FLAG_NONE: OrientationFlag
-ORIENTATION_FLAG_INITIALIZING: OrientationFlag
-ORIENTATION_FLAG_ACC_REJECTED: OrientationFlag
-ORIENTATION_FLAG_MAG_REJECTED: OrientationFlag
-ORIENTATION_FLAG_MAG_ABSENT: OrientationFlag
-ORIENTATION_FLAG_GAP: OrientationFlag
+ORIENTATION_FLAG_QUASI_STATIC: OrientationFlag
+ORIENTATION_FLAG_ACC_DISTURBED: OrientationFlag
+ORIENTATION_FLAG_MAG_DISTURBED: OrientationFlag
+ORIENTATION_FLAG_HEADING_GYRO_ONLY: OrientationFlag
+ORIENTATION_FLAG_GYR_INVALID: OrientationFlag
+ORIENTATION_FLAG_ACC_INVALID: OrientationFlag
+ORIENTATION_FLAG_MAG_INVALID: OrientationFlag
+ORIENTATION_FLAG_TIME_BACKWARDS: OrientationFlag
+ORIENTATION_FLAG_TIME_GAP: OrientationFlag
+ORIENTATION_FLAG_RATE_CHANGE: OrientationFlag
+ORIENTATION_FLAG_CONVERGING: OrientationFlag
+ORIENTATION_FLAG_MAG_REF_RESET: OrientationFlag
 
 class OrientationBatch(_message.Message):
     __slots__ = ("subject", "sensor", "filter", "t_ns", "q_world_from_sensor", "cov", "gyr_bias", "flags", "rx_ns")
