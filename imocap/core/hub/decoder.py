@@ -137,17 +137,22 @@ class _Base:
         self.stats.skipped_bytes += p - pos
         self._skipping = False
 
-
-class HubDecoder(_Base):
-    """Vectorised streaming decoder. ``feed(bytes, rx_ns)`` → DecodedFrames; ``flush()`` at end of stream."""
-
     def feed(self, data: bytes, rx_ns: int = 0) -> DecodedFrames:
+        """Append received bytes (rx_ns: receive time, ns) and return the frames now complete."""
         self.stats.bytes += len(data)
         self._buf += data
         return self._scan(rx_ns, final=False)
 
     def flush(self, rx_ns: int = 0) -> DecodedFrames:
+        """End of stream: decode what is left in the buffer."""
         return self._scan(rx_ns, final=True)
+
+    def _scan(self, rx_ns: int, final: bool) -> DecodedFrames:
+        raise NotImplementedError
+
+
+class HubDecoder(_Base):
+    """Vectorised streaming decoder. ``feed(bytes, rx_ns)`` → DecodedFrames; ``flush()`` at end of stream."""
 
     def _scan(self, rx_ns: int, final: bool) -> DecodedFrames:
         buf = self._buf
@@ -271,14 +276,6 @@ _RECORD = struct.Struct("<BB3h3h3hh")
 
 class ReferenceHubDecoder(_Base):
     """Plain version of :class:`HubDecoder`: byte search, struct unpacking, one frame at a time."""
-
-    def feed(self, data: bytes, rx_ns: int = 0) -> DecodedFrames:
-        self.stats.bytes += len(data)
-        self._buf += data
-        return self._scan(rx_ns, final=False)
-
-    def flush(self, rx_ns: int = 0) -> DecodedFrames:
-        return self._scan(rx_ns, final=True)
 
     def _scan(self, rx_ns: int, final: bool) -> DecodedFrames:
         buf = self._buf
