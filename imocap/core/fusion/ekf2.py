@@ -515,6 +515,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             gyr_ok = _valid3(gx, gy, gz, gyr_range, 0.0)
             acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
             mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
+            # s this field sample stands for: since the previous one (a slower magnetometer), not dt
+            dt_m = dt + X[s, _MAG_ABS] if X[s, _MAG_ABS] <= mag_absent_s else dt
             X[s, _MAG_ABS] = 0.0 if mag_ok else X[s, _MAG_ABS] + dt
             long_absent = X[s, _MAG_ABS] > mag_absent_s
             has_prev = X[s, _HAS_GPREV] > 0.5
@@ -618,10 +620,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         X[s, _BG_MOK] = 1.0
                     else:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[s, _BG_MN] += alv * (mn - X[s, _BG_MN])
-                        v0 = X[s, _BG_MLP] + alv * (mx / mn - X[s, _BG_MLP])
-                        v1 = X[s, _BG_MLP + 1] + alv * (my / mn - X[s, _BG_MLP + 1])
-                        v2 = X[s, _BG_MLP + 2] + alv * (mz / mn - X[s, _BG_MLP + 2])
+                        alm = alv if dt_m == dt else 1.0 - math.exp(-dt_m / vec_tau)
+                        X[s, _BG_MN] += alm * (mn - X[s, _BG_MN])
+                        v0 = X[s, _BG_MLP] + alm * (mx / mn - X[s, _BG_MLP])
+                        v1 = X[s, _BG_MLP + 1] + alm * (my / mn - X[s, _BG_MLP + 1])
+                        v2 = X[s, _BG_MLP + 2] + alm * (mz / mn - X[s, _BG_MLP + 2])
                         vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
                         X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = v0 / vn, v1 / vn, v2 / vn
                 if not quasi_static:
@@ -684,7 +687,15 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             lag = mag_delay
             if ml_estimate:
                 if not mag_ok:
-                    X[s, _ML_OK] = 0.0
+                    if long_absent:
+                        X[s, _ML_OK] = 0.0
+                    elif X[s, _ML_OK] > 0.5:  # a short absence: keep turning the anchor
+                        cw, cx, cy, cz = _qmul(
+                            X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3], dw, dx, dy, dz
+                        )
+                        cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
+                        X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3] = cw, cx, cy, cz
+                        X[s, _ML_AT] += dt
                 else:
                     ux_, uy_, uz_ = mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2]
                     anchor = True
@@ -707,7 +718,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             f_ml = math.exp(-X[s, _ML_AT] / ml_tau)
                             X[s, _ML_NUM] = f_ml * X[s, _ML_NUM] + (ex * vx_ + ey * vy_ + ez * vz_)
                             X[s, _ML_DEN] = f_ml * X[s, _ML_DEN] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
-                            den0 = 2.0 * mag_noise * mag_noise / dt / (ml_sigma * ml_sigma)
+                            den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
                             est = (X[s, _ML_NUM] + mag_delay * den0) / (X[s, _ML_DEN] + den0)
                             X[s, _ML_LAG] = min(max(est, 0.0), ml_max)
                     if anchor:
@@ -827,7 +838,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
                 uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
                 has_zm, czm = True, math.atan2(uxw, uyw)
-                rm = mag_variance / dt
+                rm = mag_variance / dt_m
                 for row in range(3):
                     if row == 0:
                         h0, h1, h2_, yv = 0.0, -rz, ry, uxw - rx
@@ -863,8 +874,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     X[s, _MR_NF] = n
                     X[s, _MR_IS] = _angle_vec(upx, upy, upz, mux, muy, muz)
                     X[s, _MR_SOK] = 1.0
-                a_fast = _alpha(dt, dt_nom, mag_fast_tau, al_nom[s, 4])
-                a_slow = _alpha(dt, dt_nom, mag_slow_tau, al_nom[s, 5])
+                a_fast = _alpha(dt_m, dt_nom, mag_fast_tau, al_nom[s, 4])
+                a_slow = _alpha(dt_m, dt_nom, mag_slow_tau, al_nom[s, 5])
                 # fast: carry by eq. 4.19 then blend the sample
                 fx, fy, fz = _rotate(dw, -dx, -dy, -dz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
                 fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
@@ -904,7 +915,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     X[s, _MR_INS] += n
                     X[s, _MR_IDS] += math.asin(min(max(dotp, -1.0), 1.0))
                     X[s, _MR_IC] += 1.0
-                    X[s, _MR_IT] += dt
+                    X[s, _MR_IT] += dt_m
                     if X[s, _MR_IT] >= mag_init_s:
                         X[s, _MR_NREF] = X[s, _MR_INS] / X[s, _MR_IC]
                         X[s, _MR_DREF] = X[s, _MR_IDS] / X[s, _MR_IC]
@@ -920,14 +931,14 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         X[s, _MR_REJ] = 0.0
                         X[s, _MR_CT] = 0.0
                         if mdens <= 2.0 * mag_variance:
-                            a_ref = _alpha(dt, dt_nom, ref_tau, al_nom[s, 6])
+                            a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom[s, 6])
                             X[s, _MR_NREF] += a_ref * (X[s, _MR_NF] - X[s, _MR_NREF])
                             X[s, _MR_DREF] += a_ref * (dip - X[s, _MR_DREF])
                         if mdens > 2.0 * mag_variance:
                             flags |= _F_MAG_D
                     else:
                         flags |= _F_MAG_D
-                        X[s, _MR_REJ] += dt
+                        X[s, _MR_REJ] += dt_m
                         stable = (
                             X[s, _MR_CT] > 0.0
                             and abs(X[s, _MR_NF] / X[s, _MR_CN] - 1.0) < 0.5 * norm_gate
@@ -937,11 +948,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         if stable:
                             X[s, _MR_CN] += a_slow * (X[s, _MR_NF] - X[s, _MR_CN])
                             X[s, _MR_CD] += a_slow * (dip - X[s, _MR_CD])
-                            X[s, _MR_CT] += dt
+                            X[s, _MR_CT] += dt_m
                         else:
                             X[s, _MR_CN] = X[s, _MR_NF]
                             X[s, _MR_CD] = dip
-                            X[s, _MR_CT] = dt
+                            X[s, _MR_CT] = dt_m
                         if X[s, _MR_REJ] >= max_reject and X[s, _MR_CT] >= new_field_s:
                             X[s, _MR_NREF] = X[s, _MR_CN]
                             X[s, _MR_DREF] = X[s, _MR_CD]
@@ -971,7 +982,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         flags |= _F_RESET
                     has_zm, czm = True, zm
                     if h2 > 1e-2:
-                        rm = mdens / (dt * h2)
+                        rm = mdens / (dt_m * h2)
                         # sequential form: residual relative to the acc correction, on the acc posterior
                         innov = zm - (hx * d0 + hy * d1 + d2)
                         # PHᵀ with H = [hx, hy, 1]
@@ -1021,8 +1032,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     else:
                         X[s, _CONV_ZA] += a_c * (cza0 - X[s, _CONV_ZA])
                         X[s, _CONV_ZA + 1] += a_c * (cza1 - X[s, _CONV_ZA + 1])
-                if has_zm:
-                    X[s, _CONV_ZM] = czm if first else X[s, _CONV_ZM] + a_c * (czm - X[s, _CONV_ZM])
+                if has_zm:  # heading residuals come once per field sample (dt_m apart)
+                    a_m = _alpha(dt_m, dt_nom, conv_s, al_nom[s, 7])
+                    X[s, _CONV_ZM] = czm if first else X[s, _CONV_ZM] + a_m * (czm - X[s, _CONV_ZM])
                 X[s, _CONV_AGE] += dt
                 small = (
                     max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
@@ -1072,7 +1084,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     if vn >= tan_half * abs(cw) or X[s, _BM_AT] >= mb_max_s:
                         turn = 2.0 * math.atan2(vn, abs(cw))
                         if vn >= tan_quarter * abs(cw):
-                            if _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
+                            if _mag_calib_step(X, s, mx, my, mz, turn, dt_m, pv):
                                 X[s, _MR_SOK] = 0.0
                         X[s, _BM_AM], X[s, _BM_AM + 1], X[s, _BM_AM + 2] = mx, my, mz
                         X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = 1.0, 0.0, 0.0, 0.0

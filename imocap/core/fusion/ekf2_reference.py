@@ -108,6 +108,9 @@ class Ekf2Reference:
         gyr_ok = _valid(gyr, p.gyr_range, 0.0)
         acc_ok = _valid(acc, p.acc_range, p.acc_min_norm)
         mag_ok = _valid(mag, p.mag_range, p.mag_min_norm)
+        # s this field sample stands for: the time since the previous one (a slower magnetometer's
+        # sample covers several gyro steps), not the gyro step dt; after a long absence just dt
+        dt_m = dt + self.mag_absent if self.mag_absent <= p.mag_absent_s else dt
         self.mag_absent = 0.0 if mag_ok else self.mag_absent + dt
         long_absent = self.mag_absent > p.mag_absent_s
         extra_q = 0.0
@@ -147,6 +150,7 @@ class Ekf2Reference:
             p,
             long_absent,
             self.qs.gyr_dev2,
+            dt_m,
         )
         # 3. prediction (eq. 4.8–4.10)
         w = 0.5 * (w_now + w_prev) if p.rate_average else w_now
@@ -164,7 +168,7 @@ class Ekf2Reference:
             self.gyr_prev = w_now
         # the magnetometer lags the gyroscope: estimate the lag (mag_latency.py), turn the reading forward
         w_c = w_now - self.bias.b
-        lag = self.mag_lat.update(mag - self.mag_cal.b if mag_ok else None, w_c, q_delta, dt, p)
+        lag = self.mag_lat.update(mag - self.mag_cal.b if mag_ok else None, w_c, q_delta, dt, p, long_absent, dt_m)
         if mag_ok and lag > 0.0:
             mag = rot.rotate(rot.conj(rot.from_rotvec(w_c * lag)), mag)
         g_pred = predicted_gravity(q_pred)
@@ -212,12 +216,12 @@ class Ekf2Reference:
             m_ref = np.array([0.0, np.hypot(v[0], v[1]), v[2]])
             u = rot.rotate(q_pred, m_unit)
             z_conv_m = float(np.arctan2(u[0], u[1]))
-            dth_m, P_m = field_update_3d(P_pred, q_pred, m_unit, m_ref, p.mag_variance / dt)
+            dth_m, P_m = field_update_3d(P_pred, q_pred, m_unit, m_ref, p.mag_variance / dt_m)
             self.m_prev = m_unit
             heading_from_mag = True
         elif m_c is not None:
             self.mag_seen = True
-            obs = self.mag_ref.observe(m_c, acc_unit, g_pred, q_delta, omega_norm, dt, p)
+            obs = self.mag_ref.observe(m_c, acc_unit, g_pred, q_delta, omega_norm, dt_m, p)
             if obs.disturbed:
                 flags |= Flag.MAG_DISTURBED
             if obs.use:
@@ -232,7 +236,7 @@ class Ekf2Reference:
                     flags |= Flag.MAG_REF_RESET
                 z_conv_m = z_m
                 if h2 > 1e-2:  # a near-vertical field has no usable horizontal direction
-                    dth_m, P_m = heading_update(P_pred, z_m, H_m, obs.density / (dt * h2))
+                    dth_m, P_m = heading_update(P_pred, z_m, H_m, obs.density / (dt_m * h2))
                     heading_from_mag = True
         else:  # absent (NaN) or invalid: carry the smoothed fields for a short while, then restart
             flags |= Flag.MAG_INVALID
@@ -255,8 +259,9 @@ class Ekf2Reference:
             first = self.conv_age == 0.0
             if z_conv_a is not None:
                 self.conv_za = z_conv_a.copy() if first else self.conv_za + a_c * (z_conv_a - self.conv_za)
-            if z_conv_m is not None:
-                self.conv_zm = z_conv_m if first else self.conv_zm + a_c * (z_conv_m - self.conv_zm)
+            if z_conv_m is not None:  # heading residuals come once per field sample (dt_m apart)
+                a_m = 1.0 - np.exp(-dt_m / p.converge_s)
+                self.conv_zm = z_conv_m if first else self.conv_zm + a_m * (z_conv_m - self.conv_zm)
             self.conv_age += dt
             small = np.max(np.abs(self.conv_za)) < p.converge_sigma and abs(self.conv_zm) < p.converge_sigma
             if (small and self.conv_age >= 2.0 * p.converge_s) or self.conv_age >= p.converge_max_s:
@@ -276,7 +281,7 @@ class Ekf2Reference:
             dt,
             p,
         )
-        self.mag_cal.update(mag if mag_ok else None, q_delta, dt, p, long_absent)
+        self.mag_cal.update(mag if mag_ok else None, q_delta, dt, p, long_absent, dt_m)
         if self.mag_cal.changed:
             self.mag_ref.restart_smoothing()
         return self.q.copy(), self.P.copy(), self.bias.b.copy(), int(flags)

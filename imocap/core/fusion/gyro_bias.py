@@ -128,11 +128,13 @@ class GyroBiasEstimator:
         p: Ekf2Params,
         mag_long_absent: bool = True,
         gyr_dev2: float = 0.0,
+        mag_dt: float | None = None,
     ) -> None:
         """One sample: gyr rad/s [3] (calibrated), acc m/s² [3] or None (invalid), mag µT [3] or None;
         gravity: m/s², gravity magnitude as read (scales the direction noise); dt: s;
         mag_long_absent: the field has been absent longer than ``mag_absent_s``; gyr_dev2: (rad/s)²,
-        the quasi-static detector's low-passed squared gyro deviation (evidence of sway)."""
+        the quasi-static detector's low-passed squared gyro deviation (evidence of sway); mag_dt: s since
+        the previous field sample (None: dt; a slower magnetometer's sample stands for several steps)."""
         self.P = self.P + np.eye(3) * (p.bias_random_walk**2 * dt)
         if acc is None:
             self.active = False
@@ -156,8 +158,9 @@ class GyroBiasEstimator:
                 self.m_lp, self.m_ok = mag / self.m_norm_lp, True
             else:
                 n = float(np.linalg.norm(mag))
-                self.m_norm_lp += alpha * (n - self.m_norm_lp)
-                self.m_lp = self.m_lp + alpha * (mag / n - self.m_lp)
+                alpha_m = alpha if mag_dt is None or mag_dt == dt else 1.0 - np.exp(-mag_dt / p.bias_vec_tau)
+                self.m_norm_lp += alpha_m * (n - self.m_norm_lp)
+                self.m_lp = self.m_lp + alpha_m * (mag / n - self.m_lp)
                 self.m_lp /= np.linalg.norm(self.m_lp)
         if not quasi_static:
             self.active = False

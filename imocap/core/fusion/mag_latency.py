@@ -44,14 +44,27 @@ class MagLatency:
         return cls(lag=p.mag_delay)
 
     def update(
-        self, mag_c: np.ndarray | None, omega: np.ndarray, q_delta: np.ndarray, dt: float, p: Ekf2Params
+        self,
+        mag_c: np.ndarray | None,
+        omega: np.ndarray,
+        q_delta: np.ndarray,
+        dt: float,
+        p: Ekf2Params,
+        long_absent: bool = True,
+        mag_dt: float | None = None,
     ) -> float:
         """mag_c: [3] µT bias-corrected reading (not yet turned forward) or None; omega: [3] rad/s
-        bias-corrected rate; q_delta: [4] the step's rotation; dt: s. Returns the lag (s) to use."""
+        bias-corrected rate; q_delta: [4] the step's rotation; dt: s; long_absent: the field has been
+        missing longer than ``mag_absent_s``; mag_dt: s since the previous field sample (None: dt).
+        Returns the lag (s) to use. A short absence (a slower magnetometer) keeps turning the anchor."""
         if not p.mag_delay_estimate:
             return p.mag_delay
         if mag_c is None:
-            self.ok = False
+            if long_absent:
+                self.ok = False
+            elif self.ok:
+                self.anchor_q = rot.normalize(rot.mul(self.anchor_q, q_delta))
+                self.anchor_t += dt
             return self.lag
         if self.ok:
             self.anchor_q = rot.normalize(rot.mul(self.anchor_q, q_delta))
@@ -63,7 +76,8 @@ class MagLatency:
             f = np.exp(-self.anchor_t / p.mag_delay_tau)
             self.num = f * self.num + float(e @ u)
             self.den = f * self.den + float(u @ u)
-            den0 = 2.0 * p.mag_noise**2 / dt / p.mag_delay_sigma**2  # prior, in the units of den
+            dt_m = dt if mag_dt is None else mag_dt  # s, the period one field sample stands for
+            den0 = 2.0 * p.mag_noise**2 / dt_m / p.mag_delay_sigma**2  # prior, in the units of den
             lag = (self.num + p.mag_delay * den0) / (self.den + den0)
             self.lag = min(max(lag, 0.0), p.mag_delay_max)
         self.anchor_m, self.anchor_w, self.anchor_q = mag_c.copy(), omega.copy(), rot.identity()

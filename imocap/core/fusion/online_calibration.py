@@ -104,10 +104,17 @@ class MagBiasEstimator:
         self.has_anchor = False
 
     def update(
-        self, mag: np.ndarray | None, q_delta: np.ndarray, dt: float, p: Ekf2Params, long_absent: bool = True
+        self,
+        mag: np.ndarray | None,
+        q_delta: np.ndarray,
+        dt: float,
+        p: Ekf2Params,
+        long_absent: bool = True,
+        mag_dt: float | None = None,
     ) -> None:
         """mag: [3] µT calibrated reading or None (absent/invalid); q_delta: [4] the step's rotation;
-        dt: s; long_absent: the field has been missing longer than ``mag_absent_s``."""
+        dt: s; long_absent: the field has been missing longer than ``mag_absent_s``; mag_dt: s since the
+        previous field sample (None: dt), the period the sample's noise density is integrated over."""
         self.changed = False
         if not p.mag_calib:
             return
@@ -127,7 +134,7 @@ class MagBiasEstimator:
         if turn < p.mag_bias_angle and self.anchor_time < p.mag_bias_max_s:
             return
         if turn >= 0.5 * p.mag_bias_angle:
-            self._gauss_newton_step(mag, turn, dt, p)
+            self._gauss_newton_step(mag, turn, dt if mag_dt is None else mag_dt, p)
         self.anchor_m, self.anchor_q, self.anchor_time = mag.copy(), rot.identity(), 0.0
 
     def _gauss_newton_step(self, mag: np.ndarray, turn: float, dt: float, p: Ekf2Params) -> None:

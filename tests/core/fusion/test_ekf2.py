@@ -256,3 +256,36 @@ def test_step_packed_in_place_equals_run_block_and_pads_with_repeated_time():
     second = step_packed(X, tp, g[200:], a[200:], m[200:], np.ascontiguousarray(t[200:]))
     q = np.concatenate([first["q_world_from_sensor"], second["q_world_from_sensor"]])
     assert np.array_equal(q, ref["q_world_from_sensor"])
+
+
+def _walk_1khz(mag_rate_hz: float, seconds: float = 10.0):
+    from imocap.core.sim import synthesize_recording
+
+    return synthesize_recording("walk", seconds, 1000.0, errors=False, mag_rate_hz=mag_rate_hz)
+
+
+def test_half_rate_magnetometer_tracks_as_well_as_full_rate():
+    """BIONIC hub: 1 kHz gyro/acc, 500 Hz field (NaN every other sample). Each field sample stands for
+    2 ms; treating it as 1 ms halved every field low-pass and the convergence test, so the wrist was
+    still converging (high gain) when the walk began and locked into ~20° error. Ideal signals: after
+    settling (5–10 s) the median error per sensor must match the full-rate run (≤ 1.9° there) within 0.2°."""
+    errs = {}
+    for rate in (500.0, 1000.0):
+        rec = _walk_1khz(rate)
+        if rate == 500.0:
+            assert np.isnan(rec.mag[1::2]).all() and np.isfinite(rec.mag[0::2]).all()
+        res = run_filter(rec.acc, rec.gyr, rec.mag, rec.rate_hz, t_ns=rec.t_ns)
+        err = np.degrees(rot.angle_between(res.q_world_from_sensor, rec.q_world_from_sensor))
+        errs[rate] = np.median(err[5000:], axis=0)
+    assert np.all(errs[1000.0] < 2.5)
+    assert np.all(errs[500.0] < errs[1000.0] + 0.2), (errs[500.0], errs[1000.0])
+
+
+def test_fast_path_equals_reference_with_a_half_rate_magnetometer():
+    rec = _walk_1khz(500.0, seconds=3.0)
+    g, a, m = rec.gyr[:, 0], rec.acc[:, 0], rec.mag[:, 0]
+    ref = _reference(g, a, m, rec.rate_hz, P, rec.t_ns)
+    fast = _fast(g, a, m, rec.rate_hz, P, rec.t_ns)
+    assert np.max(np.abs(fast[0] - ref[0])) < 1e-9
+    assert np.max(np.abs(fast[1] - ref[1])) < 1e-12
+    assert np.array_equal(fast[3], ref[3])
