@@ -16,6 +16,7 @@ File (json5; every section optional, services read their own section beside ``bu
 
 Environment: ``IMOCAP_CONFIG`` (the file), ``IMOCAP_ROUTER`` (comma-separated connect endpoints),
 ``IMOCAP_LISTEN``, ``IMOCAP_MODE``, ``IMOCAP_INSTANCE`` (a service's instance name).
+A service's own section is layered the same way by :class:`imocap.bus.layered.Layered`.
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ from typing import Any
 
 from imocap.bus import keys
 from imocap.bus.config import ConfigError
+from imocap.bus.layered import Layered
 from imocap.bus.lossless import DEFAULT_CACHE
 from imocap.core.fusion.params import DEFAULT, Ekf1Params, Ekf2Params
 from imocap.core.fusion.sharding import owns, parse_shard
@@ -134,16 +135,6 @@ def _load_params(filter: str, path: str | None, where: str) -> Ekf2Params:
     return base if isinstance(base, Ekf2Params) else base.to_ekf2()
 
 
-def _positive(name: str, value: Any, where: str, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where}: fusion.{name} must be a number (got {value!r})") from None
-    if not (v > 0 or (allow_zero and v == 0)):
-        raise ConfigError(f"{where}: fusion.{name} must be {'≥' if allow_zero else '>'} 0 (got {v:g})")
-    return v
-
-
 def load_fusion_config(
     doc: Mapping[str, Any] | None = None,
     env: Mapping[str, str] | None = None,
@@ -162,44 +153,38 @@ def load_fusion_config(
     source_file: str | None = None,
 ) -> FusionConfig:
     """Merge the file's ``fusion`` section, the environment and flags; raise ConfigError saying what to fix."""
-    env = os.environ if env is None else env
-    where = source_file or "the fusion configuration"
-    sec = dict((doc or {}).get("fusion") or {})
-    unknown = set(sec) - _KNOWN
-    if unknown:
-        raise ConfigError(f"{where}: unknown fusion setting(s) {sorted(unknown)}; known: {', '.join(sorted(_KNOWN))}")
+    layers = Layered.of("fusion", doc, env, known=_KNOWN, source_file=source_file)
+    where = layers.where
 
-    shard_text = shard or env.get("IMOCAP_FUSION_SHARD") or sec.get("shard") or "0/1"
+    shard_text = layers.pick("shard", shard, "IMOCAP_FUSION_SHARD", "0/1")
     try:
         shard_t = parse_shard(str(shard_text))
     except ValueError as e:
         raise ConfigError(f"{where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
 
-    subj = subjects or env.get("IMOCAP_FUSION_SUBJECTS") or sec.get("subjects") or ["*/*"]
+    subj = layers.pick("subjects", subjects, "IMOCAP_FUSION_SUBJECTS", ["*/*"])
     if isinstance(subj, str):
         subj = [s for s in subj.split(",") if s.strip()]
     subj_t = tuple(dict.fromkeys(_subject_pattern(s, where) for s in subj))
 
-    filt = filter or env.get("IMOCAP_FUSION_FILTER") or sec.get("filter") or "ekf2"
+    filt = layers.pick("filter", filter, "IMOCAP_FUSION_FILTER", "ekf2")
     if filt not in FILTERS:
         raise ConfigError(f"{where}: fusion filter {filt!r}: choose ekf2 or ekf1")
-    params_file = params or env.get("IMOCAP_FUSION_PARAMS") or sec.get("params")
+    params_file = layers.pick("params", params, "IMOCAP_FUSION_PARAMS")
     p = _load_params(filt, params_file, where)
 
-    cal = calibration or env.get("IMOCAP_FUSION_CALIBRATION") or sec.get("calibration")
-    rate = rate_hz if rate_hz is not None else env.get("IMOCAP_FUSION_RATE_HZ") or sec.get("rate_hz")
-    rate = None if rate in (None, "") else _positive("rate_hz", rate, where)
+    cal = layers.pick("calibration", calibration, "IMOCAP_FUSION_CALIBRATION")
+    rate = rate_hz if rate_hz is not None else layers.pick("rate_hz", env_var="IMOCAP_FUSION_RATE_HZ")
+    rate = None if rate in (None, "") else layers.positive("rate_hz", rate)
 
-    sd = state_dir if state_dir is not None else env.get("IMOCAP_FUSION_STATE_DIR", sec.get("state_dir"))
+    # an empty IMOCAP_FUSION_STATE_DIR is given (it means: no checkpoints), so not layers.pick
+    sd = state_dir if state_dir is not None else layers.env.get("IMOCAP_FUSION_STATE_DIR", layers.file.get("state_dir"))
     if sd is None:
-        sd_path: Path | None = default_state_dir(env)
+        sd_path: Path | None = default_state_dir(layers.env)
     elif str(sd).strip().lower() in ("", "none", "off"):
         sd_path = None
     else:
         sd_path = Path(str(sd)).expanduser()
-
-    def num(name: str, flag: float | None, default: float, allow_zero: bool = True) -> float:
-        return _positive(name, flag if flag is not None else sec.get(name, default), where, allow_zero)
 
     cfg = FusionConfig(
         shard=shard_t,
@@ -210,12 +195,12 @@ def load_fusion_config(
         calibration=cal,
         rate_hz=rate,
         state_dir=sd_path,
-        checkpoint_period_s=num("checkpoint_period_s", checkpoint_period_s, 1.0, allow_zero=False),
-        resume_max_age_s=num("resume_max_age_s", resume_max_age_s, 60.0),
-        resume_max_gap_s=num("resume_max_gap_s", resume_max_gap_s, 5.0),
-        batch_wait_ms=num("batch_wait_ms", batch_wait_ms, 2.0),
-        max_block_samples=int(_positive("max_block_samples", sec.get("max_block_samples", 2000), where)),
-        cache_messages=int(_positive("cache_messages", sec.get("cache_messages", DEFAULT_CACHE), where)),
+        checkpoint_period_s=layers.number("checkpoint_period_s", checkpoint_period_s, 1.0),
+        resume_max_age_s=layers.number("resume_max_age_s", resume_max_age_s, 60.0, allow_zero=True),
+        resume_max_gap_s=layers.number("resume_max_gap_s", resume_max_gap_s, 5.0, allow_zero=True),
+        batch_wait_ms=layers.number("batch_wait_ms", batch_wait_ms, 2.0, allow_zero=True),
+        max_block_samples=int(layers.number("max_block_samples", None, 2000)),
+        cache_messages=int(layers.number("cache_messages", None, DEFAULT_CACHE)),
         source_file=source_file,
     )
     return cfg

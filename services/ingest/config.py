@@ -25,13 +25,13 @@ IMOCAP_INGEST_CALIBRATION, IMOCAP_INGEST_PART.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from imocap.bus import keys
 from imocap.bus.config import ConfigError
+from imocap.bus.layered import Layered
 from imocap.core.hub.parts import DEFAULT_PART, PartError, PartModel, part_model
 
 #: Default node map (the six sensor sites, nodes 1–6), used when no nodes are configured.
@@ -97,10 +97,6 @@ class IngestConfig:
         return sorted({n.subject for n in self.nodes.values()})
 
 
-def _where(source: str | None) -> str:
-    return source or "the ingest configuration"
-
-
 def parse_nodes_spec(spec: str) -> dict[str, dict]:
     """``"1=left_wrist,2=right_wrist"`` (optionally ``1=demo/s02:left_wrist``) → a nodes section."""
     out: dict[str, dict] = {}
@@ -128,18 +124,14 @@ def load_ingest_config(
     source_file: str | None = None,
 ) -> IngestConfig:
     """Merge file section, environment and flags; raise ConfigError saying what to fix."""
-    env = os.environ if env is None else env
-    where = _where(source_file)
-    sec = dict((doc or {}).get("ingest") or {})
-    unknown = set(sec) - _KNOWN
-    if unknown:
-        raise ConfigError(f"{where}: unknown ingest setting(s) {sorted(unknown)}; known: {', '.join(sorted(_KNOWN))}")
-    port = port or env.get("IMOCAP_INGEST_PORT") or sec.get("port")
-    default_subject = subject or env.get("IMOCAP_SUBJECT") or sec.get("subject") or DEFAULT_SUBJECT
-    default_part = part or env.get("IMOCAP_INGEST_PART") or sec.get("part") or DEFAULT_PART
-    calibration = calibration or env.get("IMOCAP_INGEST_CALIBRATION") or sec.get("calibration")
+    layers = Layered.of("ingest", doc, env, known=_KNOWN, source_file=source_file)
+    where, sec = layers.where, layers.file
+    port = layers.pick("port", port, "IMOCAP_INGEST_PORT")
+    default_subject = layers.pick("subject", subject, "IMOCAP_SUBJECT", DEFAULT_SUBJECT)
+    default_part = layers.pick("part", part, "IMOCAP_INGEST_PART", DEFAULT_PART)
+    calibration = layers.pick("calibration", calibration, "IMOCAP_INGEST_CALIBRATION")
     nodes_sec = sec.get("nodes")
-    spec = nodes or env.get("IMOCAP_INGEST_NODES")
+    spec = nodes or layers.env.get("IMOCAP_INGEST_NODES")
     if spec:
         nodes_sec = parse_nodes_spec(spec)
     if nodes_sec is None:

@@ -1,0 +1,82 @@
+"""One service's settings in layers: its section of the json5 file, then environment variables, then
+command-line flags (later wins), with the checks every service makes the same way.
+
+A service's configuration module keeps only what is its own (which settings exist, what they mean,
+how they are checked beyond "a positive number")::
+
+    s = Layered.of("fusion", doc, env, known={"shard", "rate_hz", ...}, source_file=path)
+    shard = s.pick("shard", flag=shard, env_var="IMOCAP_FUSION_SHARD", default="0/1")
+    wait = s.number("batch_wait_ms", batch_wait_ms, 2.0, allow_zero=True)
+
+Messages start with where the settings came from (the file's path, else "the <section> configuration")
+and name a setting as ``<section>.<key>``, e.g. ``site.json5: fusion.rate_hz must be a number (got 'fast')``.
+The file itself is read by :func:`imocap.bus.config.read_file` (or ``load_document``); the bus section by
+:func:`imocap.bus.config.bus_config`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from imocap.bus.config import ConfigError
+
+
+@dataclass(frozen=True)
+class Layered:
+    """The three layers of one section: ``file`` (the section's values), ``env``, and flags passed per call."""
+
+    section: str  # the section's name in the file, e.g. "ingest"
+    file: Mapping[str, Any]  # the file's section ({} when the file has none)
+    env: Mapping[str, str]  # environment variables
+    where: str  # where the settings came from, the prefix of every message
+
+    @classmethod
+    def of(
+        cls,
+        section: str,
+        doc: Mapping[str, Any] | None,
+        env: Mapping[str, str] | None,
+        *,
+        known: Collection[str],
+        source_file: str | None = None,
+    ) -> Layered:
+        """The layers of ``doc[section]`` (doc: the whole file, None or {} for none) and ``env``
+        (None: ``os.environ``); raise ConfigError naming any setting of the section not in ``known``."""
+        env = os.environ if env is None else env
+        where = source_file or f"the {section} configuration"
+        values = dict((doc or {}).get(section) or {})
+        unknown = set(values) - set(known)
+        if unknown:
+            raise ConfigError(
+                f"{where}: unknown {section} setting(s) {sorted(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        return cls(section, values, env, where)
+
+    def pick(self, key: str, flag: Any = None, env_var: str | None = None, default: Any = None) -> Any:
+        """The flag, else the environment variable ``env_var``, else the file's ``key``, else ``default``.
+
+        A false value (None, "", an empty list, 0) counts as not given and the next layer is asked; with no
+        default, a false file value is returned as it is.
+        """
+        value = flag or (self.env.get(env_var) if env_var else None) or self.file.get(key)
+        return value if default is None else value or default
+
+    def number(self, key: str, flag: float | None, default: float, *, allow_zero: bool = False) -> float:
+        """Setting ``key`` as a float > 0 (≥ 0 with ``allow_zero``), for settings with no environment variable:
+        the flag when given (not None, so a 0 is checked rather than skipped), else the file's value (a null there
+        is checked too, and refused), else ``default``. ConfigError as :meth:`positive`."""
+        return self.positive(key, flag if flag is not None else self.file.get(key, default), allow_zero=allow_zero)
+
+    def positive(self, key: str, value: Any, *, allow_zero: bool = False) -> float:
+        """``value`` of setting ``key`` as a float > 0 (≥ 0 with ``allow_zero``); ConfigError naming the
+        setting and the source when it is not a number or out of range."""
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{self.where}: {self.section}.{key} must be a number (got {value!r})") from None
+        if not (v > 0 or (allow_zero and v == 0)):
+            raise ConfigError(f"{self.where}: {self.section}.{key} must be {'≥' if allow_zero else '>'} 0 (got {v:g})")
+        return v
