@@ -51,12 +51,13 @@ class BySource:
 
 def walk_recording(path, seconds: float, seed: int) -> Recording:
     """A synthetic walk in a homogeneous field as calibrated sensors deliver it after ingest (noise, quantisation,
-    bias drift, timing; no calibration or iron errors, those are the calibration stage's), field at the full rate."""
+    bias drift, timing; no calibration or iron errors, those are the calibration stage's). Acc/gyr at RATE, the field
+    at the part's own rate (ICM-20602 + MMC3416: 500 Hz, every other sample), as the hub simulator plays it."""
     from imocap.core.sim import synthesize_recording
     from imocap.core.sim.errors import ErrorConfig
 
     rec = synthesize_recording(
-        "walk", seconds, RATE, seed=seed, mag_rate_hz=RATE, errors=ErrorConfig(calibration=False, sensor_iron=False)
+        "walk", seconds, RATE, seed=seed, errors=ErrorConfig(calibration=False, sensor_iron=False)
     )
     rec.save(path)
     return rec
@@ -73,8 +74,6 @@ def start_pipeline(processes, router, tmp_path, rec_path, seconds):
         str(pty),
         "--rate",
         f"{RATE:g}",
-        "--mag-divider",
-        "1",
         "--seconds",
         f"{seconds:g}",
         "--wait-start",

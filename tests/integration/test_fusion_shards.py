@@ -62,6 +62,8 @@ def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
         r = stream(raw.messages[keys.imu_raw(SUBJECT, s)], RAW)
         o = stream(ori.messages[keys.imu_orientation(SUBJECT, s)], ORI)
         assert r["t_ns"].shape[0] == n and np.all(np.diff(r["t_ns"]) == 1_000_000), f"{s}: raw stream not whole"
+        # the hub simulator's realistic rates: the field at 500 Hz, every other frame (absent: NaN after ingest)
+        assert np.count_nonzero(np.isfinite(r["mag"]).all(axis=-1)) == n // 2, f"{s}: field not at half rate"
         assert np.array_equal(o["t_ns"], r["t_ns"]), f"{s}: orientation times differ from raw times"
         # one replica per sensor: all of a sensor's orientation messages come from one zenoh session
         assert len(ori.sources[keys.imu_orientation(SUBJECT, s)]) == 1, f"{s} published by two replicas"
@@ -99,6 +101,7 @@ def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
     # Accuracy, with the offline metric: median total error after settling. The bound belongs to the filter, not
     # the service (live = offline above, so this is the core EKF#2 on these signals); VQF 9D reaches 0.8–1.7° per
     # sensor on the ideal signals of a walk like this. Every sensor under 4°, their median under 2°. Deterministic:
-    # same recording, same hub counts, same filter (measured 1.0–2.9°).
+    # same recording, same hub counts, same filter (measured 1.0–2.8° per sensor, median 1.1°, with the field at
+    # 500 Hz as here; 1.0–2.9° when it was fed at the full 1 kHz).
     print("median total error after 3 s, degrees:", {s: round(v, 2) for s, v in med.items()})
     assert max(med.values()) < 4.0 and float(np.median(list(med.values()))) < 2.0, med
