@@ -126,6 +126,8 @@ _F_RATE = int(Flag.RATE_CHANGE)
 _F_CONV = int(Flag.CONVERGING)
 _F_RESET = int(Flag.MAG_REF_RESET)
 
+_N_AL = 8  # time constants with precomputed blend factors (see _run_block)
+
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": {"arcp", "contract"}}
 
 
@@ -174,11 +176,58 @@ def _expmap(x, y, z):
 
 
 @nb.njit(inline="always", **_JIT)
-def _alpha(dt, dt_nom, tau, at_nom):
-    """Low-pass blend factor 1 − exp(−dt/τ); precomputed for the nominal period."""
+def _alpha(dt, dt_nom, tau, al_nom, s, i):
+    """Low-pass blend factor 1 − exp(−dt/τ) of time constant i; precomputed (al_nom [S, 2·n]) for the
+    nominal period and for twice it (a magnetometer at half the gyro rate)."""
     if dt == dt_nom:
-        return at_nom
+        return al_nom[s, i]
+    if dt == 2.0 * dt_nom:
+        return al_nom[s, _N_AL + i]
     return 1.0 - math.exp(-dt / tau)
+
+
+@nb.njit(inline="always", **_JIT)
+def _atan2(y, x):
+    """math.atan2 without the library call (~3× faster here); agrees with it to ~1e-16 rad.
+
+    |y|/|x| or its inverse is reduced to r ≤ tan 15° (r → (r − 1/√3)/(1 + r/√3), + 30°), where
+    the odd series to r²⁵ is exact to rounding (truncation < 2e-17).
+    """
+    ax, ay = abs(x), abs(y)
+    hi, lo = (ax, ay) if ax >= ay else (ay, ax)
+    r = lo / hi if hi > 0.0 else 0.0
+    big = r > 0.2679491924311227  # tan 15°
+    if big:
+        r = (r - 0.5773502691896258) / (1.0 + 0.5773502691896258 * r)
+    z = r * r
+    a = r * (1.0 + z * (-1.0 / 3.0 + z * (1.0 / 5.0 + z * (-1.0 / 7.0 + z * (1.0 / 9.0 + z * (-1.0 / 11.0 + z * (
+        1.0 / 13.0 + z * (-1.0 / 15.0 + z * (1.0 / 17.0 + z * (-1.0 / 19.0 + z * (1.0 / 21.0 + z * (
+            -1.0 / 23.0 + z * (1.0 / 25.0)))))))))))))  # fmt: skip
+    if big:
+        a += 0.5235987755982988
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0.0:
+        a = math.pi - a
+    return -a if y < 0.0 else a
+
+
+@nb.njit(inline="always", **_JIT)
+def _max(a, b):
+    """max(a, b) with Python's semantics (a unless b > a), inlined (numba's max is a call)."""
+    return b if b > a else a
+
+
+@nb.njit(inline="always", **_JIT)
+def _min(a, b):
+    """min(a, b) with Python's semantics (a unless b < a), inlined."""
+    return b if b < a else a
+
+
+@nb.njit(inline="always", **_JIT)
+def _sq3(x, y, z):
+    """x² + y² + z² (numba's x**2 is a loop)."""
+    return x * x + y * y + z * z
 
 
 @nb.njit(inline="always", **_JIT)
@@ -195,7 +244,7 @@ def _angle_vec(ax, ay, az, bx, by, bz):
     cx = ay * bz - az * by
     cy = az * bx - ax * bz
     cz = ax * by - ay * bx
-    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
+    return _atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
 @nb.njit(inline="always", **_JIT)
@@ -461,6 +510,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     qs_gyr_dev = pv[_PI.qs_gyr_dev]
     qs_acc_dev = pv[_PI.qs_acc_dev]
     qs_rate = pv[_PI.qs_rate]
+    qs_gyr_dev2, qs_acc_dev2 = qs_gyr_dev * qs_gyr_dev, qs_acc_dev * qs_acc_dev
     qs_min_s = pv[_PI.qs_min_s]
     vec_tau = pv[_PI.bias_vec_tau]
     bias_update_s = pv[_PI.bias_update_s]
@@ -474,12 +524,12 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mb_max_s = pv[_PI.mag_bias_max_s]
 
     # blend factors at each sensor's nominal period (recomputed only for an off-nominal period)
-    n_al = 8
-    al_nom = np.empty((S, n_al))
-    taus = (qs_tau, gravity_tau, vec_tau, max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
+    al_nom = np.empty((S, 2 * _N_AL))
+    taus = (qs_tau, gravity_tau, vec_tau, _max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
     for s in range(S):
-        for i in range(n_al):
+        for i in range(_N_AL):
             al_nom[s, i] = 1.0 - math.exp(-X[s, _DT_NOM] / taus[i])
+            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, _DT_NOM] / taus[i])
     sin_innov_thr = math.sin(mag_innov_thr)
     tan_half = math.tan(0.5 * mb_angle)
     tan_quarter = math.tan(0.25 * mb_angle)
@@ -550,10 +600,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 if X[s, _QS_ON] < 0.5:
                     X[s, _QS_GM], X[s, _QS_GM + 1], X[s, _QS_GM + 2] = gx, gy, gz
                     X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = ax, ay, az
-                    X[s, _QS_GD] = 4.0 * qs_gyr_dev**2
-                    X[s, _QS_AD] = 4.0 * qs_acc_dev**2
+                    X[s, _QS_GD] = 4.0 * qs_gyr_dev2
+                    X[s, _QS_AD] = 4.0 * qs_acc_dev2
                     X[s, _QS_ON] = 1.0
-                al = _alpha(dt, dt_nom, qs_tau, al_nom[s, 0])
+                al = _alpha(dt, dt_nom, qs_tau, al_nom, s, 0)
                 m0 = X[s, _QS_GM] + al * (gx - X[s, _QS_GM])
                 m1 = X[s, _QS_GM + 1] + al * (gy - X[s, _QS_GM + 1])
                 m2 = X[s, _QS_GM + 2] + al * (gz - X[s, _QS_GM + 2])
@@ -562,12 +612,12 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 n1 = X[s, _QS_AM + 1] + al * (ay - X[s, _QS_AM + 1])
                 n2 = X[s, _QS_AM + 2] + al * (az - X[s, _QS_AM + 2])
                 X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = n0, n1, n2
-                dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
-                da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
+                dg = _sq3(gx - m0, gy - m1, gz - m2)
+                da = _sq3(ax - n0, ay - n1, az - n2)
                 X[s, _QS_GD] += al * (dg - X[s, _QS_GD])
                 X[s, _QS_AD] += al * (da - X[s, _QS_AD])
-                rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
-                steady = X[s, _QS_GD] < qs_gyr_dev**2 and X[s, _QS_AD] < qs_acc_dev**2 and rate < qs_rate
+                rate = math.sqrt(_sq3(m0 - bgx, m1 - bgy, m2 - bgz))
+                steady = X[s, _QS_GD] < qs_gyr_dev2 and X[s, _QS_AD] < qs_acc_dev2 and rate < qs_rate
                 X[s, _QS_ST] = X[s, _QS_ST] + dt if steady else 0.0
                 quasi_static = X[s, _QS_ST] >= qs_min_s
             else:
@@ -583,7 +633,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     + (X[s, _QS_AM + 1] - X[s, _BA + 1]) ** 2
                     + (X[s, _QS_AM + 2] - X[s, _BA + 2]) ** 2
                 )
-                X[s, _GREF] += _alpha(dt, dt_nom, gravity_tau, al_nom[s, 1]) * (gn - X[s, _GREF])
+                X[s, _GREF] += _alpha(dt, dt_nom, gravity_tau, al_nom, s, 1) * (gn - X[s, _GREF])
             gravity = X[s, _GREF]
             # ---- 2. gyro bias (eq. 4.5–4.7)
             rw = bias_rw * bias_rw * dt
@@ -593,7 +643,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             if not acc_ok:
                 X[s, _BG_ACT] = 0.0
             else:
-                alv = _alpha(dt, dt_nom, vec_tau, al_nom[s, 2])
+                alv = _alpha(dt, dt_nom, vec_tau, al_nom, s, 2)
                 an = math.sqrt(ax * ax + ay * ay + az * az)
                 ux, uy, uz = ax / an, ay / an, az / an
                 if X[s, _BG_LPON] < 0.5:
@@ -620,7 +670,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         X[s, _BG_MOK] = 1.0
                     else:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        alm = alv if dt_m == dt else 1.0 - math.exp(-dt_m / vec_tau)
+                        alm = alv if dt_m == dt else _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
                         X[s, _BG_MN] += alm * (mn - X[s, _BG_MN])
                         v0 = X[s, _BG_MLP] + alm * (mx / mn - X[s, _BG_MLP])
                         v1 = X[s, _BG_MLP + 1] + alm * (my / mn - X[s, _BG_MLP + 1])
@@ -645,14 +695,14 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 else:
                     X[s, _BG_T] += dt
                     X[s, _BG_SINCE] += dt
-                    X[s, _BG_DEV] = max(X[s, _BG_DEV], X[s, _QS_GD])
+                    X[s, _BG_DEV] = _max(X[s, _BG_DEV], X[s, _QS_GD])
                     X[s, _BG_INT] += gx * dt
                     X[s, _BG_INT + 1] += gy * dt
                     X[s, _BG_INT + 2] += gz * dt
                     if X[s, _BG_SINCE] >= bias_update_s:
                         X[s, _BG_SINCE] = 0.0
                         Ti = X[s, _BG_T]
-                        sway = max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
+                        sway = _max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
                         _solve_interval(
                             X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
                         )
@@ -667,7 +717,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
             qw, qx, qy, qz = _qmul(X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3], dw, dx, dy, dz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            qvar = dt * (q_variance + q_scale * max(omega_norm - q_threshold, 0.0)) + extra_q
+            qvar = dt * (q_variance + q_scale * _max(omega_norm - q_threshold, 0.0)) + extra_q
             p00 = X[s, _P] + qvar
             p01 = X[s, _P + 1]
             p02 = X[s, _P + 2]
@@ -678,7 +728,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             has_za, has_zm = False, False  # residuals seen while converging
             cza0, cza1, czm = 0.0, 0.0, 0.0
             if not converged:  # high gain while converging: the prediction is not trusted
-                p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
+                p00, p11, p22 = _max(p00, conv_floor2), _max(p11, conv_floor2), _max(p22, conv_floor2)
             if gyr_ok:
                 X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
                 X[s, _HAS_GPREV] = 1.0
@@ -720,7 +770,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             X[s, _ML_DEN] = f_ml * X[s, _ML_DEN] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
                             den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
                             est = (X[s, _ML_NUM] + mag_delay * den0) / (X[s, _ML_DEN] + den0)
-                            X[s, _ML_LAG] = min(max(est, 0.0), ml_max)
+                            X[s, _ML_LAG] = _min(_max(est, 0.0), ml_max)
                     if anchor:
                         X[s, _ML_AM], X[s, _ML_AM + 1], X[s, _ML_AM + 2] = ux_, uy_, uz_
                         X[s, _ML_AW], X[s, _ML_AW + 1], X[s, _ML_AW + 2] = wcx, wcy, wcz
@@ -733,7 +783,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
-            tilt_var = max(p00, p11)
+            tilt_var = _max(p00, p11)
             # ---- 4. accelerometer: joint update, first block (tilt, H = [I2 0])
             d0, d1, d2 = 0.0, 0.0, 0.0
             # posterior covariance after acc (starts as prior)
@@ -749,14 +799,14 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = cax, cay, caz
                     X[s, _ALP_OK] = 1.0
                 lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2])
-                al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom[s, 3]) if acc_pre_tau > 0.0 else 1.0
+                al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom, s, 3) if acc_pre_tau > 0.0 else 1.0
                 # eq. 4.13 evidence: innovation of the raw sample, low-passed like the measurement
                 wax, way, waz = _rotate(qw, qx, qy, qz, cax, cay, caz)
                 e_a = math.sqrt(way * way + wax * wax) / gravity
                 X[s, _AE] += al_pre * (e_a - X[s, _AE])
                 if converged:
                     thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
-                    dens = acc_variance + acc_scale * max(X[s, _AE] - thr, 0.0)
+                    dens = acc_variance + acc_scale * _max(X[s, _AE] - thr, 0.0)
                 else:
                     dens = acc_variance
                 lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
@@ -768,20 +818,20 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     else:  # exact angle of the unit vector (eq. 4.11 as written), kept for comparison
                         zx, zy = way, -wax
                         sn = math.sqrt(zx * zx + zy * zy)
-                        ang = math.atan2(sn, waz)
-                        kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
+                        ang = _atan2(sn, waz)
+                        kk = ang / _max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
                         zx *= kk
                         zy *= kk
                 else:  # eq. 4.12, exact-angle residual of the unit reading
                     wax, way, waz = _rotate(qw, qx, qy, qz, aux, auy, auz)
                     zx, zy = way, -wax
                     sn = math.sqrt(zx * zx + zy * zy)
-                    ang = math.atan2(sn, waz)
-                    kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0
+                    ang = _atan2(sn, waz)
+                    kk = ang / _max(sn, 1e-12) if sn > 1e-12 else 1.0
                     zx *= kk
                     zy *= kk
                     has_za, cza0, cza1 = True, zx, zy
-                    dens = acc_variance + acc_norm_scale * max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
+                    dens = acc_variance + acc_norm_scale * _max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
                 acc_disturbed = dens > acc_variance
                 r = dens / dt
                 s00 = p00 + r
@@ -874,8 +924,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     X[s, _MR_NF] = n
                     X[s, _MR_IS] = _angle_vec(upx, upy, upz, mux, muy, muz)
                     X[s, _MR_SOK] = 1.0
-                a_fast = _alpha(dt_m, dt_nom, mag_fast_tau, al_nom[s, 4])
-                a_slow = _alpha(dt_m, dt_nom, mag_slow_tau, al_nom[s, 5])
+                a_fast = _alpha(dt_m, dt_nom, mag_fast_tau, al_nom, s, 4)
+                a_slow = _alpha(dt_m, dt_nom, mag_slow_tau, al_nom, s, 5)
                 # fast: carry by eq. 4.19 then blend the sample
                 fx, fy, fz = _rotate(dw, -dx, -dy, -dz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
                 fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
@@ -896,7 +946,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 if rcos > 0.0 and rsin < sin_innov_thr:
                     residual = rsin
                 else:
-                    residual = math.atan2(rsin, rcos)
+                    residual = _atan2(rsin, rcos)
                 sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
                 sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
                 X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = sx / sn_, sy / sn_, sz / sn_
@@ -913,7 +963,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     else:
                         dotp = upx * mux + upy * muy + upz * muz
                     X[s, _MR_INS] += n
-                    X[s, _MR_IDS] += math.asin(min(max(dotp, -1.0), 1.0))
+                    X[s, _MR_IDS] += math.asin(_min(_max(dotp, -1.0), 1.0))
                     X[s, _MR_IC] += 1.0
                     X[s, _MR_IT] += dt_m
                     if X[s, _MR_IT] >= mag_init_s:
@@ -923,15 +973,15 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     mdens = mag_variance
                 else:
                     if omega_norm <= mag_mu:
-                        mdens = mag_variance + mag_innov_scale * max(residual - mag_innov_thr, 0.0)
+                        mdens = mag_variance + mag_innov_scale * _max(residual - mag_innov_thr, 0.0)
                     else:
-                        mdens = mag_variance + mag_incl_scale * max(incl_change - mag_incl_thr, 0.0)
+                        mdens = mag_variance + mag_incl_scale * _max(incl_change - mag_incl_thr, 0.0)
                     gated = abs(X[s, _MR_NF] / X[s, _MR_NREF] - 1.0) > norm_gate or abs(dip - X[s, _MR_DREF]) > dip_gate
                     if not gated:
                         X[s, _MR_REJ] = 0.0
                         X[s, _MR_CT] = 0.0
                         if mdens <= 2.0 * mag_variance:
-                            a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom[s, 6])
+                            a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom, s, 6)
                             X[s, _MR_NREF] += a_ref * (X[s, _MR_NF] - X[s, _MR_NREF])
                             X[s, _MR_DREF] += a_ref * (dip - X[s, _MR_DREF])
                         if mdens > 2.0 * mag_variance:
@@ -966,10 +1016,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     h2 = uxw * uxw + uyw * uyw
                     psi = X[s, _MR_PSI]
                     if psi == 0.0:
-                        zm = math.atan2(uxw, uyw)
+                        zm = _atan2(uxw, uyw)
                     else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
                         cp, sp = math.cos(psi), math.sin(psi)
-                        zm = math.atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
+                        zm = _atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
                     if mag_heading_only:
                         hx, hy = 0.0, 0.0
                     else:
@@ -1022,9 +1072,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             X[s, _P], X[s, _P + 1], X[s, _P + 2] = a00, a01, a02
             X[s, _P + 3], X[s, _P + 4], X[s, _P + 5] = a01, a11, a12
             X[s, _P + 6], X[s, _P + 7], X[s, _P + 8] = a02, a12, a22
-            tilt_sigma = math.sqrt(max(a00, a11))
+            tilt_sigma = math.sqrt(_max(a00, a11))
             if not converged:  # converged once the low-passed residuals are small
-                a_c = _alpha(dt, dt_nom, conv_s, al_nom[s, 7])
+                a_c = _alpha(dt, dt_nom, conv_s, al_nom, s, 7)
                 first = X[s, _CONV_AGE] == 0.0
                 if has_za:
                     if first:
@@ -1033,11 +1083,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         X[s, _CONV_ZA] += a_c * (cza0 - X[s, _CONV_ZA])
                         X[s, _CONV_ZA + 1] += a_c * (cza1 - X[s, _CONV_ZA + 1])
                 if has_zm:  # heading residuals come once per field sample (dt_m apart)
-                    a_m = _alpha(dt_m, dt_nom, conv_s, al_nom[s, 7])
+                    a_m = _alpha(dt_m, dt_nom, conv_s, al_nom, s, 7)
                     X[s, _CONV_ZM] = czm if first else X[s, _CONV_ZM] + a_m * (czm - X[s, _CONV_ZM])
                 X[s, _CONV_AGE] += dt
                 small = (
-                    max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
+                    _max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
                 )
                 if (small and X[s, _CONV_AGE] >= 2.0 * conv_s) or X[s, _CONV_AGE] >= conv_max_s:
                     X[s, _CONV] = 1.0
