@@ -7,6 +7,10 @@ how they are checked beyond "a positive number")::
     s = Layered.of("fusion", doc, env, known={"shard", "rate_hz", ...}, source_file=path)
     shard = s.pick("shard", flag=shard, env_var="IMOCAP_FUSION_SHARD", default="0/1")
     wait = s.number("batch_wait_ms", batch_wait_ms, 2.0, allow_zero=True)
+    block = s.integer("max_block_samples", None, 2000)   # a whole number ≥ 1
+
+:meth:`Layered.boolean` reads a true/false setting the same way (the environment may spell it
+true/false, 1/0 or yes/no; the file must hold json5 ``true`` or ``false``).
 
 Messages start with where the settings came from (the file's path, else "the <section> configuration")
 and name a setting as ``<section>.<key>``, e.g. ``site.json5: fusion.rate_hz must be a number (got 'fast')``.
@@ -16,12 +20,17 @@ The file itself is read by :func:`imocap.bus.config.read_file` (or ``load_docume
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from imocap.bus.config import ConfigError
+
+#: How an environment variable may spell a boolean (case and surrounding blanks do not matter).
+TRUE_WORDS = ("true", "1", "yes")
+FALSE_WORDS = ("false", "0", "no")
 
 
 @dataclass(frozen=True)
@@ -74,9 +83,66 @@ class Layered:
         """``value`` of setting ``key`` as a float > 0 (≥ 0 with ``allow_zero``); ConfigError naming the
         setting and the source when it is not a number or out of range."""
         try:
+            if isinstance(value, bool):  # json5 true/false is not a number, though float(True) is 1.0
+                raise TypeError
             v = float(value)
         except (TypeError, ValueError):
             raise ConfigError(f"{self.where}: {self.section}.{key} must be a number (got {value!r})") from None
         if not (v > 0 or (allow_zero and v == 0)):
             raise ConfigError(f"{self.where}: {self.section}.{key} must be {'≥' if allow_zero else '>'} 0 (got {v:g})")
         return v
+
+    def integer(self, key: str, flag: int | None, default: int, *, low: int = 1, high: int | None = None) -> int:
+        """Setting ``key`` as a whole number in ``[low, high]`` (``high`` None: no upper bound), layered as
+        :meth:`number`: the flag when given (not None), else the file's value (a null there is refused), else
+        ``default``. ConfigError as :meth:`whole`."""
+        return self.whole(key, flag if flag is not None else self.file.get(key, default), low=low, high=high)
+
+    def whole(self, key: str, value: Any, *, low: int = 1, high: int | None = None) -> int:
+        """``value`` of setting ``key`` as an int in ``[low, high]``: an int, a float without a fraction
+        (``3e6``) or a string of one (from the environment); ConfigError naming the setting and the source for
+        anything else (null, true/false, ``2.5``, ``"fast"``, a list) and for a number out of range."""
+        v: int | None = None
+        if not isinstance(value, bool):
+            if isinstance(value, int):
+                v = value
+            else:
+                try:
+                    f = float(value.strip() if isinstance(value, str) else value)
+                except (TypeError, ValueError):
+                    f = math.nan
+                if math.isfinite(f) and f == int(f):
+                    v = int(f)
+        if v is None:
+            raise ConfigError(f"{self.where}: {self.section}.{key} must be a whole number (got {value!r})")
+        if v < low or (high is not None and v > high):
+            bound = f"≥ {low}" if high is None else f"{low}–{high}"
+            raise ConfigError(f"{self.where}: {self.section}.{key} must be {bound} (got {v})")
+        return v
+
+    def boolean(self, key: str, flag: bool | None = None, env_var: str | None = None, default: bool = False) -> bool:
+        """Setting ``key`` as a bool: the flag when given (not None), else the environment variable ``env_var``
+        when set and not blank (``true``/``false``, ``1``/``0``, ``yes``/``no``, any case), else the file's value,
+        which must be json5 ``true`` or ``false`` (a null, a number or a quoted string is refused, so that
+        ``"false"`` can never turn into True), else ``default``. ConfigError naming the setting and the
+        source otherwise."""
+        if flag is not None:
+            if isinstance(flag, bool):
+                return flag
+            raise ConfigError(f"{self.section}.{key}: the flag must be true or false (got {flag!r})")
+        text = self.env.get(env_var) if env_var else None
+        if text is not None and text.strip():
+            word = text.strip().lower()
+            if word in TRUE_WORDS or word in FALSE_WORDS:
+                return word in TRUE_WORDS
+            raise ConfigError(
+                f"environment variable {env_var}={text!r}: {self.section}.{key} must be true or false "
+                f"(also {'/'.join(TRUE_WORDS[1:])} or {'/'.join(FALSE_WORDS[1:])})"
+            )
+        value = self.file.get(key, default)
+        if isinstance(value, bool):
+            return value
+        hint = ""
+        if isinstance(value, str) and value.strip().lower() in TRUE_WORDS + FALSE_WORDS:
+            hint = f"; write {key}: {str(value.strip().lower() in TRUE_WORDS).lower()} without quotes"
+        raise ConfigError(f"{self.where}: {self.section}.{key} must be true or false (got {value!r}){hint}")

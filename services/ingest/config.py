@@ -21,6 +21,12 @@
 
 Environment: IMOCAP_INGEST_PORT, IMOCAP_SUBJECT, IMOCAP_INGEST_NODES ("1=left_wrist,2=right_wrist"),
 IMOCAP_INGEST_CALIBRATION, IMOCAP_INGEST_PART.
+
+Every number and true/false is checked by :class:`imocap.bus.layered.Layered`: a null, a value of the wrong
+type ("fast", a quoted "false") or one out of range is a ConfigError naming the setting and the file. Whole
+numbers: baudrate, batch_samples, read_size ≥ 1; hub_id 0–255 (or null); node ids 1–255; acc_range_g and
+gyr_range_dps ≥ 1 (the part model says which ranges it has). Durations: node_timeout_s, reopen_initial_s,
+reopen_max_s > 0; max_batch_latency_ms ≥ 0 (0: no waiting, every read flushes). send_start: true or false.
 """
 
 from __future__ import annotations
@@ -58,6 +64,7 @@ _KNOWN = {
     "read_size",
 }
 _NODE_KNOWN = {"sensor", "site", "subject", "part", "acc_range_g", "gyr_range_dps"}
+_BLE_EXAMPLE = '{address: "C0:FF:EE:00:00:07", node: 7}'
 
 
 @dataclass(frozen=True)
@@ -126,6 +133,8 @@ def load_ingest_config(
     """Merge file section, environment and flags; raise ConfigError saying what to fix."""
     layers = Layered.of("ingest", doc, env, known=_KNOWN, source_file=source_file)
     where, sec = layers.where, layers.file
+    acc_range_g = layers.integer("acc_range_g", None, 16)
+    gyr_range_dps = layers.integer("gyr_range_dps", None, 2000)
     port = layers.pick("port", port, "IMOCAP_INGEST_PORT")
     default_subject = layers.pick("subject", subject, "IMOCAP_SUBJECT", DEFAULT_SUBJECT)
     default_part = layers.pick("part", part, "IMOCAP_INGEST_PART", DEFAULT_PART)
@@ -164,12 +173,14 @@ def load_ingest_config(
             keys.validate_name("sensor name", node["sensor"])
         except keys.BadKey as e:
             raise ConfigError(f"{where}: node {nid}: {e}") from None
+        acc_g = layers.whole(f"nodes.{nid}.acc_range_g", node["acc_range_g"]) if "acc_range_g" in node else acc_range_g
+        gyr_dps = (
+            layers.whole(f"nodes.{nid}.gyr_range_dps", node["gyr_range_dps"])
+            if "gyr_range_dps" in node
+            else gyr_range_dps
+        )
         try:
-            pm = part_model(
-                node.get("part", default_part),
-                node.get("acc_range_g", sec.get("acc_range_g", 16)),
-                node.get("gyr_range_dps", sec.get("gyr_range_dps", 2000)),
-            )
+            pm = part_model(node.get("part", default_part), acc_g, gyr_dps)
         except PartError as e:
             raise ConfigError(f"{where}: node {nid}: {e}") from None
         if (subj, node["sensor"]) in seen:
@@ -179,7 +190,15 @@ def load_ingest_config(
             )
         seen[(subj, node["sensor"])] = nid
         out[nid] = NodeConfig(nid, subj, node["sensor"], node.get("site", node["sensor"]), pm)
-    ble = tuple(BleNode(str(b["address"]), int(b["node"])) for b in (sec.get("ble") or []) if isinstance(b, dict))
+    ble_sec = sec.get("ble") or []
+    if not isinstance(ble_sec, list):
+        raise ConfigError(f"{where}: ingest.ble must be a list of BLE nodes, e.g. {_BLE_EXAMPLE}")
+    ble_nodes = []
+    for i, b in enumerate(ble_sec):
+        if not isinstance(b, dict) or not isinstance(b.get("address"), str) or not b["address"] or "node" not in b:
+            raise ConfigError(f"{where}: ingest.ble[{i}] must be like {_BLE_EXAMPLE} (got {b!r})")
+        ble_nodes.append(BleNode(b["address"], layers.whole(f"ble[{i}].node", b["node"], low=1, high=255)))
+    ble = tuple(ble_nodes)
     for b in ble:
         if b.node_id not in out:
             raise ConfigError(f'{where}: BLE device {b.address} is node {b.node_id}, which is not under "nodes"')
@@ -188,23 +207,20 @@ def load_ingest_config(
             f"{where}: no hub port; give --port (or IMOCAP_INGEST_PORT, or ingest.port), e.g. /dev/ttyUSB0, "
             "socket://127.0.0.1:5760 or a pty path from 'imocap hub-sim'"
         )
-    hub_id = sec.get("hub_id")
-    cfg = IngestConfig(
+    hub_id = sec.get("hub_id")  # null (the default): frames of any hub
+    return IngestConfig(
         port=port,
         nodes=out,
-        baudrate=int(sec.get("baudrate", 3_000_000)),
-        hub_id=None if hub_id is None else int(hub_id),
+        baudrate=layers.integer("baudrate", None, 3_000_000),
+        hub_id=None if hub_id is None else layers.whole("hub_id", hub_id, low=0, high=255),
         calibration=calibration,
-        batch_samples=int(sec.get("batch_samples", 10)),
-        max_batch_latency_ms=float(sec.get("max_batch_latency_ms", 20.0)),
-        node_timeout_s=float(sec.get("node_timeout_s", 1.0)),
-        reopen_initial_s=float(sec.get("reopen_initial_s", 0.1)),
-        reopen_max_s=float(sec.get("reopen_max_s", 2.0)),
-        send_start=bool(sec.get("send_start", True)),
-        read_size=int(sec.get("read_size", 65536)),
+        batch_samples=layers.integer("batch_samples", None, 10),
+        max_batch_latency_ms=layers.number("max_batch_latency_ms", None, 20.0, allow_zero=True),
+        node_timeout_s=layers.number("node_timeout_s", None, 1.0),
+        reopen_initial_s=layers.number("reopen_initial_s", None, 0.1),
+        reopen_max_s=layers.number("reopen_max_s", None, 2.0),
+        send_start=layers.boolean("send_start", None, None, True),
+        read_size=layers.integer("read_size", None, 65536),
         ble=ble,
         source_file=source_file,
     )
-    if cfg.batch_samples < 1:
-        raise ConfigError(f"{where}: batch_samples must be ≥ 1")
-    return cfg

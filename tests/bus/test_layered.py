@@ -67,3 +67,53 @@ def test_unknown_settings_are_named_with_the_known_ones(tmp_path):
     with pytest.raises(ConfigError) as e:
         Layered.of("demo", {"demo": {"prot": 1, "port": "x"}}, {}, known=KNOWN, source_file="site.json5")
     assert str(e.value) == "site.json5: unknown demo setting(s) ['prot']; known: port, rate_hz, wait_ms"
+
+
+def test_booleans_flag_beats_environment_beats_file_and_the_environment_may_say_yes_or_1():
+    s = Layered.of("demo", {"demo": {"start": False}}, {"DEMO_START": " Yes "}, known={"start"})
+    assert s.boolean("start", None, "DEMO_START", True) is True
+    assert s.boolean("start", False, "DEMO_START", True) is False
+    assert s.boolean("start", None, "NOT_SET", True) is False
+    assert s.boolean("absent", None, "NOT_SET", True) is True
+    for text, value in [("true", True), ("1", True), ("YES", True), ("false", False), ("0", False), ("no", False)]:
+        assert Layered.of("demo", {}, {"V": text}, known=()).boolean("x", None, "V") is value
+    # a blank variable is not given: the file answers
+    assert Layered.of("demo", {"demo": {"x": True}}, {"V": " "}, known={"x"}).boolean("x", None, "V") is True
+
+
+@pytest.mark.parametrize("text", ["maybe", "2", "on?", "truee"])
+def test_an_environment_boolean_that_is_no_known_word_names_the_variable_and_the_setting(text):
+    s = Layered.of("demo", {}, {"DEMO_START": text}, known=())
+    with pytest.raises(ConfigError) as e:
+        s.boolean("start", None, "DEMO_START", True)
+    assert str(e.value) == (
+        f"environment variable DEMO_START={text!r}: demo.start must be true or false (also 1/yes or 0/no)"
+    )
+
+
+@pytest.mark.parametrize("value", [None, "false", "no", 0, 1, [True]])
+def test_a_file_boolean_must_be_json5_true_or_false(value):
+    s = Layered.of("demo", {"demo": {"start": value}}, {}, known={"start"}, source_file="site.json5")
+    with pytest.raises(ConfigError) as e:
+        s.boolean("start", None, None, True)
+    assert str(e.value).startswith(f"site.json5: demo.start must be true or false (got {value!r})")
+
+
+def test_whole_numbers_accept_integral_floats_and_strings_and_refuse_fractions_booleans_and_nulls():
+    s = Layered.of("demo", {"demo": {"n": 3e6}}, {}, known={"n"})
+    assert s.integer("n", None, 10) == 3_000_000 and type(s.integer("n", None, 10)) is int
+    assert s.integer("n", 7, 10) == 7 and s.integer("absent", None, 10) == 10
+    assert s.whole("n", " 12 ") == 12 and s.whole("n", 0, low=0) == 0
+    for bad in [2.5, True, None, "fast", "1e400", float("nan"), [1]]:
+        with pytest.raises(ConfigError, match=r"^the demo configuration: demo\.n must be a whole number \(got "):
+            s.whole("n", bad)
+    with pytest.raises(ConfigError, match=r"demo\.n must be ≥ 1 \(got 0\)$"):
+        s.integer("n", 0, 10)
+    with pytest.raises(ConfigError, match=r"demo\.n must be 0–255 \(got 256\)$"):
+        s.whole("n", 256, low=0, high=255)
+
+
+def test_true_and_false_are_not_numbers():
+    s = Layered.of("demo", {}, {}, known=())
+    with pytest.raises(ConfigError, match=r"demo\.rate_hz must be a number \(got True\)"):
+        s.positive("rate_hz", True)
