@@ -187,32 +187,6 @@ def _alpha(dt, dt_nom, tau, al_nom, s, i):
 
 
 @nb.njit(inline="always", **_JIT)
-def _atan2(y, x):
-    """math.atan2 without the library call (~3× faster here); agrees with it to ~1e-16 rad.
-
-    |y|/|x| or its inverse is reduced to r ≤ tan 15° (r → (r − 1/√3)/(1 + r/√3), + 30°), where
-    the odd series to r²⁵ is exact to rounding (truncation < 2e-17).
-    """
-    ax, ay = abs(x), abs(y)
-    hi, lo = (ax, ay) if ax >= ay else (ay, ax)
-    r = lo / hi if hi > 0.0 else 0.0
-    big = r > 0.2679491924311227  # tan 15°
-    if big:
-        r = (r - 0.5773502691896258) / (1.0 + 0.5773502691896258 * r)
-    z = r * r
-    a = r * (1.0 + z * (-1.0 / 3.0 + z * (1.0 / 5.0 + z * (-1.0 / 7.0 + z * (1.0 / 9.0 + z * (-1.0 / 11.0 + z * (
-        1.0 / 13.0 + z * (-1.0 / 15.0 + z * (1.0 / 17.0 + z * (-1.0 / 19.0 + z * (1.0 / 21.0 + z * (
-            -1.0 / 23.0 + z * (1.0 / 25.0)))))))))))))  # fmt: skip
-    if big:
-        a += 0.5235987755982988
-    if ay > ax:
-        a = 0.5 * math.pi - a
-    if x < 0.0:
-        a = math.pi - a
-    return -a if y < 0.0 else a
-
-
-@nb.njit(inline="always", **_JIT)
 def _max(a, b):
     """max(a, b) with Python's semantics (a unless b > a), inlined (numba's max is a call)."""
     return b if b > a else a
@@ -244,7 +218,7 @@ def _angle_vec(ax, ay, az, bx, by, bz):
     cx = ay * bz - az * by
     cy = az * bx - ax * bz
     cz = ax * by - ay * bx
-    return _atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
 @nb.njit(inline="always", **_JIT)
@@ -818,7 +792,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     else:  # exact angle of the unit vector (eq. 4.11 as written), kept for comparison
                         zx, zy = way, -wax
                         sn = math.sqrt(zx * zx + zy * zy)
-                        ang = _atan2(sn, waz)
+                        ang = math.atan2(sn, waz)
                         kk = ang / _max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
                         zx *= kk
                         zy *= kk
@@ -826,7 +800,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     wax, way, waz = _rotate(qw, qx, qy, qz, aux, auy, auz)
                     zx, zy = way, -wax
                     sn = math.sqrt(zx * zx + zy * zy)
-                    ang = _atan2(sn, waz)
+                    ang = math.atan2(sn, waz)
                     kk = ang / _max(sn, 1e-12) if sn > 1e-12 else 1.0
                     zx *= kk
                     zy *= kk
@@ -946,7 +920,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 if rcos > 0.0 and rsin < sin_innov_thr:
                     residual = rsin
                 else:
-                    residual = _atan2(rsin, rcos)
+                    residual = math.atan2(rsin, rcos)
                 sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
                 sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
                 X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = sx / sn_, sy / sn_, sz / sn_
@@ -1016,10 +990,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     h2 = uxw * uxw + uyw * uyw
                     psi = X[s, _MR_PSI]
                     if psi == 0.0:
-                        zm = _atan2(uxw, uyw)
+                        zm = math.atan2(uxw, uyw)
                     else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
                         cp, sp = math.cos(psi), math.sin(psi)
-                        zm = _atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
+                        zm = math.atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
                     if mag_heading_only:
                         hx, hy = 0.0, 0.0
                     else:
