@@ -110,6 +110,7 @@ _MR_REJ = OFFSETS["mr_reject_time"]
 _MR_CN = OFFSETS["mr_cand_norm"]
 _MR_CD = OFFSETS["mr_cand_dip"]
 _MR_CT = OFFSETS["mr_cand_time"]
+_MR_CONF = OFFSETS["mr_confirm_time"]
 
 _PI = namedtuple("ParamIndex", list(param_index()))(**param_index())  # field positions in the params vector
 
@@ -480,6 +481,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     ref_tau = pv[_PI.mag_ref_tau]
     max_reject = pv[_PI.mag_max_reject_s]
     new_field_s = pv[_PI.mag_new_field_s]
+    confirm_s = pv[_PI.mag_confirm_s]
+    reseat_s = pv[_PI.mag_reseat_s]
     qs_tau = pv[_PI.qs_tau]
     qs_gyr_dev = pv[_PI.qs_gyr_dev]
     qs_acc_dev = pv[_PI.qs_acc_dev]
@@ -954,6 +957,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     if not gated:
                         X[s, _MR_REJ] = 0.0
                         X[s, _MR_CT] = 0.0
+                        X[s, _MR_CONF] += dt_m
                         if mdens <= 2.0 * mag_variance:
                             a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom, s, 6)
                             X[s, _MR_NREF] += a_ref * (X[s, _MR_NF] - X[s, _MR_NREF])
@@ -983,6 +987,12 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             X[s, _MR_REJ] = 0.0
                             X[s, _MR_CT] = 0.0
                             ref_reset = True
+                        elif converged and X[s, _MR_CONF] < confirm_s and X[s, _MR_CT] >= reseat_s:
+                            # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
+                            X[s, _MR_NREF] = X[s, _MR_CN]
+                            X[s, _MR_DREF] = X[s, _MR_CD]
+                            X[s, _MR_REJ] = 0.0
+                            X[s, _MR_CT] = 0.0
                         else:
                             use = False
                 if use:

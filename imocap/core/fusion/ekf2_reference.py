@@ -221,7 +221,7 @@ class Ekf2Reference:
             heading_from_mag = True
         elif m_c is not None:
             self.mag_seen = True
-            obs = self.mag_ref.observe(m_c, acc_unit, g_pred, q_delta, omega_norm, dt_m, p)
+            obs = self.mag_ref.observe(m_c, acc_unit, g_pred, q_delta, omega_norm, dt_m, p, self.converged)
             if obs.disturbed:
                 flags |= Flag.MAG_DISTURBED
             if obs.use:

@@ -20,6 +20,11 @@ an explicit earth-frame reference and gate the magnetometer with it:
   reference. Its heading ``psi_ref`` is set to the field's current heading, so the estimate does
   not jump: north stays where the gyroscope carried it. A hard-iron offset that turns with the
   sensor never looks stable, so it is never accepted this way.
+- **Re-seat.** The first reference is averaged from the accelerometer's up; if the sensor moved in
+  that second, its dip is off and the gate rejects the true field for good. Until the reference is
+  confirmed (``mag_confirm_s`` of accepted field), a rejected field stable for ``mag_reseat_s``
+  while the filter is converged replaces its norm and dip; ``psi_ref`` stays (the field keeps
+  defining north).
 """
 
 from __future__ import annotations
@@ -64,6 +69,7 @@ class MagReference:
     cand_norm: float = 0.0
     cand_dip: float = 0.0
     cand_time: float = 0.0
+    confirm_time: float = 0.0  # s of accepted field since the reference was set
     last_residual: float = 0.0  # rad, 4.19 test
     last_incl_change: float = 0.0  # rad, 4.21 test
     last_dip: float = 0.0  # rad
@@ -88,12 +94,13 @@ class MagReference:
         omega_norm: float,
         dt: float,
         p: Ekf2Params,
+        converged: bool = True,
     ) -> MagObservation:
         """Test one bias-corrected field sample mag_c [3] µT.
 
         acc_unit: [3] unit accelerometer reading or None (used only to initialise the dip);
         g_pred: [3] unit predicted up direction in the sensor frame; q_delta: [4] the step's
-        rotation; omega_norm: rad/s; dt: s.
+        rotation; omega_norm: rad/s; dt: s; converged: the filter has converged (its up is trusted).
         """
         n = float(np.linalg.norm(mag_c))
         m_unit = mag_c / n
@@ -132,6 +139,7 @@ class MagReference:
         if not gated:
             self.reject_time = 0.0
             self.cand_time = 0.0
+            self.confirm_time += dt
             if density <= 2.0 * p.mag_variance:  # clean: let the reference follow slowly
                 a_ref = 1.0 - np.exp(-dt / p.mag_ref_tau)
                 self.n_ref += a_ref * (self.n_fast - self.n_ref)
@@ -157,4 +165,11 @@ class MagReference:
             self.reject_time = 0.0
             self.cand_time = 0.0
             return MagObservation(True, density, True, True)
+        if converged and self.confirm_time < p.mag_confirm_s and self.cand_time >= p.mag_reseat_s:
+            # never confirmed: the initial norm/dip were wrong (averaged while the sensor moved, the
+            # accelerometer's up is off): re-seat them on the stable field, keep ψ_ref (no heading reset)
+            self.n_ref, self.dip_ref = self.cand_norm, self.cand_dip
+            self.reject_time = 0.0
+            self.cand_time = 0.0
+            return MagObservation(True, density, True, False)
         return MagObservation(False, float("inf"), True, False)

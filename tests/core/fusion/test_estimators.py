@@ -131,12 +131,42 @@ def test_reference_gate_rejects_a_norm_change_and_accepts_the_field_again_when_i
 def test_reference_accepts_a_stable_new_field_only_after_max_reject_time():
     p = P.replace(mag_max_reject_s=3.0, mag_new_field_s=1.0)
     ref = MagReference()
-    _feed_reference(ref, np.tile(FIELD_ENU, (200, 1)), p)
+    _feed_reference(ref, np.tile(FIELD_ENU, (300, 1)), p)  # ready after 1 s, then confirmed (2 s accepted)
     other_room = FIELD_ENU * np.array([1.0, 1.3, 1.2])  # stable, different norm and dip
     obs = _feed_reference(ref, np.tile(other_room, (500, 1)), p)
     resets = [k for k, o in enumerate(obs) if o.ref_reset]
     assert len(resets) == 1 and resets[0] * 0.01 == pytest.approx(3.0, abs=0.05)
     assert obs[-1].use
+
+
+def test_a_reference_taken_in_motion_is_reseated_on_the_stable_field_before_it_is_confirmed():
+    """Averaged while the sensor moves, the accelerometer's up is off and so is the reference dip; the
+    gate then rejects the true field for good. Never confirmed, it is re-seated after mag_reseat_s,
+    keeping ψ_ref (no heading reset) — bench/converge_probe.py measures the effect on whole filters."""
+    p = P
+    up = np.array([0.0, 0.0, 1.0])
+    moving_up = rot.rotate(rot.from_rotvec([np.radians(12.0), 0.0, 0.0]), up)  # 12° off: body acceleration
+    ref = MagReference()
+    for _ in range(100):  # the first mag_init_s = 1 s, dip against the wrong up
+        ref.observe(FIELD_ENU, moving_up, up, rot.identity(), 0.0, 0.01, p)
+    true_dip = np.arcsin(np.dot(up, FIELD_ENU / np.linalg.norm(FIELD_ENU)))
+    assert ref.ready and abs(ref.dip_ref - true_dip) > p.mag_dip_gate
+    obs = _feed_reference(ref, np.tile(FIELD_ENU, (400, 1)), p)
+    first_use = next(k for k, o in enumerate(obs) if o.use)
+    assert first_use * 0.01 == pytest.approx(p.mag_reseat_s, abs=0.05)
+    assert all(o.use for o in obs[first_use:]) and not any(o.ref_reset for o in obs)
+    assert ref.dip_ref == pytest.approx(true_dip, abs=1e-3) and ref.psi_ref == 0.0
+
+
+def test_a_reference_is_not_reseated_while_the_filter_is_converging():
+    p = P
+    up = np.array([0.0, 0.0, 1.0])
+    moving_up = rot.rotate(rot.from_rotvec([np.radians(12.0), 0.0, 0.0]), up)
+    ref = MagReference()
+    for _ in range(100):
+        ref.observe(FIELD_ENU, moving_up, up, rot.identity(), 0.0, 0.01, p)
+    obs = [ref.observe(FIELD_ENU, up, up, rot.identity(), 0.0, 0.01, p, converged=False) for _ in range(400)]
+    assert not any(o.use for o in obs)
 
 
 @pytest.mark.parametrize("lag_samples", [0, 3])
