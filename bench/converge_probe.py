@@ -44,6 +44,7 @@ from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
+from sim_stats import LIMBS  # the same whole-body motion as bench/sim_stats.py
 
 from imocap.core import rotations as rot
 from imocap.core.body.sites import DEFAULT_SITES
@@ -96,16 +97,7 @@ def abrupt_motion(start_s: float, seconds: float, rng: np.random.Generator, rate
     rv[:, 0] = env[:, None] * np.stack(
         [0.2 * k * np.sin(2 * np.pi * 0.5 * fk[7] * t), 0.05 * t, 0.1 * k * np.sin(2 * np.pi * 0.3 * t)], -1
     )
-    limbs = [
-        ("left_elbow", 0.8, 1.0),
-        ("right_elbow", 0.7, 1.3),
-        ("left_knee", 0.6, 1.2),
-        ("right_knee", 0.6, 0.9),
-        ("left_shoulder", 0.5, 0.8),
-        ("right_shoulder", 0.5, 1.1),
-        ("neck", 0.3, 0.4),
-    ]
-    for i, (j, a, f) in enumerate(limbs):
+    for i, (j, a, f) in enumerate(LIMBS):
         rv[:, JOINT_INDEX[j], 0] = env * k * a * np.sin(2 * np.pi * f * fk[i] * t)
     forward = 1.2 * np.concatenate([[0.0], np.cumsum(env[:-1])]) / rate_hz
     root = np.stack([0 * t, pelvis_height() + 0.02 * env * np.sin(2 * np.pi * 2 * t), forward], -1)

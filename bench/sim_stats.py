@@ -20,6 +20,17 @@ from imocap.core.body.skeleton import pelvis_height, rest_offsets
 from imocap.core.sim import EarthField, synthesize_recording
 from imocap.core.sim.magnetic import make_environment
 
+#: (joint, amplitude rad, frequency Hz) of the limbs swinging in the analytic whole-body motion
+LIMBS = (
+    ("left_elbow", 0.8, 1.0),
+    ("right_elbow", 0.7, 1.3),
+    ("left_knee", 0.6, 1.2),
+    ("right_knee", 0.6, 0.9),
+    ("left_shoulder", 0.5, 0.8),
+    ("right_shoulder", 0.5, 1.1),
+    ("neck", 0.3, 0.4),
+)
+
 
 def analytic_motion(seconds: float, rate_hz: float = 60.0) -> Motion:
     """Everything moving at once; ~1.2 m/s forward, pelvis turning 0.05 rad/s, limbs at 0.4–1.3 Hz."""
@@ -27,15 +38,7 @@ def analytic_motion(seconds: float, rate_hz: float = 60.0) -> Motion:
     t = np.arange(n) / rate_hz
     rv = np.zeros((n, 24, 3))
     rv[:, 0] = np.stack([0.2 * np.sin(2 * np.pi * 0.5 * t), 0.05 * t, 0.1 * np.cos(2 * np.pi * 0.3 * t)], -1)
-    for j, a, f in [
-        ("left_elbow", 0.8, 1.0),
-        ("right_elbow", 0.7, 1.3),
-        ("left_knee", 0.6, 1.2),
-        ("right_knee", 0.6, 0.9),
-        ("left_shoulder", 0.5, 0.8),
-        ("right_shoulder", 0.5, 1.1),
-        ("neck", 0.3, 0.4),
-    ]:
+    for j, a, f in LIMBS:
         rv[:, JOINT_INDEX[j], 0] = a * np.sin(2 * np.pi * f * t + a)
     root = np.stack([0 * t, pelvis_height() + 0.02 * np.sin(2 * np.pi * 2 * t), 1.2 * t], -1)
     return Motion("analytic", rate_hz, rv, root, rest_offsets())
