@@ -114,6 +114,8 @@ ABLATIONS: dict[str, dict] = {
         "qs_rate": 0.05,
     },
     "no quasi-static prior on the net turn": {"qs_angle_sigma": 0.0},
+    "no end guard: keep a re-solve made just before motion (bias_end_guard_s 0)": {"bias_end_guard_s": 0.0},
+    "no re-seat of an unconfirmed magnetic reference (mag_confirm_s 0)": {"mag_confirm_s": 0.0},
 }
 
 

@@ -81,6 +81,9 @@ _BG_G0 = OFFSETS["bg_g0"]
 _BG_M0 = OFFSETS["bg_m0"]
 _BG_MN0 = OFFSETS["bg_m_norm0"]
 _BG_DEV = OFFSETS["bg_dev2"]
+_BG_PREV = OFFSETS["bg_prev"]
+_BG_PPREV = OFFSETS["bg_P_prev"]
+_BG_SSOLVE = OFFSETS["bg_since_solve"]
 _BA = OFFSETS["ba"]
 _BA_A = OFFSETS["ba_A"]
 _BA_T = OFFSETS["ba_qs_time"]
@@ -415,6 +418,17 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
 
 
 @nb.njit(inline="always", **_JIT)
+def _end_bias_interval(X, s, guard):
+    """gyro_bias.GyroBiasEstimator.end_interval: undo a re-solve less than guard s before the end."""
+    if X[s, _BG_ACT] > 0.5 and X[s, _BG_SSOLVE] < guard:
+        for i in range(3):
+            X[s, _BG + i] = X[s, _BG_PREV + i]
+        for i in range(9):
+            X[s, _BG_P + i] = X[s, _BG_PPREV + i]
+    X[s, _BG_ACT] = 0.0
+
+
+@nb.njit(inline="always", **_JIT)
 def _valid3(x, y, z, full_range, min_norm):
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return False
@@ -491,6 +505,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     qs_min_s = pv[_PI.qs_min_s]
     vec_tau = pv[_PI.bias_vec_tau]
     bias_update_s = pv[_PI.bias_update_s]
+    end_guard = pv[_PI.bias_end_guard_s]
     bias_rw = pv[_PI.bias_random_walk]
     angle_sigma = pv[_PI.qs_angle_sigma]
     norm_tol = pv[_PI.bias_mag_norm_tol]
@@ -565,7 +580,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[s, _QS_ST] = 0.0
                 X[s, _QS_GD] = 1.0
                 X[s, _QS_AD] = 1.0
-                X[s, _BG_ACT] = 0.0
+                _end_bias_interval(X, s, end_guard)
                 X[s, _BM_HAS] = 0.0
                 X[s, _MR_SOK] = 0.0
                 X[s, _ALP_OK] = 0.0
@@ -618,7 +633,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             X[s, _BG_P + 4] += rw
             X[s, _BG_P + 8] += rw
             if not acc_ok:
-                X[s, _BG_ACT] = 0.0
+                _end_bias_interval(X, s, end_guard)
             else:
                 alv = _alpha(dt, dt_nom, vec_tau, al_nom, s, 2)
                 an = math.sqrt(ax * ax + ay * ay + az * az)
@@ -655,7 +670,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
                         X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = v0 / vn, v1 / vn, v2 / vn
                 if not quasi_static:
-                    X[s, _BG_ACT] = 0.0
+                    _end_bias_interval(X, s, end_guard)
                 elif X[s, _BG_ACT] < 0.5:
                     X[s, _BG_ACT] = 1.0
                     X[s, _BG_T] = 0.0
@@ -669,15 +684,22 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         X[s, _BG_P0 + i] = X[s, _BG_P + i]
                     X[s, _BG_MN0] = X[s, _BG_MN] if X[s, _BG_MOK] > 0.5 else 0.0
                     X[s, _BG_DEV] = X[s, _QS_GD]
+                    X[s, _BG_SSOLVE] = 1e9
                 else:
                     X[s, _BG_T] += dt
                     X[s, _BG_SINCE] += dt
+                    X[s, _BG_SSOLVE] += dt
                     X[s, _BG_DEV] = _max(X[s, _BG_DEV], X[s, _QS_GD])
                     X[s, _BG_INT] += gx * dt
                     X[s, _BG_INT + 1] += gy * dt
                     X[s, _BG_INT + 2] += gz * dt
                     if X[s, _BG_SINCE] >= bias_update_s:
                         X[s, _BG_SINCE] = 0.0
+                        for i in range(3):  # kept in case motion follows closely (_end_bias_interval)
+                            X[s, _BG_PREV + i] = X[s, _BG + i]
+                        for i in range(9):
+                            X[s, _BG_PPREV + i] = X[s, _BG_P + i]
+                        X[s, _BG_SSOLVE] = 0.0
                         Ti = X[s, _BG_T]
                         sway = _max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
                         _solve_interval(

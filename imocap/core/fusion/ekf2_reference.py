@@ -124,7 +124,7 @@ class Ekf2Reference:
         if gap:
             extra_q += (p.gap_rate_sigma * (dt - self.dt_nom)) ** 2
             self.qs.reset()
-            self.bias.end_interval()
+            self.bias.end_interval(p)
             self.mag_cal.drop_anchor()
             self.mag_ref.restart_smoothing()
             self.m_prev = None

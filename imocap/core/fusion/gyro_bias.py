@@ -22,6 +22,8 @@ What we fixed or added, and why (docs/fusion.md):
   during "quasi-static" standing is taken for bias (measured: 10 mrad/s errors on synthetic sway).
 - The field is used only while its norm stays within ``bias_mag_norm_tol`` of its value at the
   interval's start (a magnet moving near a still sensor would otherwise read as a turn).
+- The detector notices motion ~2·qs_tau after it starts; a re-solve closer than
+  ``bias_end_guard_s`` to the interval's end has seen the onset's turn and is undone.
 - Between intervals the bias variance grows as a random walk (``bias_random_walk``); the bias
   itself is never changed during motion (as in the thesis).
 """
@@ -108,13 +110,21 @@ class GyroBiasEstimator:
     m0: np.ndarray = field(default_factory=lambda: np.zeros(3))
     m_norm0: float = 0.0
     dev2_max: float = 0.0  # (rad/s)², largest low-passed gyro deviation in the interval (sway evidence)
+    b_prev: np.ndarray = field(default_factory=lambda: np.zeros(3))  # bias before the last re-solve
+    P_prev: np.ndarray = field(default_factory=lambda: np.eye(3))
+    since_solve: float = 1e9  # s since the last re-solve of this interval (1e9: none)
 
     @classmethod
     def create(cls, p: Ekf2Params, b_init: np.ndarray | None = None) -> GyroBiasEstimator:
         b = np.zeros(3) if b_init is None else np.array(b_init, dtype=float)
         return cls(b=b, P=np.eye(3) * p.bias_sigma_init**2)
 
-    def end_interval(self) -> None:
+    def end_interval(self, p: Ekf2Params) -> None:
+        """The quasi-static interval ends. A re-solve less than ``bias_end_guard_s`` before is undone:
+        the detector notices motion only ~2·qs_tau after it starts, so that solve has seen the turn
+        of its onset and taken it for bias (measured: 0.024 rad/s learnt at a gentle walk onset)."""
+        if self.active and self.since_solve < p.bias_end_guard_s:
+            self.b, self.P = self.b_prev.copy(), self.P_prev.copy()
         self.active = False
 
     def update(
@@ -137,7 +147,7 @@ class GyroBiasEstimator:
         the previous field sample (None: dt; a slower magnetometer's sample stands for several steps)."""
         self.P = self.P + np.eye(3) * (p.bias_random_walk**2 * dt)
         if acc is None:
-            self.active = False
+            self.end_interval(p)
             return
         alpha = 1.0 - np.exp(-dt / p.bias_vec_tau)
         g_unit = acc / np.linalg.norm(acc)
@@ -163,7 +173,7 @@ class GyroBiasEstimator:
                 self.m_lp = self.m_lp + alpha_m * (mag / n - self.m_lp)
                 self.m_lp /= np.linalg.norm(self.m_lp)
         if not quasi_static:
-            self.active = False
+            self.end_interval(p)
             return
         if not self.active:  # a quasi-static interval starts: remember directions and prior
             self.active = True
@@ -175,14 +185,17 @@ class GyroBiasEstimator:
             self.m0 = self.m_lp.copy()
             self.m_norm0 = self.m_norm_lp if self.m_ok else 0.0
             self.dev2_max = gyr_dev2
+            self.since_solve = 1e9
             return
         self.T += dt
+        self.since_solve += dt
         self.dev2_max = max(self.dev2_max, gyr_dev2)
         self.since_update += dt
         self.gyr_integral = self.gyr_integral + gyr * dt
         if self.since_update < p.bias_update_s:
             return
         self.since_update = 0.0
+        self.b_prev, self.P_prev, self.since_solve = self.b.copy(), self.P.copy(), 0.0
         T = self.T
         omega_prior = self.gyr_integral / T - self.b0  # eq. 4.5, averaged over the interval
         P_prior = self.P0 + np.eye(3) * (p.gyro_noise**2 / T)

@@ -107,6 +107,7 @@ class Ekf2Params:
     qs_min_s: float = 0.5  # s; steady this long before the interval counts as quasi-static
     bias_vec_tau: float = 0.1  # s; low-pass of gravity and field directions used by eq. 4.6/4.7
     bias_update_s: float = 0.5  # s; the small EKF re-solves the interval this often
+    bias_end_guard_s: float = 0.5  # s; a re-solve this near an interval's end is undone (motion is seen ~2·qs_tau late)
     bias_sigma_init: float = 0.02  # rad/s; 1-σ of the initial gyro bias (after offline calibration)
     bias_random_walk: float = 1.0e-5  # rad/s/√s; bias instability (σ grows 6e-4 rad/s per hour)
     qs_angle_sigma: float = 0.005  # rad; net turn a still sensor may make over a quasi-static interval (0.3°)

@@ -70,6 +70,9 @@ FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("bg_m0", (3,), "unit field direction at the interval's start"),
     ("bg_m_norm0", (), "µT, field norm at the interval's start (0: no field)"),
     ("bg_dev2", (), "(rad/s)², largest low-passed gyro deviation in the interval (sway evidence)"),
+    ("bg_prev", (3,), "rad/s, bias before the interval's last re-solve (restored if motion follows it closely)"),
+    ("bg_P_prev", (3, 3), "(rad/s)², its covariance"),
+    ("bg_since_solve", (), "s since the interval's last re-solve (1e9: none yet)"),
     ("ba", (3,), "m/s², accelerometer bias (online calibration)"),
     ("ba_A", (3, 3), "(m/s²)⁻², normal matrix of the bias estimator"),
     ("ba_qs_time", (), "s, quasi-static time since the last Gauss–Newton step"),
@@ -161,6 +164,7 @@ class Ekf2State:
         data["bm_A"][:] = np.eye(3) / params.mag_bias_sigma**2
         data["bm_anchor_q"][:] = rot.identity()
         data["ml_anchor_q"][:] = rot.identity()
+        data["bg_since_solve"][:] = 1e9
         return cls(data=data, t_prev_ns=np.zeros(S, dtype=np.int64))
 
     # --- packing for the compiled filter -------------------------------------------------------

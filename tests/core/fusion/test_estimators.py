@@ -69,6 +69,28 @@ def test_gyro_bias_is_never_updated_during_motion():
     assert np.all(est.b == 0.0)
 
 
+@pytest.mark.parametrize("guard", [0.5, 0.0])
+def test_a_re_solve_just_before_motion_is_undone(guard):
+    """Rest, then a gentle onset (rate ramping up over 1 s, as a walk starts): the detector notices the
+    motion ~2·qs_tau late, after a re-solve has taken the onset's turn for bias. With the guard
+    (default 0.5 s) that re-solve is undone; without it (0) the bias is off by ~1 mrad/s (a walk's
+    gentler onset, bench/converge_probe.py: 24 mrad/s)."""
+    p = P.replace(bias_end_guard_s=guard)
+    # onset at 1.3 s: the interval (from ~1.0 s) is re-solved at 1.5 s while the turn has begun
+    ramp = lambda t: np.clip(t - 1.3, 0.0, 1.0)[:, None] * np.array([0.0, 0.6, 0.4])  # noqa: E731
+    d = synth(seconds=4.0, rate=200.0, rate_fn=ramp, noise=False)
+    est = GyroBiasEstimator.create(P)
+    det = QuasiStaticDetector()
+    for k in range(len(d["gyr"])):
+        qs = det.update(d["gyr"][k], d["acc"][k], est.b, 1 / 200, p)
+        est.update(d["gyr"][k], d["acc"][k], d["mag"][k], qs, 9.81, 1 / 200, p)
+    error = np.linalg.norm(est.b)  # the true bias is 0
+    if guard > 0:
+        assert error < 1e-5
+    else:
+        assert error > 5e-4  # the failure the guard exists for (measured 1.1e-3 rad/s)
+
+
 def test_mag_bias_estimator_finds_a_hard_iron_offset_while_the_sensor_turns():
     offset = np.array([4.0, -12.0, 20.0])  # µT, a magnet fixed to the board
     d = synth(seconds=20.0, rate=200.0, rate_fn=wobble, seed=5)
