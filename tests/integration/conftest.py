@@ -114,6 +114,18 @@ class Processes:
         self.started.append(p)
         return p
 
+    def hub_sim(
+        self, recording, port_args, rate_hz: float, *extra: str, seconds: float | None = None, report=None
+    ) -> Proc:
+        """``imocap hub-sim`` playing ``recording`` on ``port_args`` (e.g. ``("--pty", path)``) at
+        rate_hz, waiting for START; ``extra``: more hub-sim flags (faults, --nodes, --unplug)."""
+        args = ["--recording", str(recording), *port_args, "--rate", f"{rate_hz:g}", "--wait-start"]
+        if seconds is not None:
+            args += ["--seconds", f"{seconds:g}"]
+        if report is not None:
+            args += ["--report", str(report)]
+        return self.start("hub-sim", "hub-sim", *args, *extra)
+
     def stop_all(self) -> None:
         for p in reversed(self.started):
             p.terminate()
@@ -173,12 +185,15 @@ def bus_session(router):
 
 
 class Collector:
-    """Lossless subscriber that decodes every message by key and keeps them per key."""
+    """Lossless subscriber that decodes every message by key and keeps them per key, with the zenoh
+    session id that sent each (``sent_by``, in arrival order; ``sources``: the set per key)."""
 
     def __init__(self, session, keyexpr: str, lossless: bool = True) -> None:
         from imocap.bus.lossless import declare_lossless_subscriber
 
         self.messages: dict[str, list] = defaultdict(list)
+        self.sources: dict[str, set[str]] = defaultdict(set)
+        self.sent_by: dict[str, list[str]] = defaultdict(list)
         self.errors: list[str] = []
         self.misses = 0
         self._lock = threading.Lock()
@@ -197,8 +212,12 @@ class Collector:
             with self._lock:
                 self.errors.append(f"{key}: {e}")
             return
+        src = sample.source_info
+        zid = str(src.source_id.zid) if src is not None and src.source_id is not None else "?"
         with self._lock:
             self.messages[key].append(m)
+            self.sources[key].add(zid)
+            self.sent_by[key].append(zid)
 
     def _miss(self, miss) -> None:
         with self._lock:

@@ -1,52 +1,13 @@
-"""Helpers of the fusion service integration tests: a subscriber that records who sent what, the walk, the pipeline."""
+"""Helpers of the fusion service integration tests: the walk, the pipeline, streams per sensor."""
 
 from __future__ import annotations
 
-import threading
-import time
-from collections import defaultdict
-
 import numpy as np
 
-from imocap.bus import codec
-from imocap.bus.lossless import declare_lossless_subscriber
 from imocap.core.recording import Recording
 
 SUBJECT = "demo/s01"
 RATE = 1000.0
-
-
-class BySource:
-    """Lossless subscriber keeping, per key, the decoded messages and the zenoh session id that sent each."""
-
-    def __init__(self, session, keyexpr: str) -> None:
-        self.messages: dict[str, list] = defaultdict(list)
-        self.sources: dict[str, set[str]] = defaultdict(set)
-        self.sent_by: dict[str, list[str]] = defaultdict(list)  # per message, in arrival order
-        self._lock = threading.Lock()
-        self.sub, self.listener = declare_lossless_subscriber(session, keyexpr, self._on)
-
-    def _on(self, sample) -> None:
-        key = str(sample.key_expr)
-        m = codec.decode(key, sample.payload.to_bytes())
-        src = sample.source_info
-        zid = str(src.source_id.zid) if src is not None and src.source_id is not None else "?"
-        with self._lock:
-            self.messages[key].append(m)
-            self.sources[key].add(zid)
-            self.sent_by[key].append(zid)
-
-    def n_samples(self) -> int:
-        with self._lock:
-            return sum(len(m) for ms in self.messages.values() for m in ms)
-
-    def wait(self, predicate, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate(self):
-                return True
-            time.sleep(0.05)
-        return predicate(self)
 
 
 def walk_recording(path, seconds: float, seed: int) -> Recording:
@@ -65,19 +26,7 @@ def walk_recording(path, seconds: float, seed: int) -> Recording:
 
 def start_pipeline(processes, router, tmp_path, rec_path, seconds):
     pty = tmp_path / "hub"
-    hub = processes.start(
-        "hub-sim",
-        "hub-sim",
-        "--recording",
-        str(rec_path),
-        "--pty",
-        str(pty),
-        "--rate",
-        f"{RATE:g}",
-        "--seconds",
-        f"{seconds:g}",
-        "--wait-start",
-    )
+    hub = processes.hub_sim(rec_path, ("--pty", str(pty)), RATE, seconds=seconds)
     hub.wait_for("waiting for START")
     ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint, "--subject", SUBJECT)
     ing.wait_for("ingest: publishing")

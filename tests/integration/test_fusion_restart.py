@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fusion_helpers import ORI, RATE, RAW, SUBJECT, BySource, start_fusion, start_pipeline, stream, walk_recording
+from fusion_helpers import ORI, RATE, RAW, SUBJECT, start_fusion, start_pipeline, stream, walk_recording
 
 from imocap.bus import keys
 from imocap.bus.codec import Event
@@ -24,12 +24,12 @@ def _events(collector_):
 
 
 def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialised_with_a_reason(
-    router, processes, bus_session, collector, tmp_path
+    router, processes, collector, tmp_path
 ):
     rec = walk_recording(tmp_path / "walk.npz", SECONDS, seed=2)
     state = tmp_path / "state"
-    raw = BySource(bus_session, keys.pattern("raw", subject=SUBJECT))
-    ori = BySource(bus_session, keys.pattern("orientation", subject=SUBJECT))
+    raw = collector(keys.pattern("raw", subject=SUBJECT))
+    ori = collector(keys.pattern("orientation", subject=SUBJECT))
     events = collector(keys.events(SUBJECT))
     first = start_fusion(processes, router, state, "fusion-a")
     hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", SECONDS)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fusion_helpers import ORI, RATE, RAW, SUBJECT, BySource, start_pipeline, stream, walk_recording
+from fusion_helpers import ORI, RATE, RAW, SUBJECT, start_pipeline, stream, walk_recording
 
 from imocap.bus import keys
 from imocap.core.fusion.metrics import error_angles
@@ -22,12 +22,10 @@ pytestmark = pytest.mark.integration
 SECONDS = 10.0
 
 
-def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
-    router, processes, bus_session, collector, tmp_path
-):
+def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(router, processes, collector, tmp_path):
     rec = walk_recording(tmp_path / "walk.npz", SECONDS, seed=0)
-    raw = BySource(bus_session, keys.pattern("raw", subject=SUBJECT))
-    ori = BySource(bus_session, keys.pattern("orientation", subject=SUBJECT))
+    raw = collector(keys.pattern("raw", subject=SUBJECT))
+    ori = collector(keys.pattern("orientation", subject=SUBJECT))
     status = collector(keys.pattern("status", service="fusion"), lossless=False)
     reps = []
     for i in range(2):

@@ -26,20 +26,10 @@ def test_corruption_dropout_and_clock_jump_lose_only_damaged_frames(
     report = tmp_path / "report.json"
     got = collector(keys.pattern("raw", subject=SUBJECT))
     events = collector(keys.events(SUBJECT), lossless=False)
-    hub = processes.start(
-        "hub-sim",
-        "hub-sim",
-        "--recording",
+    hub = processes.hub_sim(
         recording_file(rate_hz=500.0),
-        "--pty",
-        str(pty),
-        "--rate",
-        "500",
-        "--seconds",
-        "5",
-        "--wait-start",
-        "--report",
-        str(report),
+        ("--pty", str(pty)),
+        500.0,
         "--flip-rate",
         "0.01",
         "--drop-rate",
@@ -54,6 +44,8 @@ def test_corruption_dropout_and_clock_jump_lose_only_damaged_frames(
         "3.5:-0.4",
         "--seed",
         "4",
+        seconds=5,
+        report=report,
     )
     hub.wait_for("waiting for START")
     ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint)
@@ -84,9 +76,7 @@ def test_corruption_dropout_and_clock_jump_lose_only_damaged_frames(
 
 def test_echo_prints_decoded_messages(router, processes, tmp_path, recording_file):
     pty = tmp_path / "hub"
-    hub = processes.start(
-        "hub-sim", "hub-sim", "--recording", recording_file(), "--pty", str(pty), "--rate", "200", "--wait-start"
-    )
+    hub = processes.hub_sim(recording_file(), ("--pty", str(pty)), 200.0)
     hub.wait_for("waiting for START")
     echo = processes.start("echo", "echo", "mocap/**", "--count", "5", "--router", router.endpoint)
     echo.wait_for("echo: listening")

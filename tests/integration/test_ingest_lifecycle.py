@@ -72,19 +72,7 @@ def test_a_bad_configuration_stops_start_up_with_what_to_fix(processes, router, 
 
 def test_a_node_the_configuration_does_not_know_stops_start_up(processes, router, tmp_path, recording_file):
     pty = tmp_path / "hub"
-    hub = processes.start(
-        "hub-sim",
-        "hub-sim",
-        "--recording",
-        recording_file(),
-        "--pty",
-        str(pty),
-        "--nodes",
-        "7",
-        "--rate",
-        "100",
-        "--wait-start",
-    )
+    hub = processes.hub_sim(recording_file(), ("--pty", str(pty)), 100.0, "--nodes", "7")
     hub.wait_for("waiting for START")
     ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint)
     assert ing.wait(timeout=20) == 2

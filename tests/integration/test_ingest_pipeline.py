@@ -28,21 +28,7 @@ def test_every_sample_of_6_nodes_at_1khz_for_10s_arrives_exactly_once(
     pty = tmp_path / "hub"
     report = tmp_path / "report.json"
     got = collector(keys.pattern("raw", subject=SUBJECT))
-    hub = processes.start(
-        "hub-sim",
-        "hub-sim",
-        "--recording",
-        rec_path,
-        "--pty",
-        str(pty),
-        "--rate",
-        "1000",
-        "--seconds",
-        "10",
-        "--wait-start",
-        "--report",
-        str(report),
-    )
+    hub = processes.hub_sim(rec_path, ("--pty", str(pty)), 1000.0, seconds=10, report=report)
     hub.wait_for("waiting for START")
     ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint, "--subject", SUBJECT)
     ing.wait_for("ingest: publishing")

@@ -37,21 +37,7 @@ def test_every_sample_arrives_once_across_a_router_kill(processes, make_router, 
         misses = []
         declare_lossless_subscriber(s, keys.pattern("raw", subject=SUBJECT), on, on_miss=lambda m: misses.append(m.nb))
         pty, report = tmp_path / "hub", tmp_path / "report.json"
-        hub = processes.start(
-            "hub-sim",
-            "hub-sim",
-            "--recording",
-            recording_file(rate_hz=500.0),
-            "--pty",
-            str(pty),
-            "--rate",
-            "500",
-            "--seconds",
-            "6",
-            "--wait-start",
-            "--report",
-            str(report),
-        )
+        hub = processes.hub_sim(recording_file(rate_hz=500.0), ("--pty", str(pty)), 500.0, seconds=6, report=report)
         hub.wait_for("waiting for START")
         ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", ep)
         ing.wait_for("ingest: publishing")

@@ -21,22 +21,7 @@ def _run_unplug(router, processes, collector, tmp_path, recording_file, port_arg
     report = tmp_path / "report.json"
     got = collector(keys.pattern("raw", subject=SUBJECT))
     events = collector(keys.events(SUBJECT), lossless=False)
-    hub = processes.start(
-        "hub-sim",
-        "hub-sim",
-        "--recording",
-        rec,
-        *port_args,
-        "--rate",
-        "500",
-        "--seconds",
-        "6",
-        "--unplug",
-        "2:1.5",
-        "--wait-start",
-        "--report",
-        str(report),
-    )
+    hub = processes.hub_sim(rec, port_args, 500.0, "--unplug", "2:1.5", seconds=6, report=report)
     m = hub.wait_for(r"→ (\S+) ")
     port = ingest_port(m.group(1))
     ing = processes.start("ingest", "ingest", "--port", port, "--router", router.endpoint, "--subject", SUBJECT)
