@@ -191,24 +191,6 @@ def _alpha(dt, dt_nom, tau, al_nom, s, i):
 
 
 @nb.njit(inline="always", **_JIT)
-def _max(a, b):
-    """max(a, b) with Python's semantics (a unless b > a), inlined (numba's max is a call)."""
-    return b if b > a else a
-
-
-@nb.njit(inline="always", **_JIT)
-def _min(a, b):
-    """min(a, b) with Python's semantics (a unless b < a), inlined."""
-    return b if b < a else a
-
-
-@nb.njit(inline="always", **_JIT)
-def _sq3(x, y, z):
-    """x² + y² + z² (numba's x**2 is a loop)."""
-    return x * x + y * y + z * z
-
-
-@nb.njit(inline="always", **_JIT)
 def _normalize4(w, x, y, z):
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if n > 1e-12:
@@ -517,7 +499,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
 
     # blend factors at each sensor's nominal period (recomputed only for an off-nominal period)
     al_nom = np.empty((S, 2 * _N_AL))
-    taus = (qs_tau, gravity_tau, vec_tau, _max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
+    taus = (qs_tau, gravity_tau, vec_tau, max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
     for s in range(S):
         for i in range(_N_AL):
             al_nom[s, i] = 1.0 - math.exp(-X[s, _DT_NOM] / taus[i])
@@ -604,11 +586,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 n1 = X[s, _QS_AM + 1] + al * (ay - X[s, _QS_AM + 1])
                 n2 = X[s, _QS_AM + 2] + al * (az - X[s, _QS_AM + 2])
                 X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = n0, n1, n2
-                dg = _sq3(gx - m0, gy - m1, gz - m2)
-                da = _sq3(ax - n0, ay - n1, az - n2)
+                dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
+                da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
                 X[s, _QS_GD] += al * (dg - X[s, _QS_GD])
                 X[s, _QS_AD] += al * (da - X[s, _QS_AD])
-                rate = math.sqrt(_sq3(m0 - bgx, m1 - bgy, m2 - bgz))
+                rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
                 steady = X[s, _QS_GD] < qs_gyr_dev2 and X[s, _QS_AD] < qs_acc_dev2 and rate < qs_rate
                 X[s, _QS_ST] = X[s, _QS_ST] + dt if steady else 0.0
                 quasi_static = X[s, _QS_ST] >= qs_min_s
@@ -662,7 +644,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         X[s, _BG_MOK] = 1.0
                     else:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        alm = alv if dt_m == dt else _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
+                        alm = _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
                         X[s, _BG_MN] += alm * (mn - X[s, _BG_MN])
                         v0 = X[s, _BG_MLP] + alm * (mx / mn - X[s, _BG_MLP])
                         v1 = X[s, _BG_MLP + 1] + alm * (my / mn - X[s, _BG_MLP + 1])
@@ -689,7 +671,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     X[s, _BG_T] += dt
                     X[s, _BG_SINCE] += dt
                     X[s, _BG_SSOLVE] += dt
-                    X[s, _BG_DEV] = _max(X[s, _BG_DEV], X[s, _QS_GD])
+                    X[s, _BG_DEV] = max(X[s, _BG_DEV], X[s, _QS_GD])
                     X[s, _BG_INT] += gx * dt
                     X[s, _BG_INT + 1] += gy * dt
                     X[s, _BG_INT + 2] += gz * dt
@@ -701,7 +683,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             X[s, _BG_PPREV + i] = X[s, _BG_P + i]
                         X[s, _BG_SSOLVE] = 0.0
                         Ti = X[s, _BG_T]
-                        sway = _max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
+                        sway = max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
                         _solve_interval(
                             X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
                         )
@@ -716,7 +698,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
             qw, qx, qy, qz = _qmul(X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3], dw, dx, dy, dz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            qvar = dt * (q_variance + q_scale * _max(omega_norm - q_threshold, 0.0)) + extra_q
+            qvar = dt * (q_variance + q_scale * max(omega_norm - q_threshold, 0.0)) + extra_q
             p00 = X[s, _P] + qvar
             p01 = X[s, _P + 1]
             p02 = X[s, _P + 2]
@@ -727,7 +709,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             has_za, has_zm = False, False  # residuals seen while converging
             cza0, cza1, czm = 0.0, 0.0, 0.0
             if not converged:  # high gain while converging: the prediction is not trusted
-                p00, p11, p22 = _max(p00, conv_floor2), _max(p11, conv_floor2), _max(p22, conv_floor2)
+                p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
             if gyr_ok:
                 X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
                 X[s, _HAS_GPREV] = 1.0
@@ -769,7 +751,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             X[s, _ML_DEN] = f_ml * X[s, _ML_DEN] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
                             den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
                             est = (X[s, _ML_NUM] + mag_delay * den0) / (X[s, _ML_DEN] + den0)
-                            X[s, _ML_LAG] = _min(_max(est, 0.0), ml_max)
+                            X[s, _ML_LAG] = min(max(est, 0.0), ml_max)
                     if anchor:
                         X[s, _ML_AM], X[s, _ML_AM + 1], X[s, _ML_AM + 2] = ux_, uy_, uz_
                         X[s, _ML_AW], X[s, _ML_AW + 1], X[s, _ML_AW + 2] = wcx, wcy, wcz
@@ -782,7 +764,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
-            tilt_var = _max(p00, p11)
+            tilt_var = max(p00, p11)
             # ---- 4. accelerometer: joint update, first block (tilt, H = [I2 0])
             d0, d1, d2 = 0.0, 0.0, 0.0
             # posterior covariance after acc (starts as prior)
@@ -805,7 +787,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[s, _AE] += al_pre * (e_a - X[s, _AE])
                 if converged:
                     thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
-                    dens = acc_variance + acc_scale * _max(X[s, _AE] - thr, 0.0)
+                    dens = acc_variance + acc_scale * max(X[s, _AE] - thr, 0.0)
                 else:
                     dens = acc_variance
                 lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
@@ -818,7 +800,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         zx, zy = way, -wax
                         sn = math.sqrt(zx * zx + zy * zy)
                         ang = math.atan2(sn, waz)
-                        kk = ang / _max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
+                        kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
                         zx *= kk
                         zy *= kk
                 else:  # eq. 4.12, exact-angle residual of the unit reading
@@ -826,11 +808,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     zx, zy = way, -wax
                     sn = math.sqrt(zx * zx + zy * zy)
                     ang = math.atan2(sn, waz)
-                    kk = ang / _max(sn, 1e-12) if sn > 1e-12 else 1.0
+                    kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0
                     zx *= kk
                     zy *= kk
                     has_za, cza0, cza1 = True, zx, zy
-                    dens = acc_variance + acc_norm_scale * _max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
+                    dens = acc_variance + acc_norm_scale * max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
                 acc_disturbed = dens > acc_variance
                 r = dens / dt
                 s00 = p00 + r
@@ -962,7 +944,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     else:
                         dotp = upx * mux + upy * muy + upz * muz
                     X[s, _MR_INS] += n
-                    X[s, _MR_IDS] += math.asin(_min(_max(dotp, -1.0), 1.0))
+                    X[s, _MR_IDS] += math.asin(min(max(dotp, -1.0), 1.0))
                     X[s, _MR_IC] += 1.0
                     X[s, _MR_IT] += dt_m
                     if X[s, _MR_IT] >= mag_init_s:
@@ -972,9 +954,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     mdens = mag_variance
                 else:
                     if omega_norm <= mag_mu:
-                        mdens = mag_variance + mag_innov_scale * _max(residual - mag_innov_thr, 0.0)
+                        mdens = mag_variance + mag_innov_scale * max(residual - mag_innov_thr, 0.0)
                     else:
-                        mdens = mag_variance + mag_incl_scale * _max(incl_change - mag_incl_thr, 0.0)
+                        mdens = mag_variance + mag_incl_scale * max(incl_change - mag_incl_thr, 0.0)
                     gated = abs(X[s, _MR_NF] / X[s, _MR_NREF] - 1.0) > norm_gate or abs(dip - X[s, _MR_DREF]) > dip_gate
                     if not gated:
                         X[s, _MR_REJ] = 0.0
@@ -1003,18 +985,15 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             X[s, _MR_CN] = X[s, _MR_NF]
                             X[s, _MR_CD] = dip
                             X[s, _MR_CT] = dt_m
-                        if X[s, _MR_REJ] >= max_reject and X[s, _MR_CT] >= new_field_s:
+                        new_field = X[s, _MR_REJ] >= max_reject and X[s, _MR_CT] >= new_field_s
+                        # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
+                        reseat = converged and X[s, _MR_CONF] < confirm_s and X[s, _MR_CT] >= reseat_s
+                        if new_field or reseat:
                             X[s, _MR_NREF] = X[s, _MR_CN]
                             X[s, _MR_DREF] = X[s, _MR_CD]
                             X[s, _MR_REJ] = 0.0
                             X[s, _MR_CT] = 0.0
-                            ref_reset = True
-                        elif converged and X[s, _MR_CONF] < confirm_s and X[s, _MR_CT] >= reseat_s:
-                            # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
-                            X[s, _MR_NREF] = X[s, _MR_CN]
-                            X[s, _MR_DREF] = X[s, _MR_CD]
-                            X[s, _MR_REJ] = 0.0
-                            X[s, _MR_CT] = 0.0
+                            ref_reset = new_field
                         else:
                             use = False
                 if use:
@@ -1078,7 +1057,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             X[s, _P], X[s, _P + 1], X[s, _P + 2] = a00, a01, a02
             X[s, _P + 3], X[s, _P + 4], X[s, _P + 5] = a01, a11, a12
             X[s, _P + 6], X[s, _P + 7], X[s, _P + 8] = a02, a12, a22
-            tilt_sigma = math.sqrt(_max(a00, a11))
+            tilt_sigma = math.sqrt(max(a00, a11))
             if not converged:  # converged once the low-passed residuals are small
                 a_c = _alpha(dt, dt_nom, conv_s, al_nom, s, 7)
                 first = X[s, _CONV_AGE] == 0.0
@@ -1093,7 +1072,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     X[s, _CONV_ZM] = czm if first else X[s, _CONV_ZM] + a_m * (czm - X[s, _CONV_ZM])
                 X[s, _CONV_AGE] += dt
                 small = (
-                    _max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
+                    max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
                 )
                 if (small and X[s, _CONV_AGE] >= 2.0 * conv_s) or X[s, _CONV_AGE] >= conv_max_s:
                     X[s, _CONV] = 1.0

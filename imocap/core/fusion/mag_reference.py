@@ -160,16 +160,13 @@ class MagReference:
             self.cand_time += dt
         else:
             self.cand_norm, self.cand_dip, self.cand_time = self.n_fast, dip, dt
-        if self.reject_time >= p.mag_max_reject_s and self.cand_time >= p.mag_new_field_s:
+        new_field = self.reject_time >= p.mag_max_reject_s and self.cand_time >= p.mag_new_field_s
+        # never confirmed: the initial norm/dip were wrong (averaged while the sensor moved, the
+        # accelerometer's up is off): re-seat them on the stable field, keep ψ_ref (no heading reset)
+        reseat = converged and self.confirm_time < p.mag_confirm_s and self.cand_time >= p.mag_reseat_s
+        if new_field or reseat:
             self.n_ref, self.dip_ref = self.cand_norm, self.cand_dip
             self.reject_time = 0.0
             self.cand_time = 0.0
-            return MagObservation(True, density, True, True)
-        if converged and self.confirm_time < p.mag_confirm_s and self.cand_time >= p.mag_reseat_s:
-            # never confirmed: the initial norm/dip were wrong (averaged while the sensor moved, the
-            # accelerometer's up is off): re-seat them on the stable field, keep ψ_ref (no heading reset)
-            self.n_ref, self.dip_ref = self.cand_norm, self.cand_dip
-            self.reject_time = 0.0
-            self.cand_time = 0.0
-            return MagObservation(True, density, True, False)
+            return MagObservation(True, density, True, new_field)
         return MagObservation(False, float("inf"), True, False)
