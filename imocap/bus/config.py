@@ -118,10 +118,15 @@ def read_file(path: str | Path | None) -> dict:
     return doc
 
 
+def config_path(path: str | Path | None = None, env: Mapping[str, str] | None = None) -> str | Path | None:
+    """The configuration file: ``path`` (a --config flag), else ``IMOCAP_CONFIG``, else None."""
+    env = os.environ if env is None else env
+    return path or env.get("IMOCAP_CONFIG") or None
+
+
 def load_document(path: str | Path | None = None, env: Mapping[str, str] | None = None) -> dict:
     """Read the file given by ``path`` or ``IMOCAP_CONFIG`` (an empty document when neither is set)."""
-    env = os.environ if env is None else env
-    return read_file(path if path is not None else (env.get("IMOCAP_CONFIG") or None))
+    return read_file(config_path(path, env))
 
 
 def _split(value: str) -> tuple[str, ...]:

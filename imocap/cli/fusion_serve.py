@@ -55,9 +55,8 @@ def serve(
     by a stable hash of subject/sensor (--shard 0/2, --shard 1/2). States are saved per sensor about
     once a second and at SIGTERM; a restarted replica resumes from them when they are recent.
     """
-    import os
 
-    from imocap.bus.config import ConfigError, bus_config, read_file
+    from imocap.bus.config import ConfigError, bus_config, config_path, read_file
     from imocap.bus.session import BusError, Stopped
     from imocap.cli._proc import setup_logging
     from services.fusion.config import load_fusion_config
@@ -65,8 +64,8 @@ def serve(
 
     setup_logging(verbose)
     try:
-        path = config or os.environ.get("IMOCAP_CONFIG") or None
-        doc = read_file(path) if path else {}
+        path = config_path(config)
+        doc = read_file(path)
         bus = bus_config(doc, router=router)
         cfg = load_fusion_config(
             doc,

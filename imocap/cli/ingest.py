@@ -31,7 +31,7 @@ def ingest(
     verbose: bool = typer.Option(False, "--verbose", "-v"),
 ) -> None:
     """Read hub frames and publish each sensor's samples on mocap/<site>/<person>/imu/<sensor>/raw."""
-    from imocap.bus.config import ConfigError, bus_config, load_document
+    from imocap.bus.config import ConfigError, bus_config, config_path, read_file
     from imocap.bus.session import BusError, Stopped
     from imocap.cli._proc import setup_logging
 
@@ -40,12 +40,8 @@ def ingest(
     from services.ingest.config import load_ingest_config
 
     try:
-        import os
-
-        from imocap.bus.config import read_file
-
-        path = config or os.environ.get("IMOCAP_CONFIG") or None
-        doc = read_file(path) if path else load_document(None)
+        path = config_path(config)
+        doc = read_file(path)
         bus = bus_config(doc, router=router)
         cfg = load_ingest_config(
             doc, port=port, subject=subject, nodes=nodes, calibration=calibration, part=part, source_file=path
