@@ -242,7 +242,10 @@ def read_bvh(path: str | Path) -> Bvh:
 
 
 def _num(x: float, decimals: int | None) -> str:
-    return repr(float(x)) if decimals is None else f"{x:.{decimals}f}"
+    """x exactly (decimals None) or rounded; a value that rounds to zero is written 0, never -0."""
+    if decimals is None:
+        return repr(float(x))
+    return f"{x if abs(x) > 0.5 * 10.0**-decimals else 0.0:.{decimals}f}"
 
 
 def format_bvh(bvh: Bvh, decimals: int | None = None) -> str:
@@ -287,11 +290,7 @@ def format_bvh(bvh: Bvh, decimals: int | None = None) -> str:
     out.append("MOTION")
     out.append(f"Frames: {bvh.n_frames}")
     out.append(f"Frame Time: {repr(float(bvh.frame_time))}")
-    if decimals is None:
-        out.extend(" ".join(map(repr, row)) for row in bvh.values.tolist())
-    else:
-        fmt = f"%.{decimals}f"
-        out.extend(" ".join(fmt % x for x in row) for row in bvh.values.tolist())
+    out.extend(" ".join(_num(x, decimals) for x in row) for row in bvh.values.tolist())
     return "\n".join(out) + "\n"
 
 
