@@ -961,7 +961,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     if not gated:
                         X[s, _MR_REJ] = 0.0
                         X[s, _MR_CT] = 0.0
-                        X[s, _MR_CONF] += dt_m
+                        if converged:  # accepted against an unconverged up says nothing of the reference
+                            X[s, _MR_CONF] += dt_m
                         if mdens <= 2.0 * mag_variance:
                             a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom, s, 6)
                             X[s, _MR_NREF] += a_ref * (X[s, _MR_NF] - X[s, _MR_NREF])

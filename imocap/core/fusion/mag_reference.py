@@ -22,9 +22,10 @@ an explicit earth-frame reference and gate the magnetometer with it:
   sensor never looks stable, so it is never accepted this way.
 - **Re-seat.** The first reference is averaged from the accelerometer's up; if the sensor moved in
   that second, its dip is off and the gate rejects the true field for good. Until the reference is
-  confirmed (``mag_confirm_s`` of accepted field), a rejected field stable for ``mag_reseat_s``
-  while the filter is converged replaces its norm and dip; ``psi_ref`` stays (the field keeps
-  defining north).
+  confirmed (``mag_confirm_s`` of field accepted while the filter is converged: an acceptance
+  measured against an unconverged up confirms nothing), a rejected field stable for
+  ``mag_reseat_s`` while the filter is converged replaces its norm and dip; ``psi_ref`` stays
+  (the field keeps defining north).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ class MagReference:
     cand_norm: float = 0.0
     cand_dip: float = 0.0
     cand_time: float = 0.0
-    confirm_time: float = 0.0  # s of accepted field since the reference was set
+    confirm_time: float = 0.0  # s of field accepted while converged since the reference was set
     last_residual: float = 0.0  # rad, 4.19 test
     last_incl_change: float = 0.0  # rad, 4.21 test
     last_dip: float = 0.0  # rad
@@ -139,7 +140,8 @@ class MagReference:
         if not gated:
             self.reject_time = 0.0
             self.cand_time = 0.0
-            self.confirm_time += dt
+            if converged:  # accepted against an unconverged up says nothing of the reference
+                self.confirm_time += dt
             if density <= 2.0 * p.mag_variance:  # clean: let the reference follow slowly
                 a_ref = 1.0 - np.exp(-dt / p.mag_ref_tau)
                 self.n_ref += a_ref * (self.n_fast - self.n_ref)

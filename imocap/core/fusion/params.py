@@ -96,7 +96,7 @@ class Ekf2Params:
     mag_ref_tau: float = 30.0  # s; the reference norm/dip follow an undisturbed field with this lag
     mag_max_reject_s: float = 60.0  # s; after this long rejected, a stable new field may become reference
     mag_new_field_s: float = 10.0  # s; a new field must be stable and gyro-consistent this long
-    mag_confirm_s: float = 1.0  # s of accepted field after which the initial reference is trusted
+    mag_confirm_s: float = 1.0  # s of field accepted while converged after which the initial reference is trusted
     mag_reseat_s: float = 2.0  # s; before that, a stable field the gate rejects re-seats the reference's norm and dip
 
     # --- node-side quasi-static detection and gyro bias, eq. 4.5–4.7 ------------------------------

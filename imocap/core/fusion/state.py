@@ -102,7 +102,7 @@ FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("mr_cand_norm", (), "µT, candidate new reference norm"),
     ("mr_cand_dip", (), "rad, candidate new reference dip"),
     ("mr_cand_time", (), "s, candidate stable this long"),
-    ("mr_confirm_time", (), "s of accepted field since the reference was set (< mag_confirm_s: it may be re-seated)"),
+    ("mr_confirm_time", (), "s of field accepted while converged since the reference was set (mag_reference.py)"),
 )
 
 

@@ -191,6 +191,24 @@ def test_a_reference_is_not_reseated_while_the_filter_is_converging():
     assert not any(o.use for o in obs)
 
 
+def test_field_accepted_while_converging_does_not_confirm_the_reference():
+    """A wrong up (unconverged tilt) can make the field agree with a wrong reference dip; that
+    agreement confirms nothing, so once converged the reference is still re-seated on the true field."""
+    p = P
+    up = np.array([0.0, 0.0, 1.0])
+    moving_up = rot.rotate(rot.from_rotvec([np.radians(12.0), 0.0, 0.0]), up)
+    ref = MagReference()
+    for _ in range(100):  # the first mag_init_s = 1 s, dip against the wrong up
+        ref.observe(FIELD_ENU, moving_up, up, rot.identity(), 0.0, 0.01, p)
+    agree = [ref.observe(FIELD_ENU, moving_up, moving_up, rot.identity(), 0.0, 0.01, p, False) for _ in range(300)]
+    assert all(o.use for o in agree) and ref.confirm_time == 0.0  # 3 s accepted, but while converging
+    obs = _feed_reference(ref, np.tile(FIELD_ENU, (400, 1)), p)  # converged: the true up
+    first_use = next(k for k, o in enumerate(obs) if o.use)
+    assert first_use * 0.01 == pytest.approx(p.mag_reseat_s, abs=0.05)
+    true_dip = np.arcsin(np.dot(up, FIELD_ENU / np.linalg.norm(FIELD_ENU)))
+    assert ref.dip_ref == pytest.approx(true_dip, abs=1e-3)
+
+
 @pytest.mark.parametrize("lag_samples", [0, 3])
 def test_magnetometer_lag_is_estimated_from_field_changes_against_the_gyro(lag_samples):
     from imocap.core.fusion.mag_latency import MagLatency
