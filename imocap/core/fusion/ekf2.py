@@ -114,6 +114,18 @@ _MR_CN = OFFSETS["mr_cand_norm"]
 _MR_CD = OFFSETS["mr_cand_dip"]
 _MR_CT = OFFSETS["mr_cand_time"]
 _MR_CONF = OFFSETS["mr_confirm_time"]
+_WIN_K = OFFSETS["win_k"]
+_WIN_N = OFFSETS["win_n"]
+_WIN_DT = OFFSETS["win_dt"]
+_WIN_DQ = OFFSETS["win_dq"]
+_WIN_G = OFFSETS["win_g_int"]
+_WIN_W = OFFSETS["win_w_int"]
+_WIN_A = OFFSETS["win_acc"]
+_WIN_AN = OFFSETS["win_acc_n"]
+_WIN_M = OFFSETS["win_mag"]
+_WIN_MN = OFFSETS["win_mag_n"]
+_WIN_QV = OFFSETS["win_qvar"]
+_WIN_FL = OFFSETS["win_flags"]
 
 _PI = namedtuple("ParamIndex", list(param_index()))(**param_index())  # field positions in the params vector
 
@@ -129,6 +141,8 @@ _F_GAP = int(Flag.TIME_GAP)
 _F_RATE = int(Flag.RATE_CHANGE)
 _F_CONV = int(Flag.CONVERGING)
 _F_RESET = int(Flag.MAG_REF_RESET)
+# what a correction says of the filter's state (repeated on the samples until the next correction)
+_F_STATE = _F_QS | _F_ACC_D | _F_MAG_D | _F_GYRO_ONLY | _F_CONV
 
 _N_AL = 8  # time constants with precomputed blend factors (see _run_block)
 
@@ -411,13 +425,89 @@ def _end_bias_interval(X, s, guard):
 
 
 @nb.njit(inline="always", **_JIT)
+def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pq):
+    """Strapdown step of one sample into sensor s's open window: raw rate g and integrated rate w
+    (rad/s), acc m/s², field µT (used where *_ok); pq = (q_variance, q_scale, q_threshold)."""
+    ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
+    on = math.sqrt(ox * ox + oy * oy + oz * oz)
+    dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
+    cw, cx, cy, cz = _qmul(X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3], dw, dx, dy, dz)
+    X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3] = cw, cx, cy, cz
+    X[s, _WIN_G] += gx * dt
+    X[s, _WIN_G + 1] += gy * dt
+    X[s, _WIN_G + 2] += gz * dt
+    X[s, _WIN_W] += on * dt
+    X[s, _WIN_QV] += dt * (pq[0] + pq[1] * max(on - pq[2], 0.0)) + qvar_extra
+    # into the window's first frame, less the sensor-fixed offsets (they do not turn with the field)
+    if acc_ok:
+        vx, vy, vz = _rotate(cw, cx, cy, cz, ax - X[s, _BA], ay - X[s, _BA + 1], az - X[s, _BA + 2])
+        X[s, _WIN_A] += vx
+        X[s, _WIN_A + 1] += vy
+        X[s, _WIN_A + 2] += vz
+        X[s, _WIN_AN] += 1.0
+    if mag_ok:
+        vx, vy, vz = _rotate(cw, cx, cy, cz, mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2])
+        X[s, _WIN_M] += vx
+        X[s, _WIN_M + 1] += vy
+        X[s, _WIN_M + 2] += vz
+        X[s, _WIN_MN] += 1.0
+    X[s, _WIN_N] += 1.0
+    X[s, _WIN_DT] += dt
+
+
+@nb.njit(inline="always", **_JIT)
+def _window_output(X, s, t, out_q, out_P, out_b):
+    """Outputs of a sample inside a window: the last correction carried by the window's rotation."""
+    qw, qx, qy, qz = _qmul(
+        X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3],
+        X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3],
+    )  # fmt: skip
+    out_q[t, s, 0], out_q[t, s, 1], out_q[t, s, 2], out_q[t, s, 3] = qw, qx, qy, qz  # unit to ~k·1e-16
+    for i in range(9):
+        out_P[t, s, i] = X[s, _P + i]
+    for i in (0, 4, 8):
+        out_P[t, s, i] += X[s, _WIN_QV]
+    out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
+
+
+@nb.njit(inline="always", **_JIT)
+def _window_close(X, s, dt_c):
+    """The window as one sample for the correction, and a new window. Returns (dt, mean raw rate [3],
+    acc [3] or NaN, field [3] or NaN in the window's last frame with their offsets added back, rotation
+    over it [4], mean |ω − b|, process variance); dt snaps to the nominal period dt_c within 1e-6."""
+    n_dt = X[s, _WIN_DT]
+    dt = dt_c if abs(n_dt / dt_c - 1.0) < 1e-6 else n_dt
+    dw, dx, dy, dz = _normalize4(X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3])
+    gx, gy, gz = X[s, _WIN_G] / n_dt, X[s, _WIN_G + 1] / n_dt, X[s, _WIN_G + 2] / n_dt
+    ax, ay, az = math.nan, math.nan, math.nan
+    if X[s, _WIN_AN] > 0.0:  # back from the first frame into the last
+        c = 1.0 / X[s, _WIN_AN]
+        ax, ay, az = _rotate(dw, -dx, -dy, -dz, c * X[s, _WIN_A], c * X[s, _WIN_A + 1], c * X[s, _WIN_A + 2])
+        ax, ay, az = ax + X[s, _BA], ay + X[s, _BA + 1], az + X[s, _BA + 2]
+    mx, my, mz = math.nan, math.nan, math.nan
+    if X[s, _WIN_MN] > 0.0:
+        c = 1.0 / X[s, _WIN_MN]
+        mx, my, mz = _rotate(dw, -dx, -dy, -dz, c * X[s, _WIN_M], c * X[s, _WIN_M + 1], c * X[s, _WIN_M + 2])
+        mx, my, mz = mx + X[s, _BM], my + X[s, _BM + 1], mz + X[s, _BM + 2]
+    omega_norm = X[s, _WIN_W] / n_dt
+    qvar = X[s, _WIN_QV]
+    X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3] = 1.0, 0.0, 0.0, 0.0
+    for i in range(3):
+        X[s, _WIN_G + i] = 0.0
+        X[s, _WIN_A + i] = 0.0
+        X[s, _WIN_M + i] = 0.0
+    X[s, _WIN_N] = X[s, _WIN_DT] = X[s, _WIN_W] = X[s, _WIN_QV] = X[s, _WIN_AN] = X[s, _WIN_MN] = 0.0
+    return dt, gx, gy, gz, ax, ay, az, mx, my, mz, dw, dx, dy, dz, omega_norm, qvar
+
+
+@nb.njit(inline="always", **_JIT)
 def _valid3(x, y, z, full_range, min_norm):
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return False
     lim = 0.99 * full_range
     if abs(x) >= lim or abs(y) >= lim or abs(z) >= lim:
         return False
-    return math.sqrt(x * x + y * y + z * z) >= min_norm
+    return x * x + y * y + z * z >= min_norm * min_norm
 
 
 @nb.njit(**_JIT)
@@ -497,16 +587,17 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     mb_angle = pv[_PI.mag_bias_angle]
     mb_max_s = pv[_PI.mag_bias_max_s]
 
-    # blend factors at each sensor's nominal period (recomputed only for an off-nominal period)
+    # blend factors at each sensor's nominal correction period (recomputed only for an off-nominal one)
     al_nom = np.empty((S, 2 * _N_AL))
     taus = (qs_tau, gravity_tau, vec_tau, max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
     for s in range(S):
         for i in range(_N_AL):
-            al_nom[s, i] = 1.0 - math.exp(-X[s, _DT_NOM] / taus[i])
-            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, _DT_NOM] / taus[i])
+            al_nom[s, i] = 1.0 - math.exp(-X[s, _DT_NOM] * X[s, _WIN_K] / taus[i])
+            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, _DT_NOM] * X[s, _WIN_K] / taus[i])
     sin_innov_thr = math.sin(mag_innov_thr)
     tan_half = math.tan(0.5 * mb_angle)
     tan_quarter = math.tan(0.25 * mb_angle)
+    pq = (q_variance, q_scale, q_threshold)
     for t in range(T):
         for s in range(S):
             flags = 0
@@ -539,10 +630,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             gyr_ok = _valid3(gx, gy, gz, gyr_range, 0.0)
             acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
             mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
-            # s this field sample stands for: since the previous one (a slower magnetometer), not dt
-            dt_m = dt + X[s, _MAG_ABS] if X[s, _MAG_ABS] <= mag_absent_s else dt
-            X[s, _MAG_ABS] = 0.0 if mag_ok else X[s, _MAG_ABS] + dt
-            long_absent = X[s, _MAG_ABS] > mag_absent_s
             has_prev = X[s, _HAS_GPREV] > 0.5
             extra_q = 0.0
             if not gyr_ok:
@@ -567,6 +654,35 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[s, _MR_SOK] = 0.0
                 X[s, _ALP_OK] = 0.0
                 X[s, _ML_OK] = 0.0
+            # ---- 1b. strapdown window: correct once per win_k samples, integrate the gyro at every one
+            windowed = X[s, _WIN_K] > 1.5
+            sample_flags = flags
+            if windowed:
+                if rate_average:
+                    wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
+                else:
+                    wx, wy, wz = gx, gy, gz
+                if gyr_ok:
+                    X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
+                    X[s, _HAS_GPREV] = 1.0
+                _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pq)
+                sample_flags |= (0 if acc_ok else _F_ACC_INV) | (0 if mag_ok else _F_MAG_INV)
+                if X[s, _WIN_N] < X[s, _WIN_K]:
+                    _window_output(X, s, t, out_q, out_P, out_b)
+                    out_flags[t, s] = sample_flags | int(X[s, _WIN_FL])
+                    continue
+                w_dt, gx, gy, gz, ax, ay, az, mx, my, mz, dw, dx, dy, dz, omega_norm, qvar = _window_close(
+                    X, s, dt_nom * X[s, _WIN_K]
+                )
+                dt, dt_nom = w_dt, dt_nom * X[s, _WIN_K]
+                gyr_ok = True  # held samples are in qvar
+                acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
+                mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
+                flags = 0
+            # s this field sample stands for: since the previous one (a slower magnetometer), not dt
+            dt_m = dt + X[s, _MAG_ABS] if X[s, _MAG_ABS] <= mag_absent_s else dt
+            X[s, _MAG_ABS] = 0.0 if mag_ok else X[s, _MAG_ABS] + dt
+            long_absent = X[s, _MAG_ABS] > mag_absent_s
             # ---- 2. quasi-static detector
             bgx, bgy, bgz = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
             quasi_static = False
@@ -689,16 +805,17 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         )
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
             # ---- 3. prediction (eq. 4.8–4.10)
-            if rate_average:
-                wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
-            else:
-                wx, wy, wz = gx, gy, gz
-            ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
-            omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
-            dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
+            if not windowed:  # (windowed: the window's rotation, mean rate and variance)
+                if rate_average:
+                    wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
+                else:
+                    wx, wy, wz = gx, gy, gz
+                ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
+                omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
+                dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
+                qvar = dt * (q_variance + q_scale * max(omega_norm - q_threshold, 0.0)) + extra_q
             qw, qx, qy, qz = _qmul(X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3], dw, dx, dy, dz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            qvar = dt * (q_variance + q_scale * max(omega_norm - q_threshold, 0.0)) + extra_q
             p00 = X[s, _P] + qvar
             p01 = X[s, _P + 1]
             p02 = X[s, _P + 2]
@@ -710,7 +827,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             cza0, cza1, czm = 0.0, 0.0, 0.0
             if not converged:  # high gain while converging: the prediction is not trusted
                 p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
-            if gyr_ok:
+            if gyr_ok and not windowed:
                 X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
                 X[s, _HAS_GPREV] = 1.0
             # ---- magnetometer lag (mag_latency.MagLatency), then turn the reading forward over it
@@ -1130,6 +1247,9 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             for i in range(9):
                 out_P[t, s, i] = X[s, _P + i]
             out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
+            if windowed:
+                X[s, _WIN_FL] = flags & _F_STATE
+                flags = sample_flags | (flags & (_F_STATE | _F_RESET))
             out_flags[t, s] = flags
 
 

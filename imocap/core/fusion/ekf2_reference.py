@@ -36,6 +36,7 @@ from imocap.core.fusion.acc_update import (
     tilt_residual_linear,
 )
 from imocap.core.fusion.adaptive_covariance import acc_density, acc_density_converging
+from imocap.core.fusion.correction_window import CorrectionWindow
 from imocap.core.fusion.flags import Flag
 from imocap.core.fusion.gyro_bias import GyroBiasEstimator
 from imocap.core.fusion.information_fusion import fuse
@@ -46,6 +47,10 @@ from imocap.core.fusion.online_calibration import AccBiasEstimator, MagBiasEstim
 from imocap.core.fusion.params import DEFAULT, Ekf2Params
 from imocap.core.fusion.process_noise import predict_covariance, process_variance
 from imocap.core.fusion.quasi_static import QuasiStaticDetector
+from imocap.core.fusion.state import window_samples
+
+#: flags that describe the filter's state: repeated on the samples of a window until its correction
+STATE_FLAGS = Flag.QUASI_STATIC | Flag.ACC_DISTURBED | Flag.MAG_DISTURBED | Flag.HEADING_GYRO_ONLY | Flag.CONVERGING
 
 
 def _valid(v: np.ndarray | None, full_range: float, min_norm: float) -> bool:
@@ -81,6 +86,9 @@ class Ekf2Reference:
         self.mag_lat = MagLatency.create(p)
         self.m_prev: np.ndarray | None = None  # EKF#1: previous unit field (reference reset)
         self.mag_absent = 0.0  # s since the last valid field sample
+        self.k = int(window_samples(rate_hz, p))  # samples per correction (correction_window.py)
+        self.window = CorrectionWindow()
+        self.window_flags = 0  # state flags of the last correction
 
     def step(
         self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None, t_ns: int | None = None
@@ -108,11 +116,6 @@ class Ekf2Reference:
         gyr_ok = _valid(gyr, p.gyr_range, 0.0)
         acc_ok = _valid(acc, p.acc_range, p.acc_min_norm)
         mag_ok = _valid(mag, p.mag_range, p.mag_min_norm)
-        # s this field sample stands for: the time since the previous one (a slower magnetometer's
-        # sample covers several gyro steps), not the gyro step dt; after a long absence just dt
-        dt_m = dt + self.mag_absent if self.mag_absent <= p.mag_absent_s else dt
-        self.mag_absent = 0.0 if mag_ok else self.mag_absent + dt
-        long_absent = self.mag_absent > p.mag_absent_s
         extra_q = 0.0
         if gyr_ok:
             w_now = gyr
@@ -130,6 +133,39 @@ class Ekf2Reference:
             self.m_prev = None
             self.acc_pre.reset()
             self.mag_lat.ok = False
+        # 1b. throughput mode: integrate this sample into the window; correct once it is full
+        sample_flags = int(flags)
+        window = None
+        if self.k > 1:
+            w_int = 0.5 * (w_now + w_prev) if p.rate_average else w_now
+            if gyr_ok:
+                self.gyr_prev = w_now
+            self.window.add(
+                w_now,
+                w_int - self.bias.b,
+                acc if acc_ok else None,
+                mag if mag_ok else None,
+                dt,
+                extra_q,
+                self.acc_cal.b,
+                self.mag_cal.b,
+                p,
+            )
+            sample_flags |= (0 if acc_ok else Flag.ACC_INVALID) | (0 if mag_ok else Flag.MAG_INVALID)
+            if self.window.n < self.k:
+                q, P = self.window.carry(self.q, self.P)
+                return q, P, self.bias.b.copy(), int(sample_flags | self.window_flags)
+            window = self.window.close(self.dt_nom * self.k, self.acc_cal.b, self.mag_cal.b)
+            dt, w_now, acc, mag = window.dt, window.gyr, window.acc, window.mag
+            gyr_ok = True  # held samples are in the window's variance
+            acc_ok = _valid(acc, p.acc_range, p.acc_min_norm)
+            mag_ok = _valid(mag, p.mag_range, p.mag_min_norm)
+            flags = 0
+        # s this field sample stands for: the time since the previous one (a slower magnetometer's
+        # sample covers several gyro steps), not the gyro step dt; after a long absence just dt
+        dt_m = dt + self.mag_absent if self.mag_absent <= p.mag_absent_s else dt
+        self.mag_absent = 0.0 if mag_ok else self.mag_absent + dt
+        long_absent = self.mag_absent > p.mag_absent_s
         # 2. node side: quasi-static detection, gravity magnitude, gyro bias (eq. 4.5–4.7)
         quasi_static = False
         if gyr_ok and acc_ok:
@@ -153,18 +189,22 @@ class Ekf2Reference:
             dt_m,
         )
         # 3. prediction (eq. 4.8–4.10)
-        w = 0.5 * (w_now + w_prev) if p.rate_average else w_now
-        omega = w - self.bias.b
-        omega_norm = float(np.linalg.norm(omega))
-        q_delta = rot.from_rotvec(omega * dt)
+        if window is None:
+            w = 0.5 * (w_now + w_prev) if p.rate_average else w_now
+            omega = w - self.bias.b
+            omega_norm = float(np.linalg.norm(omega))
+            q_delta = rot.from_rotvec(omega * dt)
+            q_var = process_variance(omega_norm, dt, p) + extra_q
+        else:
+            q_delta, omega_norm, q_var = window.dq, window.omega_norm, window.qvar
         q_pred = rot.normalize(rot.mul(self.q, q_delta))
-        P_pred = predict_covariance(self.P, process_variance(omega_norm, dt, p) + extra_q)
+        P_pred = predict_covariance(self.P, q_var)
         z_conv_a: np.ndarray | None = None  # residuals seen while converging
         z_conv_m: float | None = None
         if not self.converged:  # high gain while converging: the prediction is not trusted
             P_pred = P_pred.copy()
             np.fill_diagonal(P_pred, np.maximum(np.diag(P_pred), p.converge_floor**2))
-        if gyr_ok:
+        if gyr_ok and window is None:
             self.gyr_prev = w_now
         # the magnetometer lags the gyroscope: estimate the lag (mag_latency.py), turn the reading forward
         w_c = w_now - self.bias.b
@@ -284,4 +324,7 @@ class Ekf2Reference:
         self.mag_cal.update(mag if mag_ok else None, q_delta, dt, p, long_absent, dt_m)
         if self.mag_cal.changed:
             self.mag_ref.restart_smoothing()
+        if window is not None:
+            self.window_flags = int(flags & STATE_FLAGS)
+            flags = sample_flags | (flags & (STATE_FLAGS | Flag.MAG_REF_RESET))
         return self.q.copy(), self.P.copy(), self.bias.b.copy(), int(flags)

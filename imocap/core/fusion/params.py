@@ -55,6 +55,11 @@ class Ekf2Params:
 
     # --- prediction, eq. 4.8 ---------------------------------------------------------------------
     rate_average: bool = False  # True: integrate ½(ω_k + ω_{k−1}) − b (thesis eq. 4.8); False: ω_k − b (no lag)
+    # Hz; throughput mode: the corrections (accelerometer, field, bias, calibration) run once per
+    # window of round(rate / this) samples on the window pre-integrated (gyro rotation; accelerometer
+    # and field averaged in the window's last frame); the gyro is integrated at every sample.
+    # 0 (default): every sample. See docs/fusion.md, "Speed", for what it costs and gains.
+    correction_rate_hz: float = 0.0
 
     # --- process noise, eq. 4.10: Q = dt·(q_variance + q_scale·max(|ω̄| − q_threshold, 0)) --------
     q_variance: float = 2.0e-6  # rad²/s; gyro noise (1.2e-8) plus residual bias error (~2.5e-4 rad/s over ~30 s)

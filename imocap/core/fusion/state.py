@@ -103,6 +103,18 @@ FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("mr_cand_dip", (), "rad, candidate new reference dip"),
     ("mr_cand_time", (), "s, candidate stable this long"),
     ("mr_confirm_time", (), "s of field accepted while converged since the reference was set (mag_reference.py)"),
+    ("win_k", (), "samples per correction (correction_rate_hz; 1: every sample)"),
+    ("win_n", (), "samples in the open window"),
+    ("win_dt", (), "s, length of the open window"),
+    ("win_dq", (4,), "gyro rotation over the open window (bias-corrected), q_first_from_now"),
+    ("win_g_int", (3,), "rad, ∫ raw ω dt over the open window"),
+    ("win_w_int", (), "rad, ∫ |ω − b| dt over the open window"),
+    ("win_acc", (3,), "m/s², Σ specific force turned into the window's first frame"),
+    ("win_acc_n", (), "valid accelerometer samples in the open window"),
+    ("win_mag", (3,), "µT, Σ field turned into the window's first frame"),
+    ("win_mag_n", (), "valid field samples in the open window"),
+    ("win_qvar", (), "rad², process variance over the open window (eq. 4.10 per sample, held and gap terms)"),
+    ("win_flags", (), "state flags of the last correction (repeated on the window's samples)"),
 )
 
 
@@ -116,6 +128,14 @@ def _layout() -> tuple[dict[str, int], int]:
 
 OFFSETS, N_ROWS = _layout()
 SHAPES = {name: shape for name, shape, _ in FIELDS}
+
+
+def window_samples(rate_hz: float | np.ndarray, params: Ekf2Params = DEFAULT) -> np.ndarray:
+    """Samples per correction at rate_hz: round(rate / correction_rate_hz), at least 1 (EKF#1: 1)."""
+    rate = np.asarray(rate_hz, dtype=float)
+    if params.correction_rate_hz <= 0.0 or params.ekf1_mode:
+        return np.ones_like(rate)
+    return np.maximum(1.0, np.round(rate / params.correction_rate_hz))
 
 
 @dataclass
@@ -165,6 +185,8 @@ class Ekf2State:
         data["bm_anchor_q"][:] = rot.identity()
         data["ml_anchor_q"][:] = rot.identity()
         data["bg_since_solve"][:] = 1e9
+        data["win_k"][:] = window_samples(rate_hz, params)
+        data["win_dq"][:] = rot.identity()
         return cls(data=data, t_prev_ns=np.zeros(S, dtype=np.int64))
 
     # --- packing for the compiled filter -------------------------------------------------------
