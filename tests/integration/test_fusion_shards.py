@@ -7,12 +7,15 @@ truth with the offline metric (imocap.core.fusion.metrics).
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from fusion_helpers import ORI, RATE, RAW, SUBJECT, start_pipeline, stream, walk_recording
 
 from imocap.bus import keys
 from imocap.core.fusion.metrics import error_angles
+from imocap.core.fusion.params import Ekf2Params
 from imocap.core.fusion.run import run_filter
 from imocap.core.fusion.sharding import shard_of
 from services.ingest.config import DEFAULT_SENSORS as SENSORS
@@ -22,8 +25,14 @@ pytestmark = pytest.mark.integration
 SECONDS = 10.0
 
 
-def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(router, processes, collector, tmp_path):
+@pytest.mark.parametrize("correction_rate_hz", [0.0, 50.0], ids=["every-sample", "throughput-50Hz"])
+def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
+    router, processes, collector, tmp_path, correction_rate_hz
+):
     rec = walk_recording(tmp_path / "walk.npz", SECONDS, seed=0)
+    params = Ekf2Params(correction_rate_hz=correction_rate_hz)  # throughput mode: windows of 20 samples at 1 kHz
+    params_file = tmp_path / "params.json"
+    params_file.write_text(json.dumps({"correction_rate_hz": correction_rate_hz}))
     raw = collector(keys.pattern("raw", subject=SUBJECT))
     ori = collector(keys.pattern("orientation", subject=SUBJECT))
     status = collector(keys.pattern("status", service="fusion"), lossless=False)
@@ -41,6 +50,8 @@ def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(r
             router.endpoint,
             "--state-dir",
             str(tmp_path / "state"),
+            "--params",
+            str(params_file),
         )
         reps.append(p)
     for i, p in enumerate(reps):
@@ -67,7 +78,7 @@ def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(r
         assert len(ori.sources[keys.imu_orientation(SUBJECT, s)]) == 1, f"{s} published by two replicas"
         owners[s] = next(iter(ori.sources[keys.imu_orientation(SUBJECT, s)]))
         # live = offline on the same samples, bit for bit (batching across sensors changes nothing)
-        off = run_filter(r["acc"], r["gyr"], r["mag"], RATE, t_ns=r["t_ns"])
+        off = run_filter(r["acc"], r["gyr"], r["mag"], RATE, t_ns=r["t_ns"], params=params)
         assert np.array_equal(o["q_world_from_sensor"], off.q_world_from_sensor), f"{s}: live ≠ offline"
         assert np.array_equal(o["cov"], off.cov) and np.array_equal(o["flags"], off.flags.astype(np.uint32))
         # against the truth: hub frame i plays recording sample i (same rate); settled after 3 s
