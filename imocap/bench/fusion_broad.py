@@ -116,6 +116,9 @@ ABLATIONS: dict[str, dict] = {
     "no quasi-static prior on the net turn": {"qs_angle_sigma": 0.0},
     "no end guard: keep a re-solve made just before motion (bias_end_guard_s 0)": {"bias_end_guard_s": 0.0},
     "no re-seat of an unconfirmed magnetic reference (mag_confirm_s 0)": {"mag_confirm_s": 0.0},
+    "throughput mode, corrections at 50 Hz (windows of 6 samples)": {"correction_rate_hz": 50.0},
+    "throughput mode, corrections at 30 Hz (windows of 10 samples)": {"correction_rate_hz": 30.0},
+    "throughput mode at 50 Hz without online accelerometer bias": {"correction_rate_hz": 50.0, "acc_calib": False},
 }
 
 

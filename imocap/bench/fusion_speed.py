@@ -1,6 +1,8 @@
 """Fusion speed: sensor-samples per second on one core, EKF#2 beside VQF in the same run.
 
-- EKF#2 fast path (numba) on 1 stream and on 60 streams batched in one call;
+- EKF#2 fast path (numba) on 1 stream and on 60 streams batched in one call, correcting every
+  sample (the default) and in throughput mode (``correction_rate_hz`` 50 and 30: the corrections
+  once per window of 6 or 10 samples at BROAD's 285.7 Hz, the gyro integrated at every sample);
 - VQF 2.1.2's C++ ``VQF`` class (``updateBatch``, defaults) on 1 stream — it handles one stream
   per instance, so its 60-stream rate is its 1-stream rate (60 instances run one after another);
 - for scale: the readable reference (numpy, per sample) and a lower bound for a numpy version
@@ -91,21 +93,25 @@ def measure(repeat: int = 5, seconds: float = 120.0, streams: int = 60) -> dict:
     p = DEFAULT
     # compile (numba cache) before timing
     run_block(Ekf2State.initial(1, rate, p), gyr[:10, None], acc[:10, None], mag[:10, None], None, p)
-    one = _best(lambda: run_block(Ekf2State.initial(1, rate, p), gyr[:, None], acc[:, None], mag[:, None]), repeat)
     T60 = max(T // 10, 1000)
     rng = np.random.default_rng(1)
     G = gyr[:T60, None] + rng.normal(0, 1e-3, (T60, streams, 3))
     A = acc[:T60, None] + rng.normal(0, 0.02, (T60, streams, 3))
     M = mag[:T60, None] + rng.normal(0, 0.3, (T60, streams, 3))
-    many = _best(lambda: run_block(Ekf2State.initial(streams, rate, p), G, A, M), repeat)
-    out = {
-        "source": source,
-        "pinned_one_core": pinned,
-        "load_avg_1min": os.getloadavg()[0],
-        "ekf2_1": [T / t for t in one],
-        f"ekf2_{streams}": [T60 * streams / t for t in many],
-        "streams": streams,
-    }
+    out = {"source": source, "pinned_one_core": pinned, "streams": streams, "modes": list(MODES)}
+    for mode, hz in MODES.items():
+        pm = p.replace(correction_rate_hz=hz)
+
+        def one(pm=pm):
+            run_block(Ekf2State.initial(1, rate, pm), gyr[:, None], acc[:, None], mag[:, None], None, pm)
+
+        def many(pm=pm):
+            run_block(Ekf2State.initial(streams, rate, pm), G, A, M, None, pm)
+
+        many()  # compile (numba cache) before timing
+        out[f"{mode}_1"] = [T / t for t in _best(one, repeat)]
+        out[f"{mode}_{streams}"] = [T60 * streams / t for t in _best(many, repeat)]
+    out["load_avg_1min"] = os.getloadavg()[0]
     try:
         from vqf import VQF
 
@@ -127,6 +133,15 @@ def measure(repeat: int = 5, seconds: float = 120.0, streams: int = 60) -> dict:
     return out
 
 
+#: row name → correction_rate_hz (0: every sample, the default)
+MODES = {"ekf2": 0.0, "ekf2_50hz": 50.0, "ekf2_30hz": 30.0}
+_MODE_LABELS = {
+    "ekf2": "EKF#2 fast path (numba), every sample (default)",
+    "ekf2_50hz": "EKF#2 throughput mode, corrections at 50 Hz",
+    "ekf2_30hz": "EKF#2 throughput mode, corrections at 30 Hz",
+}
+
+
 def to_markdown(r: dict) -> str:
     def rng_(v):
         return f"{max(v) / 1e6:.2f} M/s (range {min(v) / 1e6:.2f}–{max(v) / 1e6:.2f})"
@@ -138,15 +153,15 @@ def to_markdown(r: dict) -> str:
         "",
         f"| filter | 1 stream | {n} streams batched |",
         "|---|---|---|",
-        f"| EKF#2 fast path (numba) | {rng_(r['ekf2_1'])} | {rng_(r[f'ekf2_{n}'])} |",
-    ]
+    ] + [f"| {_MODE_LABELS[m]} | {rng_(r[f'{m}_1'])} | {rng_(r[f'{m}_{n}'])} |" for m in r["modes"]]
     if r.get("vqf_1"):
         lines.append(f"| VQF 2.1.2 C++ (one instance per stream) | {rng_(r['vqf_1'])} | {rng_(r['vqf_1'])} |")
         v = max(r["vqf_1"])
+        lines += ["", "Ratio to VQF (best against best; targets: ≥ 1 on 1 stream, ≥ 5 on 60 streams):", ""]
         lines += [
-            "",
-            f"EKF#2 ÷ VQF: {max(r['ekf2_1']) / v:.2f}× on 1 stream (target ≥ 1), "
-            f"{max(r[f'ekf2_{n}']) / v:.2f}× on {n} streams (target ≥ 5).",
+            f"- {_MODE_LABELS[m]}: {max(r[f'{m}_1']) / v:.2f}× on 1 stream, "
+            f"{max(r[f'{m}_{n}']) / v:.2f}× on {n} streams"
+            for m in r["modes"]
         ]
     lines += [
         "",

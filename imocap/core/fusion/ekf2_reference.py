@@ -88,7 +88,7 @@ class Ekf2Reference:
         self.mag_absent = 0.0  # s since the last valid field sample
         self.k = int(window_samples(rate_hz, p))  # samples per correction (correction_window.py)
         self.window = CorrectionWindow()
-        self.window_flags = 0  # state flags of the last correction
+        self.window_flags = int(Flag.CONVERGING)  # state flags of the last correction (none yet: converging)
 
     def step(
         self, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None, t_ns: int | None = None

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from imocap.core import rotations as rot
+from imocap.core.fusion.flags import Flag
 from imocap.core.fusion.params import DEFAULT, Ekf2Params
 
 #: (name, per-sensor shape, meaning). Booleans are stored as 0.0 / 1.0.
@@ -187,6 +188,7 @@ class Ekf2State:
         data["bg_since_solve"][:] = 1e9
         data["win_k"][:] = window_samples(rate_hz, params)
         data["win_dq"][:] = rot.identity()
+        data["win_flags"][:] = int(Flag.CONVERGING)  # until the first correction says otherwise
         return cls(data=data, t_prev_ns=np.zeros(S, dtype=np.int64))
 
     # --- packing for the compiled filter -------------------------------------------------------

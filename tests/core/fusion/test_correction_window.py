@@ -65,6 +65,13 @@ def test_throughput_mode_tracks_motion_as_well_as_correcting_every_sample():
     assert np.max(errs["window"]) < 3.0
 
 
+def test_samples_before_the_first_correction_are_flagged_converging():
+    d = synth(seconds=3.0, rate=100.0, q0=rot.from_rotvec([2.5, 0.5, 1.0]))
+    res = run_filter(d["acc"], d["gyr"], d["mag"], 100.0, params=P)
+    assert np.all(res.flags[:4] & Flag.CONVERGING)  # the first window: no correction yet
+    assert not np.any(res.flags[250:] & Flag.CONVERGING)
+
+
 def test_samples_inside_a_window_carry_the_last_correction_by_the_gyro():
     d = synth(seconds=6.0, rate=100.0, rate_fn=wobble)
     res = run_filter(d["acc"], d["gyr"], d["mag"], 100.0, params=P)
