@@ -12,7 +12,10 @@ the two equal sample by sample. What differs is only how it is computed:
   needs no 3×3 inverses;
 - 3×3 algebra is written out in scalars (no allocation per sample);
 - rare events (solving a quasi-static interval, a Gauss–Newton calibration step) call small
-  helper functions.
+  helper functions;
+- in throughput mode (correction_window.py) a sample of an open window takes a short path —
+  ``_window_add`` and ``_window_output`` — and the window's last runs the correction on
+  ``_window_close``'s result.
 
 Why numba: a numpy version batched over sensors spends ~1 µs per array operation whatever S is;
 the prediction and accelerometer update alone reach at most 0.4 M sensor-samples/s for 60 sensors
@@ -425,6 +428,27 @@ def _end_bias_interval(X, s, guard):
 
 
 @nb.njit(inline="always", **_JIT)
+def _add_turned(X, s, o_sum, o_n, o_off, qw, qx, qy, qz, vx, vy, vz):
+    """Add reading v less its sensor-fixed offset (rows o_off: it does not turn with the field), turned
+    by q into the window's first frame, to the sum in rows o_sum; count it in row o_n."""
+    tx, ty, tz = _rotate(qw, qx, qy, qz, vx - X[s, o_off], vy - X[s, o_off + 1], vz - X[s, o_off + 2])
+    X[s, o_sum] += tx
+    X[s, o_sum + 1] += ty
+    X[s, o_sum + 2] += tz
+    X[s, o_n] += 1.0
+
+
+@nb.njit(inline="always", **_JIT)
+def _mean_turned_back(X, s, o_sum, o_n, o_off, dw, dx, dy, dz):
+    """Mean of the summed readings turned back by dq into the window's last frame, offset added (NaN: none)."""
+    if X[s, o_n] == 0.0:
+        return math.nan, math.nan, math.nan
+    c = 1.0 / X[s, o_n]
+    vx, vy, vz = _rotate(dw, -dx, -dy, -dz, c * X[s, o_sum], c * X[s, o_sum + 1], c * X[s, o_sum + 2])
+    return vx + X[s, o_off], vy + X[s, o_off + 1], vz + X[s, o_off + 2]
+
+
+@nb.njit(inline="always", **_JIT)
 def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pq):
     """Strapdown step of one sample into sensor s's open window: raw rate g and integrated rate w
     (rad/s), acc m/s², field µT (used where *_ok); pq = (q_variance, q_scale, q_threshold)."""
@@ -438,19 +462,10 @@ def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz
     X[s, _WIN_G + 2] += gz * dt
     X[s, _WIN_W] += on * dt
     X[s, _WIN_QV] += dt * (pq[0] + pq[1] * max(on - pq[2], 0.0)) + qvar_extra
-    # into the window's first frame, less the sensor-fixed offsets (they do not turn with the field)
     if acc_ok:
-        vx, vy, vz = _rotate(cw, cx, cy, cz, ax - X[s, _BA], ay - X[s, _BA + 1], az - X[s, _BA + 2])
-        X[s, _WIN_A] += vx
-        X[s, _WIN_A + 1] += vy
-        X[s, _WIN_A + 2] += vz
-        X[s, _WIN_AN] += 1.0
+        _add_turned(X, s, _WIN_A, _WIN_AN, _BA, cw, cx, cy, cz, ax, ay, az)
     if mag_ok:
-        vx, vy, vz = _rotate(cw, cx, cy, cz, mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2])
-        X[s, _WIN_M] += vx
-        X[s, _WIN_M + 1] += vy
-        X[s, _WIN_M + 2] += vz
-        X[s, _WIN_MN] += 1.0
+        _add_turned(X, s, _WIN_M, _WIN_MN, _BM, cw, cx, cy, cz, mx, my, mz)
     X[s, _WIN_N] += 1.0
     X[s, _WIN_DT] += dt
 
@@ -479,16 +494,8 @@ def _window_close(X, s, dt_c):
     dt = dt_c if abs(n_dt / dt_c - 1.0) < 1e-6 else n_dt
     dw, dx, dy, dz = _normalize4(X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3])
     gx, gy, gz = X[s, _WIN_G] / n_dt, X[s, _WIN_G + 1] / n_dt, X[s, _WIN_G + 2] / n_dt
-    ax, ay, az = math.nan, math.nan, math.nan
-    if X[s, _WIN_AN] > 0.0:  # back from the first frame into the last
-        c = 1.0 / X[s, _WIN_AN]
-        ax, ay, az = _rotate(dw, -dx, -dy, -dz, c * X[s, _WIN_A], c * X[s, _WIN_A + 1], c * X[s, _WIN_A + 2])
-        ax, ay, az = ax + X[s, _BA], ay + X[s, _BA + 1], az + X[s, _BA + 2]
-    mx, my, mz = math.nan, math.nan, math.nan
-    if X[s, _WIN_MN] > 0.0:
-        c = 1.0 / X[s, _WIN_MN]
-        mx, my, mz = _rotate(dw, -dx, -dy, -dz, c * X[s, _WIN_M], c * X[s, _WIN_M + 1], c * X[s, _WIN_M + 2])
-        mx, my, mz = mx + X[s, _BM], my + X[s, _BM + 1], mz + X[s, _BM + 2]
+    ax, ay, az = _mean_turned_back(X, s, _WIN_A, _WIN_AN, _BA, dw, dx, dy, dz)
+    mx, my, mz = _mean_turned_back(X, s, _WIN_M, _WIN_MN, _BM, dw, dx, dy, dz)
     omega_norm = X[s, _WIN_W] / n_dt
     qvar = X[s, _WIN_QV]
     X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3] = 1.0, 0.0, 0.0, 0.0

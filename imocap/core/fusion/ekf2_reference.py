@@ -7,6 +7,9 @@ This is the documentation of the algorithm in code; the compiled, sensor-batched
    untouched; a gap inflates the covariance and restarts every window; an invalid gyroscope
    sample is replaced by the last valid one with extra process noise; an invalid accelerometer
    or magnetometer sample is skipped.
+1b. throughput mode only (``correction_rate_hz`` > 0, correction_window.py): the sample is
+   integrated into the open window; steps 2–7 run once the window is full, on the window as one
+   sample; the samples before get the last correction carried by the gyro.
 2. node side (§4.5.3): quasi-static detection (quasi_static.py) and the gyro-bias EKF of
    eq. 4.5–4.7 (gyro_bias.py).
 3. prediction (eq. 4.8–4.10): ``q⁻ = q ⊗ exp(ω̄ dt)`` with ω̄ the averaged bias-corrected rate;
