@@ -24,10 +24,12 @@ def test_window_length_follows_the_rate_and_ekf1_corrects_every_sample():
     assert window_samples(rates, ekf1).tolist() == [1] * 5
 
 
-def test_fast_path_equals_reference_sample_by_sample_in_throughput_mode():
+@pytest.mark.parametrize("rate_average", [False, True], ids=["rate", "averaged-rate"])
+def test_fast_path_equals_reference_sample_by_sample_in_throughput_mode(rate_average):
     d, mag, t_ns = _hard_case()
-    ref = _reference(d["gyr"], d["acc"], mag, d["rate"], P, t_ns)
-    fast = _fast(d["gyr"], d["acc"], mag, d["rate"], P, t_ns)
+    p = P.replace(rate_average=rate_average)  # averaged: eq. 4.8 per sample inside the window
+    ref = _reference(d["gyr"], d["acc"], mag, d["rate"], p, t_ns)
+    fast = _fast(d["gyr"], d["acc"], mag, d["rate"], p, t_ns)
     assert np.max(np.abs(fast[0] - ref[0])) < 1e-9
     assert np.max(np.abs(fast[1] - ref[1])) < 1e-12
     assert np.max(np.abs(fast[2] - ref[2])) < 1e-12
