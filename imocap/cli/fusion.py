@@ -59,7 +59,7 @@ def run(
             p = p.replace(**changes)
         except FileNotFoundError as e:
             raise CliError(f"--params {params}: no such file") from e
-        except (json.JSONDecodeError, TypeError, AttributeError) as e:
+        except (json.JSONDecodeError, TypeError, AttributeError, ValueError) as e:
             raise CliError(f"--params {params}: must be a JSON object of {type(p).__name__} fields ({e})") from e
     with Progress(
         TextColumn("fusion"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn()

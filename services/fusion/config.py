@@ -130,7 +130,7 @@ def _load_params(filter: str, path: str | None, where: str) -> Ekf2Params:
             raise ConfigError(f"{where}: fusion params file {path} must hold one JSON object of parameter names")
         try:
             base = base.replace(**changes)
-        except TypeError as e:
+        except (TypeError, ValueError) as e:
             raise ConfigError(f"{where}: fusion params file {path}: {e} (names and units: docs/fusion.md)") from None
     return base if isinstance(base, Ekf2Params) else base.to_ekf2()
 

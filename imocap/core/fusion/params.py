@@ -16,9 +16,29 @@ but no values ("for proprietary reasons", §4.5.4); the values below are ours.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
+
+
+def _check_fields(params) -> None:
+    """Every field of a params dataclass holds a value of its type (a finite number, an int, a bool).
+
+    Raises ValueError naming the field, so a wrong parameter file fails with one line, not deep
+    in the compiled filter."""
+    for f in fields(params):
+        v = getattr(params, f.name)
+        kind = str(f.type)
+        if kind == "bool":
+            ok = isinstance(v, (bool, np.bool_))
+        elif kind == "int":
+            ok = isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+        else:
+            ok = isinstance(v, (int, float, np.number)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok:
+            want = {"bool": "true or false", "int": "a whole number"}.get(kind, "a finite number")
+            raise ValueError(f"fusion params: {f.name} must be {want} (got {v!r})")
 
 
 @dataclass(frozen=True)
@@ -135,6 +155,13 @@ class Ekf2Params:
     mag_bias_apply_sigmas: float = 3.0  # …and it differs from the applied offset by this many σ
     mag_bias_min_change: float = 3.0  # µT; …and by at least this much (calibration residuals are ≲1–2 µT)
 
+    def __post_init__(self) -> None:
+        _check_fields(self)
+        if self.correction_rate_hz < 0.0:
+            raise ValueError(
+                f"fusion params: correction_rate_hz must be ≥ 0 Hz (0: every sample), got {self.correction_rate_hz}"
+            )
+
     def replace(self, **changes) -> Ekf2Params:
         """A copy with some fields changed (the dataclass is frozen)."""
         return replace(self, **changes)
@@ -166,6 +193,9 @@ class Ekf1Params:
     acc_variance: float = 1.8e-5  # rad²·s; constant accelerometer direction noise density (EKF#2's floor)
     mag_variance: float = 2.5e-5  # rad²·s; constant field direction noise density, per axis
     init_sigma: float = 1.0  # rad
+
+    def __post_init__(self) -> None:
+        _check_fields(self)
 
     def replace(self, **changes) -> Ekf1Params:
         return replace(self, **changes)

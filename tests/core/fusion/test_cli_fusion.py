@@ -44,4 +44,7 @@ def test_fusion_run_reports_bad_arguments_with_exit_status_2(tmp_path, capsys):
     bad = tmp_path / "p.json"
     bad.write_text('{"no_such_parameter": 1}')
     assert main(["fusion", "run", "-i", str(path), "-o", str(tmp_path / "e.npz"), "--params", str(bad)]) == 2
-    assert "ekf2 or ekf1" in capsys.readouterr().err
+    bad.write_text('{"acc_calib": "yes"}')
+    assert main(["fusion", "run", "-i", str(path), "-o", str(tmp_path / "e.npz"), "--params", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "ekf2 or ekf1" in err and "acc_calib must be true or false" in err

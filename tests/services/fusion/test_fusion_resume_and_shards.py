@@ -128,6 +128,10 @@ def test_unknown_setting_and_bad_params_file_are_explained(tmp_path):
     bad.write_text(json.dumps({"no_such_param": 1}))
     with pytest.raises(ConfigError, match="params file"):
         load_fusion_config({}, {}, params=str(bad))
+    for value, said in (("fast", "a finite number"), (-5, "≥ 0 Hz"), (None, "a finite number")):
+        bad.write_text(json.dumps({"correction_rate_hz": value}))
+        with pytest.raises(ConfigError, match=f"correction_rate_hz must be {said}"):
+            load_fusion_config({}, {}, params=str(bad))
     good = tmp_path / "g.json"
     good.write_text(json.dumps({"gyro_noise": 0.01}))
     assert load_fusion_config({}, {}, params=str(good)).params.gyro_noise == 0.01
