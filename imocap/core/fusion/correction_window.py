@@ -14,7 +14,7 @@ and the flags of the last correction (plus their own input flags).
 The accelerometer and magnetometer offsets (online calibration) are fixed in the sensor frame, so
 they are taken off before a reading is turned and put back after: a hard iron turned with the
 field would be smeared over the window (on BROAD's attached-magnet trial, 1.36° with the offsets
-taken off against 2.44° without).
+taken off against 2.44° without, at commit 7d47d8b).
 
 This is the readable reference; ekf2.py does the same in ``_window_add`` / ``_window_close``.
 """

@@ -1023,9 +1023,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[s, _MAG_SEEN] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[s, _MR_SOK] < 0.5:
-                    X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = mux, muy, muz
-                    X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = mux, muy, muz
+                if X[s, _MR_SOK] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
+                    bx, by, bz = _rotate(dw, dx, dy, dz, mux, muy, muz)
+                    X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = bx, by, bz
+                    X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = bx, by, bz
                     X[s, _MR_NF] = n
                     X[s, _MR_IS] = _angle_vec(upx, upy, upz, mux, muy, muz)
                     X[s, _MR_SOK] = 1.0

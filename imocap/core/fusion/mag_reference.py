@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from imocap.core import rotations as rot
 from imocap.core.fusion.adaptive_covariance import mag_density
 from imocap.core.fusion.mag_update import angle_between_vectors, carry_and_blend, predict_field
 from imocap.core.fusion.params import Ekf2Params
@@ -106,8 +107,9 @@ class MagReference:
         n = float(np.linalg.norm(mag_c))
         m_unit = mag_c / n
         # eq. 4.19 carried low-passes of the field direction (fast: the sample, slow: "previous field")
-        if not self.smooth_ok:
-            self.m_fast, self.m_slow, self.n_fast = m_unit.copy(), m_unit.copy(), n
+        if not self.smooth_ok:  # start from the sample as it was one step back: 4.19 carries it here
+            back = rot.rotate(q_delta, m_unit)
+            self.m_fast, self.m_slow, self.n_fast = back, back.copy(), n
             self.incl_slow = angle_between_vectors(g_pred, m_unit)
             self.smooth_ok = True
         a_fast = 1.0 - np.exp(-dt / p.mag_fast_tau)

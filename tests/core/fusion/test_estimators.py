@@ -209,6 +209,23 @@ def test_field_accepted_while_converging_does_not_confirm_the_reference():
     assert ref.dip_ref == pytest.approx(true_dip, abs=1e-3)
 
 
+def test_a_restarted_field_smoothing_sees_no_residual_in_a_turning_but_consistent_field():
+    """Eq. 4.19 carries the smoothed fields by each step's rotation; after a restart they start one step
+    back, so a turning sensor in a clean field shows no residual (a window's turn is several degrees)."""
+    p = P
+    step = rot.from_rotvec([0.0, 0.0, np.radians(5.0)])  # the sensor turns 5° per step
+    q = rot.identity()
+    ref = MagReference()
+    up = np.array([0.0, 0.0, 1.0])
+    for k in range(40):
+        q = rot.mul(q, step)
+        if k == 20:
+            ref.restart_smoothing()
+        ref.observe(rot.rotate(rot.conj(q), FIELD_ENU), up, up, step, 0.0, 0.02, p)
+        if k >= 20:
+            assert ref.last_residual < 1e-9, (k, ref.last_residual)
+
+
 @pytest.mark.parametrize("lag_samples", [0, 3])
 def test_magnetometer_lag_is_estimated_from_field_changes_against_the_gyro(lag_samples):
     from imocap.core.fusion.mag_latency import MagLatency
