@@ -32,7 +32,7 @@ from collections import namedtuple
 import numba as nb
 import numpy as np
 
-from imocap.core.fusion.flags import Flag
+from imocap.core.fusion.flags import STATE, Flag
 from imocap.core.fusion.params import DEFAULT, Ekf2Params, param_index, params_array
 from imocap.core.fusion.state import OFFSETS, Ekf2State
 
@@ -144,8 +144,7 @@ _F_GAP = int(Flag.TIME_GAP)
 _F_RATE = int(Flag.RATE_CHANGE)
 _F_CONV = int(Flag.CONVERGING)
 _F_RESET = int(Flag.MAG_REF_RESET)
-# what a correction says of the filter's state (repeated on the samples until the next correction)
-_F_STATE = _F_QS | _F_ACC_D | _F_MAG_D | _F_GYRO_ONLY | _F_CONV
+_F_STATE = int(STATE)  # what a correction says of the filter's state (repeated inside a window)
 
 _N_AL = 8  # time constants with precomputed blend factors (see _run_block)
 
@@ -449,6 +448,12 @@ def _mean_turned_back(X, s, o_sum, o_n, o_off, dw, dx, dy, dz):
 
 
 @nb.njit(inline="always", **_JIT)
+def _process_var(dt, omega_norm, pq):
+    """Eq. 4.10 over dt s at |ω − b| = omega_norm rad/s; pq = (q_variance, q_scale, q_threshold). rad²."""
+    return dt * (pq[0] + pq[1] * max(omega_norm - pq[2], 0.0))
+
+
+@nb.njit(inline="always", **_JIT)
 def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pq):
     """Strapdown step of one sample into sensor s's open window: raw rate g and integrated rate w
     (rad/s), acc m/s², field µT (used where *_ok); pq = (q_variance, q_scale, q_threshold)."""
@@ -461,7 +466,7 @@ def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz
     X[s, _WIN_G + 1] += gy * dt
     X[s, _WIN_G + 2] += gz * dt
     X[s, _WIN_W] += on * dt
-    X[s, _WIN_QV] += dt * (pq[0] + pq[1] * max(on - pq[2], 0.0)) + qvar_extra
+    X[s, _WIN_QV] += _process_var(dt, on, pq) + qvar_extra
     if acc_ok:
         _add_turned(X, s, _WIN_A, _WIN_AN, _BA, cw, cx, cy, cz, ax, ay, az)
     if mag_ok:
@@ -662,16 +667,16 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X[s, _ALP_OK] = 0.0
                 X[s, _ML_OK] = 0.0
             # ---- 1b. strapdown window: correct once per win_k samples, integrate the gyro at every one
+            if rate_average:  # the rate integrated (eq. 4.8)
+                wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
+            else:
+                wx, wy, wz = gx, gy, gz
+            if gyr_ok:
+                X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
+                X[s, _HAS_GPREV] = 1.0
             windowed = X[s, _WIN_K] > 1.5
             sample_flags = flags
             if windowed:
-                if rate_average:
-                    wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
-                else:
-                    wx, wy, wz = gx, gy, gz
-                if gyr_ok:
-                    X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
-                    X[s, _HAS_GPREV] = 1.0
                 _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pq)
                 sample_flags |= (0 if acc_ok else _F_ACC_INV) | (0 if mag_ok else _F_MAG_INV)
                 if X[s, _WIN_N] < X[s, _WIN_K]:
@@ -813,14 +818,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
             # ---- 3. prediction (eq. 4.8–4.10)
             if not windowed:  # (windowed: the window's rotation, mean rate and variance)
-                if rate_average:
-                    wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
-                else:
-                    wx, wy, wz = gx, gy, gz
                 ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
                 omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
                 dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
-                qvar = dt * (q_variance + q_scale * max(omega_norm - q_threshold, 0.0)) + extra_q
+                qvar = _process_var(dt, omega_norm, pq) + extra_q
             qw, qx, qy, qz = _qmul(X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3], dw, dx, dy, dz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
             p00 = X[s, _P] + qvar
@@ -834,9 +835,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             cza0, cza1, czm = 0.0, 0.0, 0.0
             if not converged:  # high gain while converging: the prediction is not trusted
                 p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
-            if gyr_ok and not windowed:
-                X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
-                X[s, _HAS_GPREV] = 1.0
             # ---- magnetometer lag (mag_latency.MagLatency), then turn the reading forward over it
             wcx, wcy, wcz = gx - X[s, _BG], gy - X[s, _BG + 1], gz - X[s, _BG + 2]
             lag = mag_delay

@@ -40,7 +40,7 @@ from imocap.core.fusion.acc_update import (
 )
 from imocap.core.fusion.adaptive_covariance import acc_density, acc_density_converging
 from imocap.core.fusion.correction_window import CorrectionWindow
-from imocap.core.fusion.flags import Flag
+from imocap.core.fusion.flags import STATE, Flag
 from imocap.core.fusion.gyro_bias import GyroBiasEstimator
 from imocap.core.fusion.information_fusion import fuse
 from imocap.core.fusion.mag_latency import MagLatency
@@ -51,9 +51,6 @@ from imocap.core.fusion.params import DEFAULT, Ekf2Params
 from imocap.core.fusion.process_noise import predict_covariance, process_variance
 from imocap.core.fusion.quasi_static import QuasiStaticDetector
 from imocap.core.fusion.state import window_samples
-
-#: flags that describe the filter's state: repeated on the samples of a window until its correction
-STATE_FLAGS = Flag.QUASI_STATIC | Flag.ACC_DISTURBED | Flag.MAG_DISTURBED | Flag.HEADING_GYRO_ONLY | Flag.CONVERGING
 
 
 def _valid(v: np.ndarray | None, full_range: float, min_norm: float) -> bool:
@@ -136,16 +133,16 @@ class Ekf2Reference:
             self.m_prev = None
             self.acc_pre.reset()
             self.mag_lat.ok = False
+        w = 0.5 * (w_now + w_prev) if p.rate_average else w_now  # the rate integrated (eq. 4.8)
+        if gyr_ok:
+            self.gyr_prev = w_now
         # 1b. throughput mode: integrate this sample into the window; correct once it is full
         sample_flags = int(flags)
         window = None
         if self.k > 1:
-            w_int = 0.5 * (w_now + w_prev) if p.rate_average else w_now
-            if gyr_ok:
-                self.gyr_prev = w_now
             self.window.add(
                 w_now,
-                w_int - self.bias.b,
+                w - self.bias.b,
                 acc if acc_ok else None,
                 mag if mag_ok else None,
                 dt,
@@ -193,7 +190,6 @@ class Ekf2Reference:
         )
         # 3. prediction (eq. 4.8–4.10)
         if window is None:
-            w = 0.5 * (w_now + w_prev) if p.rate_average else w_now
             omega = w - self.bias.b
             omega_norm = float(np.linalg.norm(omega))
             q_delta = rot.from_rotvec(omega * dt)
@@ -207,8 +203,6 @@ class Ekf2Reference:
         if not self.converged:  # high gain while converging: the prediction is not trusted
             P_pred = P_pred.copy()
             np.fill_diagonal(P_pred, np.maximum(np.diag(P_pred), p.converge_floor**2))
-        if gyr_ok and window is None:
-            self.gyr_prev = w_now
         # the magnetometer lags the gyroscope: estimate the lag (mag_latency.py), turn the reading forward
         w_c = w_now - self.bias.b
         lag = self.mag_lat.update(mag - self.mag_cal.b if mag_ok else None, w_c, q_delta, dt, p, long_absent, dt_m)
@@ -328,6 +322,6 @@ class Ekf2Reference:
         if self.mag_cal.changed:
             self.mag_ref.restart_smoothing()
         if window is not None:
-            self.window_flags = int(flags & STATE_FLAGS)
-            flags = sample_flags | (flags & (STATE_FLAGS | Flag.MAG_REF_RESET))
+            self.window_flags = int(flags & STATE)
+            flags = sample_flags | (flags & (STATE | Flag.MAG_REF_RESET))
         return self.q.copy(), self.P.copy(), self.bias.b.copy(), int(flags)

@@ -48,6 +48,11 @@ BAD_INPUT = (
 )
 
 
+#: What a correction says of the filter's state; in throughput mode (correction_window.py) these are
+#: repeated on the samples of a window until its correction.
+STATE = Flag.QUASI_STATIC | Flag.ACC_DISTURBED | Flag.MAG_DISTURBED | Flag.HEADING_GYRO_ONLY | Flag.CONVERGING
+
+
 def describe(bits: int) -> list[str]:
     """Names of the flags set in ``bits`` (an int or numpy integer), e.g. ``['QUASI_STATIC']``."""
     return [f.name for f in Flag if int(bits) & int(f)]
