@@ -91,8 +91,6 @@ def measure(repeat: int = 5, seconds: float = 120.0, streams: int = 60) -> dict:
     gyr, acc, mag, rate, source = _signals(seconds)
     T = len(gyr)
     p = DEFAULT
-    # compile (numba cache) before timing
-    run_block(Ekf2State.initial(1, rate, p), gyr[:10, None], acc[:10, None], mag[:10, None], None, p)
     T60 = max(T // 10, 1000)
     rng = np.random.default_rng(1)
     G = gyr[:T60, None] + rng.normal(0, 1e-3, (T60, streams, 3))
