@@ -24,6 +24,7 @@ import math
 import os
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from imocap.bus.config import ConfigError
@@ -146,3 +147,45 @@ class Layered:
         if isinstance(value, str) and value.strip().lower() in TRUE_WORDS + FALSE_WORDS:
             hint = f"; write {key}: {str(value.strip().lower() in TRUE_WORDS).lower()} without quotes"
         raise ConfigError(f"{self.where}: {self.section}.{key} must be true or false (got {value!r}){hint}")
+
+    def subjects(self, flag: str | None = None, env_var: str | None = None) -> tuple[str, ...]:
+        """Setting ``subjects``: '<site>/<person>' patterns ('*' for any chunk; '*' alone is '*/*'), from the
+        flag or environment as one comma-separated string, or the file's list; default ('*/*',). Duplicates
+        go; ConfigError naming a pattern that is not two valid chunks."""
+        value = self.pick("subjects", flag, env_var, ["*/*"])
+        if isinstance(value, str):
+            value = [s for s in value.split(",") if s.strip()]
+        return tuple(dict.fromkeys(self._subject_pattern(str(s)) for s in value))
+
+    def _subject_pattern(self, text: str) -> str:
+        from imocap.bus import keys
+
+        parts = text.strip().split("/")
+        if len(parts) == 1 and parts[0] == "*":
+            parts = ["*", "*"]
+        if len(parts) != 2:
+            raise ConfigError(f"{self.where}: subject pattern {text!r} must be '<site>/<person>' (either may be '*')")
+        for what, p in zip(("site", "person"), parts, strict=True):
+            if p != "*":
+                try:
+                    keys.validate_name(what, p)
+                except keys.BadKey as e:
+                    raise ConfigError(f"{self.where}: subject pattern {text!r}: {e}") from None
+        return "/".join(parts)
+
+    def state_dir(self, flag: str | None, env_var: str, service: str) -> Path | None:
+        """Setting ``state_dir``: the flag, else ``env_var`` (an empty value is given: it means none), else the
+        file, else :func:`default_state_dir` of ``service``; '', 'none' or 'off' give None (keep no state)."""
+        sd = flag if flag is not None else self.env.get(env_var, self.file.get("state_dir"))
+        if sd is None:
+            return default_state_dir(service, self.env)
+        if str(sd).strip().lower() in ("", "none", "off"):
+            return None
+        return Path(str(sd)).expanduser()
+
+
+def default_state_dir(service: str, env: Mapping[str, str] | None = None) -> Path:
+    """``$XDG_STATE_HOME/imocap/<service>``, or ``~/.local/state/imocap/<service>``."""
+    env = os.environ if env is None else env
+    base = env.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "imocap" / service

@@ -25,7 +25,6 @@ IMOCAP_FUSION_STATE_DIR. The state directory defaults to ``$XDG_STATE_HOME/imoca
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +33,7 @@ from typing import Any
 from imocap.bus import keys
 from imocap.bus.config import ConfigError
 from imocap.bus.layered import Layered
+from imocap.bus.layered import default_state_dir as layered_state_dir
 from imocap.bus.lossless import DEFAULT_CACHE
 from imocap.core.fusion.params import DEFAULT, Ekf1Params, Ekf2Params
 from imocap.core.fusion.sharding import owns, parse_shard
@@ -59,9 +59,7 @@ _KNOWN = {
 
 def default_state_dir(env: Mapping[str, str] | None = None) -> Path:
     """``$XDG_STATE_HOME/imocap/fusion``, or ``~/.local/state/imocap/fusion``."""
-    env = os.environ if env is None else env
-    base = env.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
-    return Path(base) / "imocap" / "fusion"
+    return layered_state_dir("fusion", env)
 
 
 @dataclass(frozen=True)
@@ -100,21 +98,6 @@ class FusionConfig:
         import imocap
 
         return f"{self.filter}/{imocap.__version__}"
-
-
-def _subject_pattern(text: str, where: str) -> str:
-    parts = text.strip().split("/")
-    if len(parts) == 1 and parts[0] == "*":
-        parts = ["*", "*"]
-    if len(parts) != 2:
-        raise ConfigError(f"{where}: subject pattern {text!r} must be '<site>/<person>' (either may be '*')")
-    for what, p in zip(("site", "person"), parts, strict=True):
-        if p != "*":
-            try:
-                keys.validate_name(what, p)
-            except keys.BadKey as e:
-                raise ConfigError(f"{where}: subject pattern {text!r}: {e}") from None
-    return "/".join(parts)
 
 
 def _load_params(filter: str, path: str | None, where: str) -> Ekf2Params:
@@ -162,10 +145,7 @@ def load_fusion_config(
     except ValueError as e:
         raise ConfigError(f"{where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
 
-    subj = layers.pick("subjects", subjects, "IMOCAP_FUSION_SUBJECTS", ["*/*"])
-    if isinstance(subj, str):
-        subj = [s for s in subj.split(",") if s.strip()]
-    subj_t = tuple(dict.fromkeys(_subject_pattern(s, where) for s in subj))
+    subj_t = layers.subjects(subjects, "IMOCAP_FUSION_SUBJECTS")
 
     filt = layers.pick("filter", filter, "IMOCAP_FUSION_FILTER", "ekf2")
     if filt not in FILTERS:
@@ -177,14 +157,7 @@ def load_fusion_config(
     rate = rate_hz if rate_hz is not None else layers.pick("rate_hz", env_var="IMOCAP_FUSION_RATE_HZ")
     rate = None if rate in (None, "") else layers.positive("rate_hz", rate)
 
-    # an empty IMOCAP_FUSION_STATE_DIR is given (it means: no checkpoints), so not layers.pick
-    sd = state_dir if state_dir is not None else layers.env.get("IMOCAP_FUSION_STATE_DIR", layers.file.get("state_dir"))
-    if sd is None:
-        sd_path: Path | None = default_state_dir(layers.env)
-    elif str(sd).strip().lower() in ("", "none", "off"):
-        sd_path = None
-    else:
-        sd_path = Path(str(sd)).expanduser()
+    sd_path = layers.state_dir(state_dir, "IMOCAP_FUSION_STATE_DIR", "fusion")
 
     cfg = FusionConfig(
         shard=shard_t,
