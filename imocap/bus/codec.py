@@ -177,6 +177,8 @@ class Segments:
     sigma: np.ndarray | None = None  # rad
     stale: np.ndarray | None = None  # bool
     sensors: list[str] = field(default_factory=list)
+    rx_ns: np.ndarray | None = None  # [T] int64 ns, receive time of the newest raw sample in each frame
+    calibration: str = ""  # id of the anatomical calibration applied
 
     def __len__(self) -> int:
         return int(np.shape(self.t_ns)[0])
@@ -192,6 +194,8 @@ def encode_segments(s: Segments) -> bytes:
         q_world_from_segment=_flat(s.q_world_from_segment, float, (T, K, 4), "SegmentFrames.q_world_from_segment"),
         sigma=_flat(s.sigma, float, (T, K), "SegmentFrames.sigma"),
         stale=_flat(s.stale, bool, (T, K), "SegmentFrames.stale"),
+        rx_ns=_flat(s.rx_ns, np.int64, (T,), "SegmentFrames.rx_ns"),
+        calibration=s.calibration,
     ).SerializeToString()
 
 
@@ -206,6 +210,8 @@ def decode_segments(payload: bytes) -> Segments:
         q_world_from_segment=_arr(m.q_world_from_segment, float, (T, K, 4), "SegmentFrames.q_world_from_segment"),
         sigma=_arr(m.sigma, float, (T, K), "SegmentFrames.sigma") if len(m.sigma) else None,
         stale=_arr(m.stale, bool, (T, K), "SegmentFrames.stale") if len(m.stale) else np.zeros((T, K), bool),
+        rx_ns=_arr(m.rx_ns, np.int64, (T,), "SegmentFrames.rx_ns") if len(m.rx_ns) else None,
+        calibration=m.calibration,
     )
 
 

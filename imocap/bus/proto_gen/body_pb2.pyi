@@ -7,7 +7,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class SegmentFrames(_message.Message):
-    __slots__ = ("subject", "segments", "sensors", "t_ns", "q_world_from_segment", "sigma", "stale")
+    __slots__ = ("subject", "segments", "sensors", "t_ns", "q_world_from_segment", "sigma", "stale", "rx_ns", "calibration")
     SUBJECT_FIELD_NUMBER: _ClassVar[int]
     SEGMENTS_FIELD_NUMBER: _ClassVar[int]
     SENSORS_FIELD_NUMBER: _ClassVar[int]
@@ -15,6 +15,8 @@ class SegmentFrames(_message.Message):
     Q_WORLD_FROM_SEGMENT_FIELD_NUMBER: _ClassVar[int]
     SIGMA_FIELD_NUMBER: _ClassVar[int]
     STALE_FIELD_NUMBER: _ClassVar[int]
+    RX_NS_FIELD_NUMBER: _ClassVar[int]
+    CALIBRATION_FIELD_NUMBER: _ClassVar[int]
     subject: str
     segments: _containers.RepeatedScalarFieldContainer[str]
     sensors: _containers.RepeatedScalarFieldContainer[str]
@@ -22,7 +24,9 @@ class SegmentFrames(_message.Message):
     q_world_from_segment: _containers.RepeatedScalarFieldContainer[float]
     sigma: _containers.RepeatedScalarFieldContainer[float]
     stale: _containers.RepeatedScalarFieldContainer[bool]
-    def __init__(self, subject: _Optional[str] = ..., segments: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., t_ns: _Optional[_Iterable[int]] = ..., q_world_from_segment: _Optional[_Iterable[float]] = ..., sigma: _Optional[_Iterable[float]] = ..., stale: _Optional[_Iterable[bool]] = ...) -> None: ...
+    rx_ns: _containers.RepeatedScalarFieldContainer[int]
+    calibration: str
+    def __init__(self, subject: _Optional[str] = ..., segments: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., t_ns: _Optional[_Iterable[int]] = ..., q_world_from_segment: _Optional[_Iterable[float]] = ..., sigma: _Optional[_Iterable[float]] = ..., stale: _Optional[_Iterable[bool]] = ..., rx_ns: _Optional[_Iterable[int]] = ..., calibration: _Optional[str] = ...) -> None: ...
 
 class JointAngles(_message.Message):
     __slots__ = ("subject", "joints", "sequences", "convention", "t_ns", "angles", "sigma")
