@@ -1,0 +1,413 @@
+"""Sliding-window pose inference for many subjects (thesis §7.5.6, Fig. 7.4b), and offline chunks.
+
+Online. Each subject's segment frames become model inputs as they arrive. Frame k is **final**
+once the ``future`` frames after it have arrived; it is then predicted from a window that holds
+at least ``past`` frames up to and including k (fewer at the start: the WARMING_UP flag) and at
+least ``future`` frames after it. A subject is **due** when ``hop`` of its frames are final and not
+yet emitted; :meth:`OnlineScheduler.step` runs every due subject in ONE model call (B = subjects ×
+M rows, M MC-dropout samples per window) and returns, per subject, exactly the frames that became
+final — each input frame gets exactly one output frame. The window of a call covers the ``hop``
+frames it emits plus ``past - 1`` frames before them and ``future`` after, so its length is
+``past + future + hop - 1`` (160 for the default 130/30 and hop 1: the thesis' window).
+
+This first version **recomputes the whole window per hop**: the model is bidirectional, and
+nothing of the previous window's computation is reused (carrying the forward LSTM state would
+need the model split into its directions; docs/benchmarks.md measures what the recompute costs).
+Subjects whose windows differ in length (one still warming up) are run in one call per length,
+so that a batched result equals the one-at-a-time result; in steady state there is one call.
+
+Stale sensors: a frame whose input sensors (the five end segments and the pelvis) include a stale
+one — flagged by the sender, or a non-finite / zero quaternion, which is replaced by that sensor's
+last good orientation — is predicted as usual and flagged SENSOR_MISSING.
+
+Offline (:func:`offline_estimate`): the whole sequence bidirectionally, cut into chunks with
+context on both sides, the chunks batched into as few calls as their lengths allow.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import IntFlag
+
+import numpy as np
+
+from imocap.core.body.sites import DEFAULT_SITES
+from imocap.core.pose import features
+from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD, McEstimate, joint_bits, uncertain_joints
+
+Estimator = Callable[[np.ndarray], McEstimate]  # x [N, T, 30] → McEstimate of [N, T, 45]
+
+
+class PoseFlag(IntFlag):
+    """Bits of PoseFrame.flags (the same values as proto/imocap/pose.proto's PoseFlag)."""
+
+    NONE = 0
+    SENSOR_MISSING = 1  # at least one input sensor stale at this frame
+    WARMING_UP = 2  # the window is not full: fewer than `past` frames before, or fewer than `future` after (flush)
+    LIMIT_VIOLATION = 4  # a joint-limit discriminator flagged the pose
+    UNCERTAIN = 8  # at least one joint's total σ exceeds the threshold (PoseFrame.uncertain_joints says which)
+
+
+_SENSOR_OF_SEGMENT = {s.segment: s.name for s in DEFAULT_SITES}
+
+
+def sensor_names(segments, sensors=()) -> list[str]:
+    """The sensor name of each of K segments: ``sensors`` when given (SegmentFrames.sensors), else the
+    default site's sensor of each segment name (``left_elbow`` → ``left_wrist``)."""
+    if len(sensors):
+        return [str(s) for s in sensors]
+    return [_SENSOR_OF_SEGMENT.get(str(s), str(s)) for s in segments]
+
+
+@dataclass(frozen=True)
+class WindowParams:
+    past: int = 130  # frames at or before the output frame, itself included
+    future: int = 30  # frames after the output frame (the latency: future / rate_hz)
+    hop: int = 1  # frames emitted per call and subject
+    samples: int = 8  # M, MC-dropout passes per window (1: deterministic, σ_e = 0)
+    sigma_flag_rad: float = SIGMA_FLAG_RAD
+
+    def __post_init__(self) -> None:
+        if self.past < 1 or self.future < 0 or self.hop < 1 or self.samples < 1:
+            raise ValueError(
+                f"window needs past ≥ 1, future ≥ 0, hop ≥ 1, samples ≥ 1 (got {self.past}/{self.future}, "
+                f"hop {self.hop}, samples {self.samples})"
+            )
+
+    @property
+    def window(self) -> int:
+        """Frames in a full window of one call."""
+        return self.past + self.future + self.hop - 1
+
+
+@dataclass
+class PoseFrames:
+    """n output frames of one subject. Arrays [n, ...]; σ and μ over the model's 45 outputs (rad)."""
+
+    subject: str
+    t_ns: np.ndarray  # int64 [n], the input frames' times
+    mu: np.ndarray  # [n, 45] rad
+    sigma_aleatoric: np.ndarray  # [n, 45] rad
+    sigma_epistemic: np.ndarray  # [n, 45] rad
+    q_world_from_root: np.ndarray  # [n, 4], pelvis segment (joint 0)
+    root_sigma: np.ndarray  # [n] rad, the pelvis segment's σ (σ of joint 0, aleatoric)
+    flags: np.ndarray  # uint32 [n], PoseFlag bits
+    rx_ns: np.ndarray  # int64 [n], receive time of the newest input frame the prediction used
+    index: np.ndarray  # int64 [n], frame number in the subject's stream (0 = its first frame)
+    sigma_flag_rad: float = SIGMA_FLAG_RAD
+
+    def __len__(self) -> int:
+        return int(self.t_ns.shape[0])
+
+    def joint_rotvec(self) -> np.ndarray:
+        """[n, 24, 3] rad, SMPL exp-maps, joint 0 from the pelvis segment."""
+        return features.joint_rotvec(self.mu, self.q_world_from_root)
+
+    def sigmas(self) -> tuple[np.ndarray, np.ndarray]:
+        """(σ_aleatoric, σ_epistemic) [n, 24, 3] rad; identity joints 0, the root's aleatoric σ = the pelvis σ."""
+        sa = features.joint_rotvec(self.sigma_aleatoric)
+        se = features.joint_rotvec(self.sigma_epistemic)
+        sa[:, 0, :] = self.root_sigma[:, None]
+        return sa, se
+
+    def uncertain(self) -> np.ndarray:
+        """uint32 [n]: bit j set where joint j's total σ exceeds ``sigma_flag_rad`` in some component."""
+        sa, se = self.sigmas()
+        return joint_bits(uncertain_joints(np.sqrt(sa**2 + se**2), self.sigma_flag_rad))
+
+    def all_flags(self) -> np.ndarray:
+        """uint32 [n]: ``flags`` with UNCERTAIN set where any joint is uncertain."""
+        return self.flags | np.where(self.uncertain() != 0, np.uint32(PoseFlag.UNCERTAIN), np.uint32(0))
+
+    @staticmethod
+    def concat(parts: list[PoseFrames]) -> PoseFrames:
+        p0 = parts[0]
+        if len(parts) == 1:
+            return p0
+        cat = {
+            f: np.concatenate([getattr(p, f) for p in parts])
+            for f in ("t_ns", "mu", "sigma_aleatoric", "sigma_epistemic", "q_world_from_root", "root_sigma")
+        }
+        cat.update({f: np.concatenate([getattr(p, f) for p in parts]) for f in ("flags", "rx_ns", "index")})
+        return PoseFrames(subject=p0.subject, sigma_flag_rad=p0.sigma_flag_rad, **cat)
+
+
+class SegmentInput:
+    """Turns one subject's segment frames into model inputs, frame by frame (push after push gives the
+    same inputs as one call on the whole sequence, the 3param_rate rates included)."""
+
+    def __init__(self, kind: str, rate_hz: float) -> None:
+        self.kind = kind
+        self.rate_hz = float(rate_hz)
+        self._last_q: np.ndarray | None = None  # [6, 4] last good q of the input sensors + root
+        self._order = (*features.INPUT_SENSORS, features.ROOT_SENSOR)
+
+    def convert(self, q_world_from_segment, sensors, stale=None, sigma=None):
+        """(x float32 [T, 30], q_root [T, 4], missing bool [T], root_sigma [T]) from q [T, K, 4].
+
+        sensors: [K] sensor names; stale: bool [T, K] or None; sigma: [T, K] rad or None.
+        Raises features.FeatureError if one of the six sensors is absent."""
+        idx, root = features.sensor_order(sensors)
+        cols = [*idx, root]
+        q = np.array(np.asarray(q_world_from_segment, dtype=float)[:, cols, :])  # [T, 6, 4]
+        T = q.shape[0]
+        st = np.zeros((T, 6), bool) if stale is None else np.asarray(stale, bool)[:, cols].copy()
+        norm = np.linalg.norm(q, axis=-1)
+        bad = ~np.isfinite(q).all(axis=-1) | ~(norm > 1e-6)
+        if bad.any():
+            last = self._last_q if self._last_q is not None else np.tile([1.0, 0.0, 0.0, 0.0], (6, 1))
+            for t in range(T):
+                q[t][bad[t]] = last[bad[t]]
+                last = q[t]
+            st |= bad
+        names = list(self._order)
+        if self.kind == "3param_rate" and self._last_q is not None:
+            x = features.model_inputs(np.concatenate([self._last_q[None], q]), self.kind, names, self.rate_hz)[1:]
+        else:
+            x = features.model_inputs(q, self.kind, names, self.rate_hz)
+        if T:
+            self._last_q = q[-1].copy()
+        rs = np.zeros(T) if sigma is None else np.nan_to_num(np.asarray(sigma, float)[:, root], nan=0.0)
+        return x, q[:, 5, :], st.any(axis=1), rs
+
+
+@dataclass
+class _Stream:
+    """One subject's buffered inputs; buffer row 0 is stream frame ``base``."""
+
+    conv: SegmentInput
+    x: np.ndarray
+    t_ns: np.ndarray
+    q_root: np.ndarray
+    root_sigma: np.ndarray
+    missing: np.ndarray
+    rx_ns: np.ndarray
+    base: int = 0
+    n_in: int = 0  # frames received
+    n_final: int = 0  # frames emitted
+    last_push: float = field(default_factory=time.monotonic)
+
+
+class OnlineScheduler:
+    """Sliding-window inference for many subjects; see the module docstring.
+
+    estimate(x [N, T, 30]) → McEstimate [N, T, 45]: one model call (e.g.
+    ``lambda x: mc_dropout(model.mc_run, x, params.samples)``); kind and rate_hz: the model's.
+    """
+
+    def __init__(self, estimate: Estimator, params: WindowParams = WindowParams(), *, kind="6param", rate_hz=60.0):
+        self.estimate = estimate
+        self.params = params
+        self.kind = kind
+        self.rate_hz = float(rate_hz)
+        self._streams: dict[str, _Stream] = {}
+        self.calls = 0  # model calls made
+        self.rows = 0  # windows run (subjects × calls, before × M)
+        self.model_s = 0.0  # wall time inside estimate()
+
+    @property
+    def subjects(self) -> list[str]:
+        return list(self._streams)
+
+    def pending(self, subject: str) -> int:
+        """Frames of ``subject`` received and not emitted yet."""
+        s = self._streams[subject]
+        return s.n_in - s.n_final
+
+    def idle_s(self, subject: str) -> float:
+        """Seconds since ``subject``'s last push."""
+        return time.monotonic() - self._streams[subject].last_push
+
+    def push(self, subject: str, t_ns, q_world_from_segment, sensors, stale=None, sigma=None, rx_ns=0) -> int:
+        """Add T frames of ``subject`` (q [T, K, 4] of the sensors named ``sensors``; stale bool [T, K];
+        sigma [T, K] rad; rx_ns: receive wall time, int or [T]). Returns T. Raises
+        features.FeatureError when an input sensor is absent (nothing is added then)."""
+        s = self._streams.get(subject)
+        if s is None:
+            s = self._new_stream()
+        x, q_root, missing, rs = s.conv.convert(q_world_from_segment, sensors, stale, sigma)
+        self._streams.setdefault(subject, s)
+        T = x.shape[0]
+        t = np.asarray(t_ns, dtype=np.int64).reshape(T)
+        rx = np.broadcast_to(np.asarray(rx_ns, dtype=np.int64), (T,))
+        s.x = np.concatenate([s.x, x])
+        s.t_ns = np.concatenate([s.t_ns, t])
+        s.q_root = np.concatenate([s.q_root, q_root])
+        s.root_sigma = np.concatenate([s.root_sigma, rs])
+        s.missing = np.concatenate([s.missing, missing])
+        s.rx_ns = np.concatenate([s.rx_ns, rx])
+        s.n_in += T
+        s.last_push = time.monotonic()
+        return T
+
+    def drop(self, subject: str) -> None:
+        """Forget ``subject`` (its unemitted frames are lost: flush() first to emit them)."""
+        self._streams.pop(subject, None)
+
+    def _new_stream(self) -> _Stream:
+        return _Stream(
+            conv=SegmentInput(self.kind, self.rate_hz),
+            x=np.zeros((0, features.N_INPUTS), np.float32),
+            t_ns=np.zeros(0, np.int64),
+            q_root=np.zeros((0, 4)),
+            root_sigma=np.zeros(0),
+            missing=np.zeros(0, bool),
+            rx_ns=np.zeros(0, np.int64),
+        )
+
+    def due(self) -> list[str]:
+        """Subjects with at least ``hop`` final frames not emitted yet."""
+        p = self.params
+        return [k for k, s in self._streams.items() if s.n_in - p.future - s.n_final >= p.hop]
+
+    def step(self) -> dict[str, PoseFrames]:
+        """Run every due subject (again while any is still due) and return the frames that became final."""
+        out: dict[str, list[PoseFrames]] = {}
+        while True:
+            due = self.due()
+            if not due:
+                break
+            jobs = [(k, self.params.hop, self.params.future) for k in due]
+            for k, frames in self._run(jobs).items():
+                out.setdefault(k, []).append(frames)
+        return {k: PoseFrames.concat(v) for k, v in out.items()}
+
+    def flush(self, subject: str) -> PoseFrames | None:
+        """Emit every remaining frame of ``subject`` now (the last ones with fewer future frames than
+        ``future``: flagged WARMING_UP); None if nothing is pending."""
+        s = self._streams.get(subject)
+        if s is None:
+            return None
+        p = self.params
+        parts = []
+        while s.n_in - p.future - s.n_final >= p.hop:
+            parts.append(self._run([(subject, p.hop, p.future)])[subject])
+        if s.n_in > s.n_final:
+            parts.append(self._run([(subject, s.n_in - s.n_final, 0)])[subject])
+        return PoseFrames.concat(parts) if parts else None
+
+    # --- internals
+
+    def _run(self, jobs: list[tuple[str, int, int]]) -> dict[str, PoseFrames]:
+        """jobs: (subject, frames to emit, future frames required after them); one call per window length."""
+        p = self.params
+        groups: dict[int, list[tuple[str, int, int, int]]] = {}
+        for k, n_emit, fut in jobs:
+            s = self._streams[k]
+            k0 = s.n_final
+            start = max(0, k0 - (p.past - 1))
+            stop = k0 + n_emit + fut  # exclusive, stream frames
+            stop = min(stop, s.n_in)
+            groups.setdefault(stop - start, []).append((k, start, k0, n_emit))
+        res: dict[str, PoseFrames] = {}
+        for length, members in groups.items():
+            xs = []
+            for k, start, _, _ in members:
+                s = self._streams[k]
+                xs.append(s.x[start - s.base : start - s.base + length])
+            t0 = time.perf_counter()
+            est = self.estimate(np.stack(xs))
+            self.model_s += time.perf_counter() - t0
+            self.calls += 1
+            self.rows += len(members)
+            for i, (k, start, k0, n_emit) in enumerate(members):
+                s = self._streams[k]
+                a, b = k0 - start, k0 - start + n_emit  # window positions of the emitted frames
+                r0, r1 = k0 - s.base, k0 - s.base + n_emit  # buffer rows
+                idx = np.arange(k0, k0 + n_emit, dtype=np.int64)
+                flags = np.where(s.missing[r0:r1], np.uint32(PoseFlag.SENSOR_MISSING), np.uint32(0))
+                short = (idx < p.past - 1) | (start + length - 1 - idx < p.future)
+                flags = flags | np.where(short, np.uint32(PoseFlag.WARMING_UP), np.uint32(0))
+                newest = s.rx_ns[start + length - 1 - s.base]
+                res[k] = PoseFrames(
+                    subject=k,
+                    t_ns=s.t_ns[r0:r1].copy(),
+                    mu=est.mu[i, a:b],
+                    sigma_aleatoric=est.sigma_aleatoric[i, a:b],
+                    sigma_epistemic=est.sigma_epistemic[i, a:b],
+                    q_world_from_root=s.q_root[r0:r1].copy(),
+                    root_sigma=s.root_sigma[r0:r1].copy(),
+                    flags=flags.astype(np.uint32),
+                    rx_ns=np.full(n_emit, newest, np.int64),
+                    index=idx,
+                    sigma_flag_rad=p.sigma_flag_rad,
+                )
+                s.n_final = k0 + n_emit
+                self._trim(s)
+        return res
+
+    def _trim(self, s: _Stream) -> None:
+        keep_from = max(0, s.n_final - (self.params.past - 1))
+        cut = keep_from - s.base
+        if cut > 256 or (cut > 0 and s.n_final == s.n_in):
+            for f in ("x", "t_ns", "q_root", "root_sigma", "missing", "rx_ns"):
+                setattr(s, f, getattr(s, f)[cut:])
+            s.base = keep_from
+
+
+def offline_estimate(x: np.ndarray, estimate: Estimator, *, chunk: int = 1200, context: int = 160) -> McEstimate:
+    """Whole-sequence bidirectional estimate of x [T, 30] → McEstimate [T, 45].
+
+    The output is cut into chunks of ``chunk`` frames, each run with up to ``context`` frames of
+    input on either side (the sequence itself when T ≤ chunk + 2·context), chunks of equal input
+    length batched into one call."""
+    x = np.asarray(x, dtype=np.float32)
+    T = x.shape[0]
+    if T == 0:
+        z = np.zeros((0, features.N_OUTPUTS))
+        return McEstimate(z, z.copy(), z.copy())
+    if T <= chunk + 2 * context:
+        e = estimate(x[None])
+        return McEstimate(e.mu[0], e.sigma_aleatoric[0], e.sigma_epistemic[0])
+    spans = []
+    for a in range(0, T, chunk):
+        b = min(T, a + chunk)
+        spans.append((a, b, max(0, a - context), min(T, b + context)))
+    mu = np.zeros((T, features.N_OUTPUTS))
+    sa, se = np.zeros_like(mu), np.zeros_like(mu)
+    groups: dict[int, list[tuple[int, int, int, int]]] = {}
+    for sp in spans:
+        groups.setdefault(sp[3] - sp[2], []).append(sp)
+    for length, members in groups.items():
+        e = estimate(np.stack([x[s0 : s0 + length] for _, _, s0, _ in members]))
+        for i, (a, b, s0, _) in enumerate(members):
+            mu[a:b] = e.mu[i, a - s0 : b - s0]
+            sa[a:b] = e.sigma_aleatoric[i, a - s0 : b - s0]
+            se[a:b] = e.sigma_epistemic[i, a - s0 : b - s0]
+    return McEstimate(mu, sa, se)
+
+
+def offline_frames(
+    subject: str,
+    t_ns,
+    q_world_from_segment,
+    sensors,
+    estimate: Estimator,
+    *,
+    kind: str = "6param",
+    rate_hz: float = 60.0,
+    stale=None,
+    sigma=None,
+    chunk: int = 1200,
+    context: int = 160,
+    sigma_flag_rad: float = SIGMA_FLAG_RAD,
+) -> PoseFrames:
+    """A whole recording of segments (q [T, K, 4] of ``sensors``) → PoseFrames [T], offline."""
+    x, q_root, missing, rs = SegmentInput(kind, rate_hz).convert(q_world_from_segment, sensors, stale, sigma)
+    e = offline_estimate(x, estimate, chunk=chunk, context=context)
+    T = x.shape[0]
+    return PoseFrames(
+        subject=subject,
+        t_ns=np.asarray(t_ns, dtype=np.int64).reshape(T),
+        mu=e.mu,
+        sigma_aleatoric=e.sigma_aleatoric,
+        sigma_epistemic=e.sigma_epistemic,
+        q_world_from_root=q_root,
+        root_sigma=rs,
+        flags=np.where(missing, np.uint32(PoseFlag.SENSOR_MISSING), np.uint32(0)).astype(np.uint32),
+        rx_ns=np.zeros(T, np.int64),
+        index=np.arange(T, dtype=np.int64),
+        sigma_flag_rad=sigma_flag_rad,
+    )

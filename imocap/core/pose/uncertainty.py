@@ -1,0 +1,89 @@
+"""MC-dropout combination (thesis §7.5.6): M stochastic passes → mean pose, aleatoric and epistemic σ.
+
+Each pass i gives a mean μ_i and an aleatoric σ_a,i (the network's own σ head, exp(logsig)). The
+predictive distribution is the equal mixture of the M Gaussians N(μ_i, σ_a,i²), whose variance is
+the **law of total variance**:
+
+    σ²  = mean_i(σ_a,i²) + var_i(μ_i)       (var with 1/M, as eq. 7.7)
+    σ_a = sqrt(mean_i σ_a,i²)                aleatoric part (data noise)
+    σ_e = sqrt(var_i μ_i) = std_i μ_i        epistemic part (model uncertainty, eq. 7.7)
+
+The thesis' eq. 7.8 writes σ² = σ^e + Σ σ^a², adding a standard deviation to a (summed, not
+averaged) variance; we implement the law of total variance above instead, per component, so that
+σ² = σ_a² + σ_e² holds exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+#: A joint is flagged uncertain when any component of its total σ exceeds this, rad (0.30 rad ≈ 17°:
+#: about 1.5× the thesis' worst group error (distal joints, MPJAE 11.5°) and 3× the tracking
+#: joints' 6.1°; a σ above it means that joint's angle is not usable for a clinical read-out).
+SIGMA_FLAG_RAD = 0.30
+
+
+@dataclass
+class McEstimate:
+    """Combined MC-dropout prediction; every array has the shape of one pass's μ ([..., 45] or [..., 24, 3])."""
+
+    mu: np.ndarray  # rad, mean of the passes' μ
+    sigma_aleatoric: np.ndarray  # rad, sqrt(mean σ_a²)
+    sigma_epistemic: np.ndarray  # rad, std of μ over the passes (1/M)
+
+    @property
+    def sigma_total(self) -> np.ndarray:
+        """rad, sqrt(σ_a² + σ_e²) (law of total variance)."""
+        return np.sqrt(self.sigma_aleatoric**2 + self.sigma_epistemic**2)
+
+
+def combine(mu: np.ndarray, logsig: np.ndarray, axis: int = 0) -> McEstimate:
+    """Combine M passes stacked along ``axis``: mu, logsig [..., M, ...] (rad, log rad) → McEstimate.
+
+    M = 1 gives σ_e = 0 and σ_a = exp(logsig)."""
+    mu = np.asarray(mu, dtype=np.float64)
+    var_a = np.exp(2.0 * np.asarray(logsig, dtype=np.float64))
+    return McEstimate(
+        mu=mu.mean(axis=axis),
+        sigma_aleatoric=np.sqrt(var_a.mean(axis=axis)),
+        sigma_epistemic=mu.std(axis=axis),
+    )
+
+
+def mc_dropout(
+    run: Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray]], x: np.ndarray, samples: int
+) -> McEstimate:
+    """M-sample MC-dropout estimate of a batch of windows in ONE model call.
+
+    run(x [B, T, 30], stochastic) → (mu, logsig) [B, T, 45]: the model; with ``stochastic`` it must
+    draw an independent dropout mask per row (imocap.runtime.pose_model.PoseModel.mc_run).
+    x: [N, T, 30] windows; samples: M ≥ 1 (M = 1 runs the deterministic model, σ_e = 0).
+    Returns an McEstimate with arrays [N, T, 45]; the call has B = N·M rows, sample-major per window.
+    """
+    x = np.asarray(x, dtype=np.float32)
+    if samples < 1:
+        raise ValueError(f"samples must be ≥ 1 (got {samples})")
+    N, T = x.shape[:2]
+    if samples == 1:
+        mu, logsig = run(x, False)
+        return combine(mu[:, None], logsig[:, None], axis=1)
+    xr = np.repeat(x, samples, axis=0)  # [N·M, T, 30], rows of window n are n·M … n·M+M-1
+    mu, logsig = run(xr, True)
+    mu = np.asarray(mu).reshape(N, samples, T, -1)
+    logsig = np.asarray(logsig).reshape(N, samples, T, -1)
+    return combine(mu, logsig, axis=1)
+
+
+def uncertain_joints(sigma_total: np.ndarray, threshold: float = SIGMA_FLAG_RAD) -> np.ndarray:
+    """bool [..., J]: joints with any component of total σ [..., J, 3] (rad) above ``threshold`` (rad)."""
+    return (np.asarray(sigma_total) > threshold).any(axis=-1)
+
+
+def joint_bits(mask: np.ndarray) -> np.ndarray:
+    """uint32 [...]: bit j set where joint j of bool [..., J ≤ 32] is set (PoseFrame.uncertain_joints)."""
+    m = np.asarray(mask, dtype=bool)
+    w = (np.uint32(1) << np.arange(m.shape[-1], dtype=np.uint32)).astype(np.uint32)
+    return (m.astype(np.uint32) * w).sum(axis=-1, dtype=np.uint64).astype(np.uint32)
