@@ -262,7 +262,8 @@ def decode_joints(payload: bytes) -> Joints:
 
 @dataclass
 class Pose:
-    """One full-body pose (PoseFrame): joint_rotvec, sigma_* [24, 3] rad; root_position [3] m or None."""
+    """One full-body pose (PoseFrame): joint_rotvec, sigma_* [24, 3] rad; root_position [3] m or None;
+    uncertain_joints: bit j set where joint j's total σ exceeds the pose service's threshold."""
 
     subject: str
     t_ns: int
@@ -274,6 +275,7 @@ class Pose:
     latency_ns: int = 0
     flags: int = 0
     root_position: np.ndarray | None = None
+    uncertain_joints: int = 0
 
 
 def encode_pose(p: Pose) -> bytes:
@@ -289,6 +291,7 @@ def encode_pose(p: Pose) -> bytes:
         latency_ns=int(p.latency_ns),
         flags=int(p.flags),
         root_position=_flat(p.root_position, float, (3,), "PoseFrame.root_position"),
+        uncertain_joints=int(p.uncertain_joints),
     ).SerializeToString()
 
 
@@ -306,6 +309,7 @@ def decode_pose(payload: bytes) -> Pose:
         latency_ns=m.latency_ns,
         flags=m.flags,
         root_position=_arr(m.root_position, float, (3,), "PoseFrame.root_position") if m.root_position else None,
+        uncertain_joints=m.uncertain_joints,
     )
 
 

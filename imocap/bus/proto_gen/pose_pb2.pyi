@@ -13,13 +13,15 @@ class PoseFlag(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     POSE_FLAG_SENSOR_MISSING: _ClassVar[PoseFlag]
     POSE_FLAG_WARMING_UP: _ClassVar[PoseFlag]
     POSE_FLAG_LIMIT_VIOLATION: _ClassVar[PoseFlag]
+    POSE_FLAG_UNCERTAIN: _ClassVar[PoseFlag]
 POSE_FLAG_NONE: PoseFlag
 POSE_FLAG_SENSOR_MISSING: PoseFlag
 POSE_FLAG_WARMING_UP: PoseFlag
 POSE_FLAG_LIMIT_VIOLATION: PoseFlag
+POSE_FLAG_UNCERTAIN: PoseFlag
 
 class PoseFrame(_message.Message):
-    __slots__ = ("subject", "t_ns", "joint_rotvec", "sigma_aleatoric", "sigma_epistemic", "mode", "model_id", "latency_ns", "flags", "root_position")
+    __slots__ = ("subject", "t_ns", "joint_rotvec", "sigma_aleatoric", "sigma_epistemic", "mode", "model_id", "latency_ns", "flags", "root_position", "uncertain_joints")
     SUBJECT_FIELD_NUMBER: _ClassVar[int]
     T_NS_FIELD_NUMBER: _ClassVar[int]
     JOINT_ROTVEC_FIELD_NUMBER: _ClassVar[int]
@@ -30,6 +32,7 @@ class PoseFrame(_message.Message):
     LATENCY_NS_FIELD_NUMBER: _ClassVar[int]
     FLAGS_FIELD_NUMBER: _ClassVar[int]
     ROOT_POSITION_FIELD_NUMBER: _ClassVar[int]
+    UNCERTAIN_JOINTS_FIELD_NUMBER: _ClassVar[int]
     subject: str
     t_ns: int
     joint_rotvec: _containers.RepeatedScalarFieldContainer[float]
@@ -40,4 +43,5 @@ class PoseFrame(_message.Message):
     latency_ns: int
     flags: int
     root_position: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, subject: _Optional[str] = ..., t_ns: _Optional[int] = ..., joint_rotvec: _Optional[_Iterable[float]] = ..., sigma_aleatoric: _Optional[_Iterable[float]] = ..., sigma_epistemic: _Optional[_Iterable[float]] = ..., mode: _Optional[str] = ..., model_id: _Optional[str] = ..., latency_ns: _Optional[int] = ..., flags: _Optional[int] = ..., root_position: _Optional[_Iterable[float]] = ...) -> None: ...
+    uncertain_joints: int
+    def __init__(self, subject: _Optional[str] = ..., t_ns: _Optional[int] = ..., joint_rotvec: _Optional[_Iterable[float]] = ..., sigma_aleatoric: _Optional[_Iterable[float]] = ..., sigma_epistemic: _Optional[_Iterable[float]] = ..., mode: _Optional[str] = ..., model_id: _Optional[str] = ..., latency_ns: _Optional[int] = ..., flags: _Optional[int] = ..., root_position: _Optional[_Iterable[float]] = ..., uncertain_joints: _Optional[int] = ...) -> None: ...
