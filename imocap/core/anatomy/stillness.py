@@ -1,0 +1,74 @@
+"""Is the subject still? Mean orientation, spread and angular rate of orientation windows.
+
+Used by the calibrations (reject motion during the I-pose, find the first still window) and by the
+tracker's stale logic. All inputs are orientations ``q_world_from_sensor`` [T, S, 4].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from imocap.core import rotations as rot
+
+
+def mean_orientation(q: np.ndarray) -> np.ndarray:
+    """Chordal L2 mean of rotations q [T, ..., 4] over axis 0 → [..., 4] (w ≥ 0).
+
+    The eigenvector of Σ q qᵀ with the largest eigenvalue (Markley 2007): sign-free, exact for
+    identical inputs.
+    """
+    q = np.asarray(q, dtype=float)
+    M = np.einsum("t...i,t...j->...ij", q, q)
+    _, vec = np.linalg.eigh(M)
+    return rot.canonical(vec[..., :, -1])
+
+
+def spread_deg(q: np.ndarray, mean: np.ndarray | None = None) -> np.ndarray:
+    """Largest angle (deg) of q [T, ..., 4] from their mean [..., 4] (computed when None) → [...]."""
+    q = np.asarray(q, dtype=float)
+    mean = mean_orientation(q) if mean is None else mean
+    return np.rad2deg(rot.angle_between(q, mean[None])).max(axis=0)
+
+
+def angular_rate(q: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
+    """|ω| (rad/s) between consecutive orientations q [T, ..., 4] at t_ns [T] → [T, ...] (first = second).
+
+    Heading offsets of the earth frame cancel (ω is a body rate), so this works on fusion output.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[0] < 2:
+        return np.zeros(q.shape[:-1])
+    dt = np.diff(np.asarray(t_ns, dtype=np.int64)).astype(float) * 1e-9
+    dt = dt.reshape((-1,) + (1,) * (q.ndim - 2))
+    w = rot.angle_between(q[1:], q[:-1]) / np.maximum(dt, 1e-9)
+    return np.concatenate([w[:1], w], axis=0)
+
+
+def find_still_window(
+    q: np.ndarray, t_ns: np.ndarray, min_s: float = 1.0, max_rate: float = 0.05, max_s: float = 3.0
+) -> tuple[int, int] | None:
+    """First frame range [start, stop) of at least ``min_s`` s in which every sensor turns slower than
+    ``max_rate`` rad/s (and no orientation is NaN); at most ``max_s`` s long. None when there is none.
+
+    q: [T, S, 4]; t_ns: [T] int64.
+    """
+    q = np.asarray(q, dtype=float)
+    t = np.asarray(t_ns, dtype=np.int64)
+    finite = np.all(np.isfinite(q), axis=(-1, -2))
+    qq = np.where(finite[:, None, None], q, rot.IDENTITY)
+    still = finite & np.all(angular_rate(qq, t) < max_rate, axis=-1)
+    # rate k is between k-1 and k: a still sample needs its own and the next step still
+    still[:-1] &= still[1:]
+    start = None
+    for k in range(len(still) + 1):
+        if k < len(still) and still[k]:
+            if start is None:
+                start = k
+            if (t[k] - t[start]) * 1e-9 >= max_s:
+                return start, k + 1
+            continue
+        if start is not None:
+            if (t[k - 1] - t[start]) * 1e-9 >= min_s:
+                return start, k
+            start = None
+    return None
