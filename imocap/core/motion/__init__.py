@@ -92,6 +92,34 @@ def _mixed(
     return m
 
 
+#: The demo subject's session plan: (motion, share of the time after the I-pose).
+_CLINIC_PLAN: tuple[tuple[str, float], ...] = (("walk", 0.4), ("arm_raise", 0.2), ("squat", 0.2), ("rest", 0.2))
+
+
+def _clinic_session(
+    subject: Subject, seconds: float, rate_hz: float, rng: np.random.Generator, *, i_pose_s: float = 5.0
+) -> Motion:
+    """A rehabilitation session: a still I-pose of ``i_pose_s`` s (long enough for the orientation filters to
+    converge and the anatomical calibration to capture it), then walking, arm raises, squats and rest. A session
+    shorter than ``i_pose_s`` + 8 s shares its time out in the same proportions."""
+    i_pose_s = min(i_pose_s, float(seconds) * i_pose_s / (i_pose_s + 8.0)) if seconds < i_pose_s + 8.0 else i_pose_s
+    moving = float(seconds) - i_pose_s
+    total = max(2, int(round(seconds * rate_hz)))
+    frames = [int(round(i_pose_s * rate_hz))] + [int(round(share * moving * rate_hz)) for _, share in _CLINIC_PLAN]
+    frames = [max(2, f) for f in frames]
+    frames[-1] = max(2, total - sum(frames[:-1]))
+    while sum(frames) > total:  # a clip of a few frames: take the excess from the longest part
+        frames[int(np.argmax(frames))] -= 1
+    names = ["i_pose"] + [n for n, _ in _CLINIC_PLAN]
+    parts = [
+        MOTIONS[n].func(subject, f / rate_hz, rate_hz, np.random.default_rng(rng.integers(2**63)))
+        for n, f in zip(names, frames, strict=True)
+    ]
+    m = concatenate(parts, name="clinic_session")
+    m.meta["height_m"] = subject.height_m
+    return m
+
+
 MOTIONS: dict[str, MotionInfo] = {
     "walk": MotionInfo(walk, "level walking from standing to standing at a chosen speed and cadence, optional turning"),
     "arm_raise": MotionInfo(arm_raise, "forward arm raises (shoulder flexion) to ~150°, one arm, both or alternating"),
@@ -107,6 +135,9 @@ MOTIONS: dict[str, MotionInfo] = {
     "arm_swing": MotionInfo(arm_swing, "straight-arm shoulder swings back to front (§5.5.1)"),
     "functional_calibration": MotionInfo(
         functional_calibration, "I-pose, leg swings, arm swings, trunk bends, I-pose (thesis §5.5.1)"
+    ),
+    "clinic_session": MotionInfo(
+        _clinic_session, "I-pose (5 s), then walking, arm raises, squats and rest: the demo's subject"
     ),
     "mixed": MotionInfo(_mixed, "a random session of many of the above, starting with an I-pose"),
 }

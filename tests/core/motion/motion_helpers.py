@@ -9,7 +9,7 @@ from imocap.core.body.kinematics import motion_kinematics
 from imocap.core.motion.ground import contact_positions
 
 #: Durations that give each generator a few repetitions (s).
-SECONDS = {"functional_calibration": 30.0, "mixed": 40.0, "walk": 12.0}
+SECONDS = {"functional_calibration": 30.0, "mixed": 40.0, "walk": 12.0, "clinic_session": 40.0}
 
 
 def seconds_for(name: str) -> float:
