@@ -25,6 +25,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "echo",
     "fusion",
     "fusion_serve",
+    "pose",
     "synth",
     "data",
     "plot",
