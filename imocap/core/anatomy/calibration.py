@@ -27,8 +27,12 @@ subject's heading. We choose:
   by θ away from it. Drift correction (:mod:`.drift`) then tracks changes of the offset from there.
 * ψ is taken from the root sensor (as §7.4.4 takes R^{TG} from the root) with the pelvis mounting the
   rotation closest to its nominal one (the site's ``q_segment_from_sensor``): a tilted pelvis strap is
-  recovered exactly, a pelvis strap rotated about vertical by ε turns the whole body's heading by ε
-  (every segment, so root-relative orientations — what the pose model uses — are unaffected).
+  recovered exactly, but a pelvis strap rotated about vertical by ε makes the subject appear to face
+  ε off. Every mounting then absorbs the same ε about its segment's I-pose vertical: the I-pose itself
+  is reproduced exactly (also root-relative), but each segment's motion is seen from a heading ε off
+  (a flexion θ is read about an axis turned by ε: an error of 4·sin(θ/2)·sin(ε/2), 10° for θ = 60°, ε = 10°).
+  Measured on noiseless data with random 30° mountings: the static mounting errors are exactly this
+  common rotation about vertical (tilt errors < 0.1°); the functional calibration removes it.
 
 :func:`calibrate_functional` adds the movement axes (eq. 5.4–5.7): the gyro axis is measured in the
 sensor frame, immune to earth heading, so it fixes the mounting completely; the earth heading offsets
