@@ -30,6 +30,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "data",
     "plot",
     "bench",
+    "train",
 )
 
 app = typer.Typer(
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``imocap`` console script. Returns the exit status."""
     _register_all()
     try:
-        app(args=argv, standalone_mode=False)
+        rv = app(args=argv, standalone_mode=False)
     except CliError as e:
         typer.secho(f"imocap: {e}", err=True, fg=typer.colors.RED)
         return 2
@@ -76,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         show()
         return getattr(e, "exit_code", 2)
-    return 0
+    # without standalone mode click returns a typer.Exit's code instead of raising it
+    return rv if isinstance(rv, int) else 0
 
 
 if __name__ == "__main__":

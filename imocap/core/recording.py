@@ -35,6 +35,18 @@ FORMAT_VERSION = 1
 _REQUIRED = ("t_ns", "sensors", "acc", "gyr", "mag", "rate_hz")
 
 
+def load_npz(path: Path, what: str, error: type[Exception]):
+    """``np.load`` of an npz archive (no pickles), or ``error`` saying that ``path`` is not a ``what`` file."""
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        raise error(f"{what}: {path} is not a {what} file (not an npz archive; was it written by imocap?)")
+    try:
+        return np.load(path, allow_pickle=False)
+    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
+        raise error(f"{what}: {path} is not a readable npz archive ({type(e).__name__})") from e
+
+
 class RecordingError(ValueError):
     """A recording file is missing arrays or has inconsistent shapes; the message says which."""
 
@@ -118,10 +130,7 @@ class Recording:
         path = Path(path)
         if not path.exists():
             raise RecordingError(f"recording: no file at {path}")
-        try:
-            data = np.load(path, allow_pickle=False)
-        except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
-            raise RecordingError(f"recording: {path} is not a readable npz file ({e})") from e
+        data = load_npz(path, "recording", RecordingError)
         with data:
             missing = [k for k in _REQUIRED if k not in data.files]
             if missing:
