@@ -25,6 +25,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "echo",
     "fusion",
     "fusion_serve",
+    "anatomy",
     "pose",
     "synth",
     "data",

@@ -307,3 +307,16 @@ def segments_from_orientations(
             np.zeros(0, np.int64), calibration.segments, calibration.sensors, np.zeros((0, S, 4)), e, e.astype(bool)
         )
     return block
+
+
+def resample(t_ns: np.ndarray, q: np.ndarray, grid_ns: np.ndarray, stale_after_s: float = 1.0) -> np.ndarray:
+    """Slerp orientations q [T, S, 4] at t_ns [T] to grid_ns [G] → [G, S, 4] (NaN outside the samples)."""
+    q = np.asarray(q, dtype=float)
+    out = np.empty((len(grid_ns), q.shape[1], 4))
+    g = np.asarray(grid_ns, dtype=np.int64)
+    for s in range(q.shape[1]):
+        b = _Buffer()
+        b.add(np.asarray(t_ns, dtype=np.int64), rot.normalize(q[:, s]), np.zeros(len(t_ns)), np.zeros((len(t_ns), 3)))
+        qs, _, _, stale = b.sample(g, int(stale_after_s * 1e9))
+        out[:, s] = np.where((stale & ((g < b.t[0]) | (g > b.t[-1])))[:, None], np.nan, qs)
+    return out
