@@ -18,6 +18,23 @@ def _fmt(a, n: int = 3) -> str:
     return "(" + ", ".join(f"{v:.3g}" for v in a) + ")"
 
 
+#: Joints a pose line shows: (label, SMPL joint index).
+POSE_JOINTS = (("knee L", 4), ("knee R", 5), ("hip L", 1), ("hip R", 2), ("elbow L", 18), ("elbow R", 19))
+
+
+def _pose_joints(m) -> str:
+    """'knee L 32°±4° …': each shown joint's rotation angle and its total 1-σ (root-sum-square of the components)."""
+    var = np.zeros_like(m.joint_rotvec)
+    for part in (m.sigma_aleatoric, m.sigma_epistemic):
+        if part is not None:
+            var = var + part**2
+    out = []
+    for label, j in POSE_JOINTS:
+        angle = np.degrees(np.linalg.norm(m.joint_rotvec[j]))
+        out.append(f"{label} {angle:.0f}°±{np.degrees(np.sqrt(var[j].sum())):.0f}°")
+    return " ".join(out)
+
+
 def summary(key: str, payload: bytes) -> str:
     """One line that says what a message holds."""
     from imocap.bus import codec
@@ -38,12 +55,18 @@ def summary(key: str, payload: bytes) -> str:
     if isinstance(m, codec.Orientations):
         return f"{key}  OrientationBatch T={len(m)} q={_fmt(m.q_world_from_sensor[0], 4)}" if len(m) else key
     if isinstance(m, codec.Segments):
-        return f"{key}  SegmentFrames T={len(m)} segments={','.join(m.segments)}"
+        extra = ""
+        if len(m) and m.sigma is not None:
+            extra = f" σ={np.degrees(np.mean(m.sigma)):.1f}° stale={int(np.sum(m.stale))}"
+        return f"{key}  SegmentFrames T={len(m)} segments={','.join(m.segments)}{extra}"
     if isinstance(m, codec.Joints):
         return f"{key}  JointAngles T={len(m)} joints={','.join(m.joints)}"
     if isinstance(m, codec.Pose):
         lat = m.latency_ns / 1e6
-        return f"{key}  PoseFrame t={m.t_ns / 1e9:.3f} s mode={m.mode} model={m.model_id} latency={lat:.1f} ms"
+        return (
+            f"{key}  PoseFrame t={m.t_ns / 1e9:.3f} s {_pose_joints(m)} mode={m.mode} flags={m.flags} "
+            f"model={m.model_id} latency={lat:.1f} ms"
+        )
     if isinstance(m, codec.Event):
         return f"{key}  Event {codec.Event.Kind.Name(m.kind)}: {m.message}"
     if isinstance(m, codec.Status):
