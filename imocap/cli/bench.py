@@ -75,5 +75,31 @@ def fusion_calibration(
     fc.main(minutes=minutes, seed=seed, offline=offline)
 
 
+@bench_app.command("pose-speed")
+def pose_speed(
+    model: Path = typer.Option(None, "--model", "-m", help="Model folder (default models/birae-6param)."),
+    samples: int = typer.Option(8, "--samples", "-M", help="MC-dropout passes per window."),
+    subjects: int = typer.Option(8, "--subjects", help="Subjects served in lock-step."),
+    frames: int = typer.Option(60, "--frames", help="Frames timed per config (after a one-window warm-up)."),
+    hops: str = typer.Option("1,5,10", "--hops", help="Comma-separated hops (1 = the naive per-frame reference)."),
+    int8: bool = typer.Option(True, "--int8/--no-int8", help="Also time an int8 copy (quantize_dynamic)."),
+    repeat: int = typer.Option(1, "--repeat", help="Runs per config; the best is reported."),
+) -> None:
+    """Pose serving: subjects per core at 60 Hz with σ (M passes) and ms per frame, fp32 and int8, per hop."""
+    from imocap.bench import pose_speed as ps
+    from imocap.runtime.pose_model import ModelError
+
+    try:
+        hop_t = tuple(int(h) for h in hops.split(",") if h.strip())
+    except ValueError:
+        raise CliError(f"--hops {hops!r}: give whole numbers separated by commas, e.g. 1,5,10") from None
+    if not hop_t or min(hop_t) < 1 or samples < 1 or subjects < 1 or frames < 1 or repeat < 1:
+        raise CliError("--hops, --samples, --subjects, --frames and --repeat must be ≥ 1")
+    try:
+        ps.main(model, samples=samples, subjects=subjects, ticks=frames, hops=hop_t, int8=int8, repeat=repeat)
+    except ModelError as e:
+        raise CliError(str(e)) from None
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")

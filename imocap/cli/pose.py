@@ -102,7 +102,7 @@ def run(
         m = PoseModel.load(model or DEFAULT_MODEL_DIR, threads=threads, seed=seed)
     except ModelError as e:
         raise CliError(str(e)) from None
-    est = lambda x: mc_dropout(m.mc_run, x, samples)  # noqa: E731
+    est = lambda x, keep: mc_dropout(m.mc_run, x, samples, keep)  # noqa: E731
     try:
         if mode == "offline":
             fr = offline_frames(

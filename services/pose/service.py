@@ -68,7 +68,7 @@ class PoseService:
             raise StartupError(f"pose: {e}; give another --model folder") from None
         M = cfg.window.samples
         self.scheduler = OnlineScheduler(
-            lambda x: mc_dropout(self.model.mc_run, x, M),
+            lambda x, keep: mc_dropout(self.model.mc_run, x, M, keep),
             cfg.window,
             kind=self.model.card.input_kind,
             rate_hz=self.model.card.rate_hz,

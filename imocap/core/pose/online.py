@@ -37,7 +37,8 @@ from imocap.core.body.sites import DEFAULT_SITES
 from imocap.core.pose import features
 from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD, McEstimate, joint_bits, uncertain_joints
 
-Estimator = Callable[[np.ndarray], McEstimate]  # x [N, T, 30] → McEstimate of [N, T, 45]
+#: estimate(x [N, T, 30], keep) → McEstimate of [N, T_keep, 45]: the window positions ``keep`` (a slice)
+Estimator = Callable[[np.ndarray, slice], McEstimate]
 
 
 class PoseFlag(IntFlag):
@@ -135,57 +136,74 @@ class PoseFrames:
 
 
 class SegmentInput:
-    """Turns one subject's segment frames into model inputs, frame by frame (push after push gives the
-    same inputs as one call on the whole sequence, the 3param_rate rates included)."""
+    """One subject's segment frames → model inputs. ``clean`` runs per message (cheap: picks the six
+    sensors, repairs broken quaternions); ``features`` converts many frames at once, and successive
+    calls give the same inputs as one call on the whole sequence (the 3param_rate rates included)."""
+
+    ORDER = (*features.INPUT_SENSORS, features.ROOT_SENSOR)
 
     def __init__(self, kind: str, rate_hz: float) -> None:
         self.kind = kind
         self.rate_hz = float(rate_hz)
-        self._last_q: np.ndarray | None = None  # [6, 4] last good q of the input sensors + root
-        self._order = (*features.INPUT_SENSORS, features.ROOT_SENSOR)
+        self._last_good: np.ndarray | None = None  # [6, 4] last good q (repairs)
+        self._last_conv: np.ndarray | None = None  # [6, 4] last converted q (rates)
 
-    def convert(self, q_world_from_segment, sensors, stale=None, sigma=None):
-        """(x float32 [T, 30], q_root [T, 4], missing bool [T], root_sigma [T]) from q [T, K, 4].
+    def clean(self, q_world_from_segment, sensors, stale=None, sigma=None):
+        """(q6 [T, 6, 4] of the five end segments and the pelvis, missing bool [T], root_sigma [T] rad).
 
-        sensors: [K] sensor names; stale: bool [T, K] or None; sigma: [T, K] rad or None.
+        sensors: [K] names of q's [T, K, 4]; stale: bool [T, K] or None; sigma: [T, K] rad or None. A
+        non-finite or zero quaternion is replaced by that sensor's last good one and counts as stale.
         Raises features.FeatureError if one of the six sensors is absent."""
         idx, root = features.sensor_order(sensors)
         cols = [*idx, root]
         q = np.array(np.asarray(q_world_from_segment, dtype=float)[:, cols, :])  # [T, 6, 4]
         T = q.shape[0]
         st = np.zeros((T, 6), bool) if stale is None else np.asarray(stale, bool)[:, cols].copy()
-        norm = np.linalg.norm(q, axis=-1)
-        bad = ~np.isfinite(q).all(axis=-1) | ~(norm > 1e-6)
+        bad = ~np.isfinite(q).all(axis=-1) | ~(np.linalg.norm(q, axis=-1) > 1e-6)
         if bad.any():
-            last = self._last_q if self._last_q is not None else np.tile([1.0, 0.0, 0.0, 0.0], (6, 1))
+            last = self._last_good if self._last_good is not None else np.tile([1.0, 0.0, 0.0, 0.0], (6, 1))
             for t in range(T):
                 q[t][bad[t]] = last[bad[t]]
                 last = q[t]
             st |= bad
-        names = list(self._order)
-        if self.kind == "3param_rate" and self._last_q is not None:
-            x = features.model_inputs(np.concatenate([self._last_q[None], q]), self.kind, names, self.rate_hz)[1:]
-        else:
-            x = features.model_inputs(q, self.kind, names, self.rate_hz)
         if T:
-            self._last_q = q[-1].copy()
+            self._last_good = q[-1].copy()
         rs = np.zeros(T) if sigma is None else np.nan_to_num(np.asarray(sigma, float)[:, root], nan=0.0)
-        return x, q[:, 5, :], st.any(axis=1), rs
+        return q, st.any(axis=1), rs
+
+    def features(self, q6: np.ndarray) -> np.ndarray:
+        """float32 [T, 30] model inputs of the next T cleaned frames q6 [T, 6, 4]."""
+        if q6.shape[0] == 0:
+            return np.zeros((0, features.N_INPUTS), np.float32)
+        if self.kind == "3param_rate" and self._last_conv is not None:
+            x = features.model_inputs(np.concatenate([self._last_conv[None], q6]), self.kind, self.ORDER, self.rate_hz)
+            x = x[1:]
+        else:
+            x = features.model_inputs(q6, self.kind, self.ORDER, self.rate_hz)
+        self._last_conv = q6[-1].copy()
+        return x
+
+    def convert(self, q_world_from_segment, sensors, stale=None, sigma=None):
+        """clean + features: (x float32 [T, 30], q_root [T, 4], missing bool [T], root_sigma [T])."""
+        q6, missing, rs = self.clean(q_world_from_segment, sensors, stale, sigma)
+        return self.features(q6), q6[:, 5, :], missing, rs
 
 
 @dataclass
 class _Stream:
-    """One subject's buffered inputs; buffer row 0 is stream frame ``base``."""
+    """One subject's buffered frames; buffer row 0 is stream frame ``base``. Inputs x exist for the
+    first ``n_conv`` frames (converted lazily, many frames per call)."""
 
     conv: SegmentInput
-    x: np.ndarray
+    q6: np.ndarray  # [N, 6, 4] cleaned segment orientations
+    x: np.ndarray  # [n_conv - base, 30]
     t_ns: np.ndarray
-    q_root: np.ndarray
     root_sigma: np.ndarray
     missing: np.ndarray
     rx_ns: np.ndarray
     base: int = 0
     n_in: int = 0  # frames received
+    n_conv: int = 0  # frames converted to model inputs
     n_final: int = 0  # frames emitted
     last_push: float = field(default_factory=time.monotonic)
 
@@ -193,8 +211,9 @@ class _Stream:
 class OnlineScheduler:
     """Sliding-window inference for many subjects; see the module docstring.
 
-    estimate(x [N, T, 30]) → McEstimate [N, T, 45]: one model call (e.g.
-    ``lambda x: mc_dropout(model.mc_run, x, params.samples)``); kind and rate_hz: the model's.
+    estimate(x [N, T, 30], keep: slice) → McEstimate [N, T_keep, 45] of the window positions ``keep``:
+    one model call (e.g. ``lambda x, keep: mc_dropout(model.mc_run, x, params.samples, keep)``);
+    kind and rate_hz: the model's.
     """
 
     def __init__(self, estimate: Estimator, params: WindowParams = WindowParams(), *, kind="6param", rate_hz=60.0):
@@ -227,14 +246,13 @@ class OnlineScheduler:
         s = self._streams.get(subject)
         if s is None:
             s = self._new_stream()
-        x, q_root, missing, rs = s.conv.convert(q_world_from_segment, sensors, stale, sigma)
+        q6, missing, rs = s.conv.clean(q_world_from_segment, sensors, stale, sigma)
         self._streams.setdefault(subject, s)
-        T = x.shape[0]
+        T = q6.shape[0]
         t = np.asarray(t_ns, dtype=np.int64).reshape(T)
         rx = np.broadcast_to(np.asarray(rx_ns, dtype=np.int64), (T,))
-        s.x = np.concatenate([s.x, x])
+        s.q6 = np.concatenate([s.q6, q6])
         s.t_ns = np.concatenate([s.t_ns, t])
-        s.q_root = np.concatenate([s.q_root, q_root])
         s.root_sigma = np.concatenate([s.root_sigma, rs])
         s.missing = np.concatenate([s.missing, missing])
         s.rx_ns = np.concatenate([s.rx_ns, rx])
@@ -249,9 +267,9 @@ class OnlineScheduler:
     def _new_stream(self) -> _Stream:
         return _Stream(
             conv=SegmentInput(self.kind, self.rate_hz),
+            q6=np.zeros((0, 6, 4)),
             x=np.zeros((0, features.N_INPUTS), np.float32),
             t_ns=np.zeros(0, np.int64),
-            q_root=np.zeros((0, 4)),
             root_sigma=np.zeros(0),
             missing=np.zeros(0, bool),
             rx_ns=np.zeros(0, np.int64),
@@ -290,31 +308,48 @@ class OnlineScheduler:
 
     # --- internals
 
+    def _convert(self, subjects: list[str]) -> None:
+        """Model inputs of every received frame of ``subjects``: one features call for all of them
+        (per subject for 3param_rate, whose rates need each subject's previous frame)."""
+        todo = [self._streams[k] for k in subjects if self._streams[k].n_conv < self._streams[k].n_in]
+        if not todo:
+            return
+        parts = [s.q6[s.n_conv - s.base :] for s in todo]
+        if self.kind == "3param_rate":
+            xs = [s.conv.features(q) for s, q in zip(todo, parts, strict=True)]
+        else:
+            x_all = todo[0].conv.features(np.concatenate(parts))
+            xs = np.split(x_all, np.cumsum([len(q) for q in parts])[:-1])
+            for s, q in zip(todo, parts, strict=True):
+                s.conv._last_conv = q[-1].copy()
+        for s, x in zip(todo, xs, strict=True):
+            s.x = np.concatenate([s.x, x])
+            s.n_conv = s.n_in
+
     def _run(self, jobs: list[tuple[str, int, int]]) -> dict[str, PoseFrames]:
-        """jobs: (subject, frames to emit, future frames required after them); one call per window length."""
+        """jobs: (subject, frames to emit, future frames required after them); one call per window shape."""
         p = self.params
-        groups: dict[int, list[tuple[str, int, int, int]]] = {}
+        self._convert([k for k, _, _ in jobs])
+        groups: dict[tuple[int, int, int], list[tuple[str, int, int]]] = {}
         for k, n_emit, fut in jobs:
             s = self._streams[k]
             k0 = s.n_final
             start = max(0, k0 - (p.past - 1))
-            stop = k0 + n_emit + fut  # exclusive, stream frames
-            stop = min(stop, s.n_in)
-            groups.setdefault(stop - start, []).append((k, start, k0, n_emit))
+            stop = min(k0 + n_emit + fut, s.n_in)  # exclusive, stream frames
+            groups.setdefault((stop - start, k0 - start, n_emit), []).append((k, start, k0))
         res: dict[str, PoseFrames] = {}
-        for length, members in groups.items():
+        for (length, a, n_emit), members in groups.items():
             xs = []
-            for k, start, _, _ in members:
+            for k, start, _ in members:
                 s = self._streams[k]
                 xs.append(s.x[start - s.base : start - s.base + length])
             t0 = time.perf_counter()
-            est = self.estimate(np.stack(xs))
+            est = self.estimate(np.stack(xs), slice(a, a + n_emit))
             self.model_s += time.perf_counter() - t0
             self.calls += 1
             self.rows += len(members)
-            for i, (k, start, k0, n_emit) in enumerate(members):
+            for i, (k, start, k0) in enumerate(members):
                 s = self._streams[k]
-                a, b = k0 - start, k0 - start + n_emit  # window positions of the emitted frames
                 r0, r1 = k0 - s.base, k0 - s.base + n_emit  # buffer rows
                 idx = np.arange(k0, k0 + n_emit, dtype=np.int64)
                 flags = np.where(s.missing[r0:r1], np.uint32(PoseFlag.SENSOR_MISSING), np.uint32(0))
@@ -324,10 +359,10 @@ class OnlineScheduler:
                 res[k] = PoseFrames(
                     subject=k,
                     t_ns=s.t_ns[r0:r1].copy(),
-                    mu=est.mu[i, a:b],
-                    sigma_aleatoric=est.sigma_aleatoric[i, a:b],
-                    sigma_epistemic=est.sigma_epistemic[i, a:b],
-                    q_world_from_root=s.q_root[r0:r1].copy(),
+                    mu=est.mu[i],
+                    sigma_aleatoric=est.sigma_aleatoric[i],
+                    sigma_epistemic=est.sigma_epistemic[i],
+                    q_world_from_root=s.q6[r0:r1, 5].copy(),
                     root_sigma=s.root_sigma[r0:r1].copy(),
                     flags=flags.astype(np.uint32),
                     rx_ns=np.full(n_emit, newest, np.int64),
@@ -342,7 +377,7 @@ class OnlineScheduler:
         keep_from = max(0, s.n_final - (self.params.past - 1))
         cut = keep_from - s.base
         if cut > 256 or (cut > 0 and s.n_final == s.n_in):
-            for f in ("x", "t_ns", "q_root", "root_sigma", "missing", "rx_ns"):
+            for f in ("q6", "x", "t_ns", "root_sigma", "missing", "rx_ns"):
                 setattr(s, f, getattr(s, f)[cut:])
             s.base = keep_from
 
@@ -359,7 +394,7 @@ def offline_estimate(x: np.ndarray, estimate: Estimator, *, chunk: int = 1200, c
         z = np.zeros((0, features.N_OUTPUTS))
         return McEstimate(z, z.copy(), z.copy())
     if T <= chunk + 2 * context:
-        e = estimate(x[None])
+        e = estimate(x[None], slice(None))
         return McEstimate(e.mu[0], e.sigma_aleatoric[0], e.sigma_epistemic[0])
     spans = []
     for a in range(0, T, chunk):
@@ -371,7 +406,7 @@ def offline_estimate(x: np.ndarray, estimate: Estimator, *, chunk: int = 1200, c
     for sp in spans:
         groups.setdefault(sp[3] - sp[2], []).append(sp)
     for length, members in groups.items():
-        e = estimate(np.stack([x[s0 : s0 + length] for _, _, s0, _ in members]))
+        e = estimate(np.stack([x[s0 : s0 + length] for _, _, s0, _ in members]), slice(None))
         for i, (a, b, s0, _) in enumerate(members):
             mu[a:b] = e.mu[i, a - s0 : b - s0]
             sa[a:b] = e.sigma_aleatoric[i, a - s0 : b - s0]

@@ -54,26 +54,32 @@ def combine(mu: np.ndarray, logsig: np.ndarray, axis: int = 0) -> McEstimate:
 
 
 def mc_dropout(
-    run: Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray]], x: np.ndarray, samples: int
+    run: Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray]],
+    x: np.ndarray,
+    samples: int,
+    keep: slice | None = None,
 ) -> McEstimate:
     """M-sample MC-dropout estimate of a batch of windows in ONE model call.
 
     run(x [B, T, 30], stochastic) → (mu, logsig) [B, T, 45]: the model; with ``stochastic`` it must
     draw an independent dropout mask per row (imocap.runtime.pose_model.PoseModel.mc_run).
-    x: [N, T, 30] windows; samples: M ≥ 1 (M = 1 runs the deterministic model, σ_e = 0).
-    Returns an McEstimate with arrays [N, T, 45]; the call has B = N·M rows, sample-major per window.
+    x: [N, T, 30] windows; samples: M ≥ 1 (M = 1 runs the deterministic model, σ_e = 0);
+    keep: the window positions to combine (default all; the online scheduler keeps only the frames
+    it emits). Returns an McEstimate with arrays [N, T_keep, 45]; the call has B = N·M rows,
+    sample-major per window.
     """
     x = np.asarray(x, dtype=np.float32)
     if samples < 1:
         raise ValueError(f"samples must be ≥ 1 (got {samples})")
+    keep = slice(None) if keep is None else keep
     N, T = x.shape[:2]
     if samples == 1:
         mu, logsig = run(x, False)
-        return combine(mu[:, None], logsig[:, None], axis=1)
+        return combine(mu[:, None, keep], logsig[:, None, keep], axis=1)
     xr = np.repeat(x, samples, axis=0)  # [N·M, T, 30], rows of window n are n·M … n·M+M-1
     mu, logsig = run(xr, True)
-    mu = np.asarray(mu).reshape(N, samples, T, -1)
-    logsig = np.asarray(logsig).reshape(N, samples, T, -1)
+    mu = np.asarray(mu).reshape(N, samples, T, -1)[:, :, keep]
+    logsig = np.asarray(logsig).reshape(N, samples, T, -1)[:, :, keep]
     return combine(mu, logsig, axis=1)
 
 

@@ -84,9 +84,9 @@ def test_message_sizes_do_not_change_the_output():
 def test_steady_state_runs_all_due_subjects_in_one_call_with_full_windows():
     calls = []
 
-    def est(x):
+    def est(x, keep):
         calls.append(x.shape)
-        return fake_estimate(x)
+        return fake_estimate(x, keep)
 
     params = WindowParams(past=P, future=F, hop=H, samples=1)
     sched = OnlineScheduler(est, params)

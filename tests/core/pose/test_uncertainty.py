@@ -65,3 +65,18 @@ def test_joints_above_the_threshold_are_flagged_by_bit():
     m = uncertain_joints(s)
     assert m[0].tolist() == [j == 18 for j in range(24)]
     assert joint_bits(m).tolist() == [1 << 18, 1 | (1 << 23)]
+
+
+def test_keep_combines_only_the_chosen_window_positions():
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(2, 9, 30)).astype(np.float32)
+
+    def run(xx, stochastic):
+        B, T, _ = xx.shape
+        mu = np.cumsum(xx[..., :1], axis=1) + np.arange(B)[:, None, None] * 0.1 + np.zeros((B, T, 45))
+        return mu, np.zeros((B, T, 45)) + np.arange(T)[None, :, None] * 0.01
+
+    full = mc_dropout(run, x, 3)
+    part = mc_dropout(run, x, 3, keep=slice(4, 7))
+    for f in ("mu", "sigma_aleatoric", "sigma_epistemic"):
+        assert np.allclose(getattr(part, f), getattr(full, f)[:, 4:7])
