@@ -24,10 +24,14 @@ def mean_orientation(q: np.ndarray) -> np.ndarray:
 
 
 def spread_deg(q: np.ndarray, mean: np.ndarray | None = None) -> np.ndarray:
-    """Largest angle (deg) of q [T, ..., 4] from their mean [..., 4] (computed when None) → [...]."""
+    """How far q [T, ..., 4] moved (deg) → [...]: the largest angle from the sample farthest from the
+    mean [..., 4] (computed when None) to any other — the diameter of the set within a factor ≤ 2,
+    exact for motion along one arc."""
     q = np.asarray(q, dtype=float)
     mean = mean_orientation(q) if mean is None else mean
-    return np.rad2deg(rot.angle_between(q, mean[None])).max(axis=0)
+    far = np.argmax(rot.angle_between(q, mean[None]), axis=0)
+    q_far = np.take_along_axis(q, far[None, ..., None], axis=0)
+    return np.rad2deg(rot.angle_between(q, q_far)).max(axis=0)
 
 
 def angular_rate(q: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
@@ -48,7 +52,8 @@ def find_still_window(
     q: np.ndarray, t_ns: np.ndarray, min_s: float = 1.0, max_rate: float = 0.05, max_s: float = 3.0
 ) -> tuple[int, int] | None:
     """First frame range [start, stop) of at least ``min_s`` s in which every sensor turns slower than
-    ``max_rate`` rad/s (and no orientation is NaN); at most ``max_s`` s long. None when there is none.
+    ``max_rate`` rad/s (averaged over 0.2 s; and no orientation is NaN); at most ``max_s`` s long.
+    None when there is none.
 
     q: [T, S, 4]; t_ns: [T] int64.
     """
@@ -56,7 +61,13 @@ def find_still_window(
     t = np.asarray(t_ns, dtype=np.int64)
     finite = np.all(np.isfinite(q), axis=(-1, -2))
     qq = np.where(finite[:, None, None], q, rot.IDENTITY)
-    still = finite & np.all(angular_rate(qq, t) < max_rate, axis=-1)
+    rate = angular_rate(qq, t)
+    if len(t) > 2:  # moving average over ~0.2 s: single noisy steps do not break a still stretch
+        dt = float(np.median(np.diff(t))) * 1e-9
+        n = max(1, int(round(0.2 / max(dt, 1e-6))))
+        kernel = np.ones(n) / n
+        rate = np.apply_along_axis(lambda r: np.convolve(r, kernel, mode="same"), 0, rate)
+    still = finite & np.all(rate < max_rate, axis=-1)
     # rate k is between k-1 and k: a still sample needs its own and the next step still
     still[:-1] &= still[1:]
     start = None

@@ -20,9 +20,9 @@ calibration and the drift correction (:mod:`.drift`), and hands out :class:`Segm
 * Bad input never crashes the tracker: samples of a sensor not in the calibration are ignored and
   counted (:attr:`SegmentTracker.ignored`), samples at or before the sensor's newest one (a time jump
   backwards, a repeated batch) are dropped and counted (:attr:`SegmentTracker.dropped`), NaN
-  orientations are dropped and counted, and a jump forward of more than ``max_skip_s`` restarts the
-  grid at the new time (an event ``time_jump`` with the skipped frame count) rather than emitting
-  hours of stale frames. Wrong array shapes raise ValueError (a programming error, not data).
+  orientations are dropped and counted, and a gap in all sensors' data of more than ``max_skip_s`` restarts the
+  grid just before the new data (an event ``time_jump`` with the skipped frame count) rather than
+  emitting hours of stale frames. Wrong array shapes raise ValueError (a programming error, not data).
 
 :func:`segments_from_orientations` is the batch form for files; it runs the same tracker.
 """
@@ -237,8 +237,12 @@ class SegmentTracker:
         newest_t = max(newest)
         if self._next is None:
             self._next = self._ceil_grid(min(int(b.t[0]) for b in self._buf.values() if b.t.size))
-        if newest_t - self._next > self.max_skip_ns:
-            restart = self._ceil_grid(newest_t - self.stale_ns)
+        # a gap in every sensor's data longer than max_skip_s: restart the grid after it
+        ahead = [
+            int(b.t[np.searchsorted(b.t, self._next)]) for b in self._buf.values() if b.t.size and b.t[-1] >= self._next
+        ]
+        if ahead and min(ahead) - self._next > self.max_skip_ns:
+            restart = self._ceil_grid(min(ahead)) - self.step_ns
             skipped = (restart - self._next) // self.step_ns
             self._pending_events.append({"kind": "time_jump", "skipped_frames": int(skipped), "t_ns": int(restart)})
             self._next = restart
