@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from anatomy_helpers import functional_recording, random_rotations, window  # noqa: E402
+from anatomy_helpers import functional_recording, mounted_sites, random_rotations, window  # noqa: E402
 
 from imocap.core import rotations as rot  # noqa: E402
 from imocap.core.anatomy import reference as ref  # noqa: E402
@@ -42,11 +42,11 @@ def test_static_recovers_mountings_within_1deg_when_the_pelvis_strap_is_not_turn
     axis /= np.linalg.norm(axis)
     mounts = mounts.copy()
     mounts[PELVIS] = rot.from_rotvec(axis * np.deg2rad(25.0))
-    from anatomy_helpers import mounted_sites
-
-    rec = synthesize_recording(m, None, 30.0, errors=False, joint_truth=False, sites=mounted_sites(mounts), heading_deg=-70)
+    sites = mounted_sites(mounts)
+    rec = synthesize_recording(m, None, 30.0, errors=False, joint_truth=False, sites=sites, heading_deg=-70)
     a, b = window(m, "i_pose")
-    cal = calibrate_static(rec.q_world_from_sensor[a:b], rec.sensors, t_ns=rec.t_ns[a:b], acc=rec.acc[a:b], subject=subj)
+    q, t = rec.q_world_from_sensor[a:b], rec.t_ns[a:b]
+    cal = calibrate_static(q, rec.sensors, t_ns=t, acc=rec.acc[a:b], subject=subj)
     err = np.rad2deg(rot.angle_between(cal.q_segment_from_sensor, mounts))
     assert err.max() < 1.0, err
     assert abs(cal.quality["heading_deg"] - (-70.0)) < 1.0
