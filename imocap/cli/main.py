@@ -26,6 +26,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "fusion",
     "fusion_serve",
     "anatomy",
+    "anatomy_serve",
     "pose",
     "synth",
     "data",
