@@ -1,0 +1,1 @@
+"""The anatomy service: sensor orientations → body-segment orientations and joint angles (thesis ch. 5)."""
