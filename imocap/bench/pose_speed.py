@@ -41,39 +41,50 @@ def _motion(T: int, S: int, seed: int) -> np.ndarray:
     return rot.from_rotvec(amp * np.sin(2 * np.pi * rng.uniform(0.2, 1.5, (1, S, 6, 3)) * t + ph))  # [T, S, 6, 4]
 
 
-def measure(model: PoseModel, params: WindowParams, subjects: int, ticks: int, seed: int = 0) -> dict:
-    """Run ``subjects`` in lock-step for ``ticks`` frames after a one-window warm-up; figures of the ticks."""
+def measure(
+    model: PoseModel, params: WindowParams, subjects: int, ticks: int, seed: int = 0, stagger: bool = False
+) -> dict:
+    """Run ``subjects`` for ``ticks`` frames after a one-window warm-up; figures of the ticks.
+
+    stagger: subject i runs i mod hop frames ahead, so that about subjects/hop of them are due at each
+    tick (as subjects that start at random times are) instead of all of them every hop-th tick."""
     est = lambda x, keep: mc_dropout(model.mc_run, x, params.samples, keep)  # noqa: E731
     sched = OnlineScheduler(est, params, kind=model.card.input_kind, rate_hz=model.card.rate_hz)
     warm = params.past + params.future + params.hop
-    q = _motion(warm + ticks, subjects, seed)
     names = [f"bench/s{i:03d}" for i in range(subjects)]
+
+    lead = [(i % params.hop) if stagger else 0 for i in range(subjects)]
+    q = _motion(warm + ticks + params.hop, subjects, seed)
 
     def tick(t: int) -> int:
         for i, k in enumerate(names):
-            sched.push(k, [t], q[t : t + 1, i], SENSOR_NAMES)
+            sched.push(k, [t + lead[i]], q[t + lead[i] : t + lead[i] + 1, i], SENSOR_NAMES)
         return sum(len(f) for f in sched.step().values())
 
+    for i, k in enumerate(names):
+        if lead[i]:
+            sched.push(k, np.arange(lead[i]), q[: lead[i], i], SENSOR_NAMES)
     for t in range(warm):
         tick(t)
-    calls0, busy = sched.calls, []
+    calls0, rows0, busy, busy_cpu = sched.calls, sched.rows, [], []
     cpu0, emitted = time.process_time(), 0
     for t in range(warm, warm + ticks):
-        w0 = time.perf_counter()
-        c0 = sched.calls
+        w0, c0, n0 = time.perf_counter(), time.process_time(), sched.calls
         emitted += tick(t)
-        if sched.calls > c0:
+        if sched.calls > n0:
             busy.append(time.perf_counter() - w0)
+            busy_cpu.append(time.process_time() - c0)
     cpu = time.process_time() - cpu0
     per_frame = cpu / (ticks * subjects)
     return {
         "cpu_ms_per_subject_frame": per_frame * 1e3,
         "subjects_per_core_60hz": 1.0 / (RATE_HZ * per_frame),
         "latency_ms_median": float(np.median(busy)) * 1e3 if busy else float("nan"),
+        "latency_cpu_ms_median": float(np.median(busy_cpu)) * 1e3 if busy else float("nan"),
         "latency_ms_max": float(np.max(busy)) * 1e3 if busy else float("nan"),
         "calls": sched.calls - calls0,
         "frames": emitted,
-        "rows_per_call": subjects * params.samples,
+        "rows_per_call": (sched.rows - rows0) * params.samples / max(1, sched.calls - calls0),
         "window": params.window,
     }
 
@@ -106,26 +117,28 @@ def main(
     for name, m in engines:
         dmu = float(np.abs(m.run(x)[0] - ref).max())
         for h in hops:
-            p = WindowParams(past=130, future=30, hop=h, samples=samples)
-            best = None
-            for r in range(repeat):
-                res = measure(m, p, subjects, ticks, seed=r)
-                if best is None or res["cpu_ms_per_subject_frame"] < best["cpu_ms_per_subject_frame"]:
-                    best = res
-            best.update(engine=name, hop=h, max_abs_dmu_vs_fp32=dmu)
-            rows.append(best)
+            for stagger in (False, True) if h > 1 else (False,):
+                p = WindowParams(past=130, future=30, hop=h, samples=samples)
+                best = None
+                for r in range(repeat):
+                    res = measure(m, p, subjects, ticks, seed=r, stagger=stagger)
+                    if best is None or res["cpu_ms_per_subject_frame"] < best["cpu_ms_per_subject_frame"]:
+                        best = res
+                best.update(engine=name, hop=h, stagger=stagger, max_abs_dmu_vs_fp32=dmu)
+                rows.append(best)
     print()
     print(
-        "| engine | hop | window (frames) | rows per call | subjects per core at 60 Hz | CPU ms per subject-frame "
-        "| compute latency per frame, median / max (ms) |"
+        "| engine | hop | subjects due | window (frames) | rows per call | subjects per core at 60 Hz "
+        "| CPU ms per subject-frame | compute per frame: CPU ms, median | wall ms, median / max |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         tag = " (naive reference: 160-frame window every frame)" if r["hop"] == 1 else ""
+        due = "staggered" if r["stagger"] else "lock-step"
         print(
-            f"| {r['engine']} | {r['hop']}{tag} | {r['window']} | {r['rows_per_call']} | "
+            f"| {r['engine']} | {r['hop']}{tag} | {due} | {r['window']} | {r['rows_per_call']:.0f} | "
             f"**{r['subjects_per_core_60hz']:.1f}** | {r['cpu_ms_per_subject_frame']:.2f} | "
-            f"{r['latency_ms_median']:.1f} / {r['latency_ms_max']:.1f} |"
+            f"{r['latency_cpu_ms_median']:.1f} | {r['latency_ms_median']:.1f} / {r['latency_ms_max']:.1f} |"
         )
     if int8:
         print(f"\nint8 vs fp32 on [4, 160, 30] random inputs: max |Δμ| = {rows[-1]['max_abs_dmu_vs_fp32']:.2e} rad")
