@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Create .venv and install imocap with its dev extras from this repository's pyproject.toml.
-# Idempotent: a second run only checks that everything is there.
+# Create .venv and install imocap with its dev extras from this repository's pyproject.toml, then load the
+# compiled orientation filter once so that its machine code is cached (a cold compile takes ~35 s; doing it
+# here keeps the first demo and test run from waiting on it). Idempotent: a second run only checks.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -9,3 +10,17 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -e '.[dev]'
+.venv/bin/python - <<'PY'
+import time
+
+import numpy as np
+
+from imocap.core.fusion.run import run_filter
+from services.fusion.bank import warm_up
+
+t0 = time.monotonic()
+warm_up()  # the live service's packed step
+z = np.zeros((20, 3))
+run_filter(z + [0.0, 0.0, 9.81], z, z + [20.0, 0.0, -40.0], 100.0)  # the offline filter (acc, gyr, mag)
+print(f"setup: orientation filter ready ({time.monotonic() - t0:.1f} s)")
+PY

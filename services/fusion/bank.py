@@ -128,3 +128,17 @@ class SensorBank:
                 o["flags"][:n, s].copy(),
             )
         return out
+
+
+def warm_up(params: Ekf2Params = DEFAULT) -> float:
+    """One filter step on a scratch bank, so that loading the compiled filter (or, in a fresh environment,
+    compiling it: ~35 s on a cold cache) happens now rather than when the first samples wait for it.
+    Returns the seconds it took."""
+    import time
+
+    t0 = time.monotonic()
+    bank = SensorBank(params)
+    bank.add(("warm/up", "x"), Ekf2State.initial(1, 100.0, params))
+    z = np.zeros((2, 3))
+    bank.step({("warm/up", "x"): Block(z, z + [0.0, 0.0, 9.81], z + [20.0, 0.0, -40.0], np.array([0, 10**7]))})
+    return time.monotonic() - t0

@@ -29,7 +29,7 @@ from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_sub
 from imocap.bus.service import Service
 from imocap.core.fusion.state import Ekf2State
 from services.fusion import checkpoint as ckpt
-from services.fusion.bank import Block, SensorBank, SensorKey
+from services.fusion.bank import Block, SensorBank, SensorKey, warm_up
 from services.fusion.config import FusionConfig
 
 log = logging.getLogger("imocap.fusion")
@@ -163,14 +163,8 @@ class Fusion:
         return 0
 
     def _warm_up(self) -> None:
-        """One filter call on a scratch bank, so that loading (or, in a fresh environment, compiling) the
-        filter's machine code happens before the first samples wait for it."""
-        t0 = time.monotonic()
-        bank = SensorBank(self.cfg.params)
-        bank.add(("warm/up", "x"), Ekf2State.initial(1, 100.0, self.cfg.params))
-        z = np.zeros((2, 3))
-        bank.step({("warm/up", "x"): Block(z, z + [0.0, 0.0, 9.81], z + [20.0, 0.0, -40.0], np.array([0, 10**7]))})
-        log.debug("fusion: filter ready in %.2f s", time.monotonic() - t0)
+        """Load (or, in a fresh environment, compile) the filter before the first samples wait for it."""
+        log.debug("fusion: filter ready in %.2f s", warm_up(self.cfg.params))
 
     def _loop(self, deadline: float | None) -> None:
         svc = self.svc
