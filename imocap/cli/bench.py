@@ -101,5 +101,20 @@ def pose_speed(
         raise CliError(str(e)) from None
 
 
+@bench_app.command("anatomy")
+def anatomy(
+    minutes: float = typer.Option(30.0, "--minutes", help="Session length (min)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the session, mountings, offsets and drift."),
+    json_out: Path = typer.Option(None, "--json", help="Also write all figures to this JSON file."),
+    nominal_subject: bool = typer.Option(False, "--nominal-subject", help="Calibrate against the nominal I-pose."),
+) -> None:
+    """Segment error per minute with and without drift correction, neutral-pose detection (thesis ch. 5)."""
+    from imocap.bench import anatomy as an
+
+    if minutes < 1:
+        raise CliError("--minutes must be at least 1")
+    an.main(minutes=minutes, seed=seed, json_path=json_out, nominal_subject=nominal_subject)
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")
