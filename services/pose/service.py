@@ -40,8 +40,8 @@ from services.pose.config import PoseConfig
 
 log = logging.getLogger("imocap.pose")
 
-#: Messages kept per pose publisher for recovery (60 Hz frames, one a message: about 100 s).
-POSE_CACHE = 6000
+#: Messages kept per pose publisher for recovery (60 Hz frames, one a message: 10 s, about 1 MB a subject).
+POSE_CACHE = 600
 
 
 class StartupError(ConfigError):
