@@ -98,6 +98,12 @@ def test_every_segment_frame_gives_one_pose_frame_and_garbage_is_skipped(router,
     missing = [i for i, g in enumerate(_poses(col, "demo/s01")) if g.flags & PoseFlag.SENSOR_MISSING]
     assert missing == [40, 41, 42]
     assert _poses(col, "demo/bad") == [] and not col.errors and col.misses == 0
+    status = collector("imocap/status/pose/**", lossless=False)
+    assert status.wait(lambda c: any(m.counters.get("frames_published", 0) >= 157 for ms in c.snapshot().values()
+                                     for m in ms), timeout=5)  # fmt: skip
+    last = [m for ms in status.snapshot().values() for m in ms][-1]
+    assert last.counters["messages_bad"] == 3 and last.counters["frames_in"] == 157
+    assert last.counters["subjects_seen"] == 2 and last.counters["frames_published"] == 157
     svc.wait_for(r"undecodable message on mocap/demo/bad/segments", timeout=5)
     svc.wait_for(r"segments of demo/bad skipped .*pelvis", timeout=5)
     svc.wait_for(r"subject demo/s01 gone", timeout=5)
