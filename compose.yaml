@@ -27,7 +27,7 @@ services:
   # serial device (devices: ["/dev/ttyUSB0:/dev/ttyUSB0"], IMOCAP_INGEST_PORT: /dev/ttyUSB0).
   hub-sim:
     <<: *imocap
-    command: ["hub-sim", "--tcp", "0.0.0.0:5760", "--rate", "1000"]
+    command: ["hub-sim", "--tcp", "0.0.0.0:5760", "--rate", "1000", "--motion", "clinic_session", "--source-seconds", "30"]
     healthcheck:
       test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 5760), 2).close()"]
       interval: 10s
@@ -86,5 +86,45 @@ services:
       IMOCAP_FUSION_SHARD: 1/2
       IMOCAP_INSTANCE: shard-1-of-2
 
+  # Anatomy: calibrates each subject from its first still I-pose (or guided: imocap anatomy calibrate) and
+  # keeps the accepted calibration in its volume, so a restart does not ask for a new I-pose.
+  anatomy:
+    <<: *imocap
+    command: ["anatomy", "serve"]
+    environment:
+      <<: *env
+      IMOCAP_INSTANCE: edge
+      IMOCAP_ANATOMY_STATE_DIR: /var/lib/imocap/anatomy
+    volumes:
+      - anatomy-state:/var/lib/imocap/anatomy
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "imocap", "health", "anatomy", "--instance", "edge"]
+      interval: 10s
+      timeout: 5s
+      retries: 3
+      start_period: 10s
+
+  # Pose: the shipped BiRAE model (models/) in onnxruntime, MC dropout for the epistemic sigma; replicas
+  # split subjects (IMOCAP_POSE_SHARD "i/n").
+  pose:
+    <<: *imocap
+    command: ["pose", "serve"]
+    environment:
+      <<: *env
+      IMOCAP_INSTANCE: edge
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "imocap", "health", "pose", "--instance", "edge"]
+      interval: 10s
+      timeout: 5s
+      retries: 3
+      start_period: 20s
+
 volumes:
   fusion-state:
+  anatomy-state:

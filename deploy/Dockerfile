@@ -14,7 +14,7 @@ COPY models ./models
 COPY deploy/router-*.json5 ./deploy/
 RUN pip install . \
  && useradd --system --uid 10001 --gid dialout --home /opt/imocap imocap \
- && mkdir -p /var/lib/imocap/fusion && chown -R imocap:dialout /var/lib/imocap
+ && mkdir -p /var/lib/imocap/fusion /var/lib/imocap/anatomy && chown -R imocap:dialout /var/lib/imocap
 # Fusion checkpoints live in /var/lib/imocap/fusion (a volume in compose.yaml; the folder exists here so
 # that a new volume is owned by the service user). numba's compiled-code cache cannot go beside the
 # root-owned sources, so it goes to /tmp.

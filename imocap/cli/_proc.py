@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     app.callback()(lambda: None)
     importlib.import_module(f"imocap.cli.{module}").register(app)
     try:
-        app(args=argv, standalone_mode=False)
+        rv = app(args=argv, standalone_mode=False)
     except cli.CliError as e:
         print(f"imocap: {e}", file=sys.stderr, flush=True)
         return 2
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             e.show()
             return e.exit_code
         raise
-    return 0
+    return rv if isinstance(rv, int) else 0  # a typer.Exit's code (returned, not raised, without standalone mode)
 
 
 if __name__ == "__main__":

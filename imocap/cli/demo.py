@@ -41,7 +41,8 @@ class DemoContext:
     subject: str = "demo/s01"
     rate_hz: float = 1000.0
     recording: str | None = None
-    motion: str = "walk"
+    motion: str = "clinic_session"
+    source_seconds: float = 30.0
     extra: dict = field(default_factory=dict)
 
     @property
@@ -79,8 +80,12 @@ def hubsim_spec(ctx: DemoContext) -> ProcessSpec:
         "--write-ingest-config",
         ctx.ingest_config,
     )
-    argv += ["--recording", ctx.recording] if ctx.recording else ["--motion", ctx.motion]
-    return ProcessSpec("hub-sim", argv, ready="hub-sim:", ready_timeout_s=300.0)
+    argv += (
+        ["--recording", ctx.recording]
+        if ctx.recording
+        else ["--motion", ctx.motion, "--source-seconds", f"{ctx.source_seconds:g}"]
+    )
+    return ProcessSpec("hub-sim", argv, ready=" nodes at ", ready_timeout_s=300.0)
 
 
 def ingest_spec(ctx: DemoContext) -> ProcessSpec:
@@ -94,8 +99,36 @@ def fusion_spec(ctx: DemoContext) -> ProcessSpec:
     return ProcessSpec("fusion", argv, ready="fusion: shard")
 
 
+def anatomy_spec(ctx: DemoContext) -> ProcessSpec:
+    """One anatomy replica that calibrates the subject from its first still I-pose (kept in the demo's folder)."""
+    argv = command_argv("anatomy", "serve", "--router", ctx.router, "--state-dir", ctx.workdir / "anatomy-state")
+    return ProcessSpec("anatomy", argv, ready="anatomy: shard")
+
+
+def pose_spec(ctx: DemoContext) -> ProcessSpec:
+    """One pose replica with the shipped model (MC dropout, sliding window)."""
+    return ProcessSpec("pose", command_argv("pose", "serve", "--router", ctx.router), ready="pose: ")
+
+
 #: The demo's processes, in start order. Later services append their spec function here.
-PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [router_spec, hubsim_spec, ingest_spec, fusion_spec]
+PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [
+    router_spec,
+    hubsim_spec,
+    ingest_spec,
+    fusion_spec,
+    anatomy_spec,
+    pose_spec,
+]
+
+
+def _imocap_command() -> str:
+    """How the user's shell reaches this imocap: 'imocap' when it is on PATH, else its full path."""
+    here = Path(sys.argv[0]).resolve() if sys.argv and sys.argv[0] else None
+    found = shutil.which("imocap")
+    if found and (here is None or Path(found).resolve() == here):
+        return "imocap"
+    venv = Path(sys.executable).parent / "imocap"
+    return str(venv) if venv.exists() else "imocap"
 
 
 class Child:
@@ -169,12 +202,13 @@ def run_demo(ctx: DemoContext, seconds: float | None, pipeline=None, out=sys.std
             children.append(child)
             child.wait_ready()
         if not stop.is_set():
-            echo = "imocap echo 'mocap/**'" + ("" if ctx.router == DEFAULT_ROUTER else f" --router {ctx.router}")
+            at = "" if ctx.router == DEFAULT_ROUTER else f" --router {ctx.router}"
+            cmd = _imocap_command()
             print(
                 f"demo: running ({', '.join(c.spec.name for c in children)}). Watch it from another terminal:\n"
-                f"    {echo}\n"
-                f"    imocap echo 'imocap/status/**'"
-                + ("" if ctx.router == DEFAULT_ROUTER else f" --router {ctx.router}")
+                f"    {cmd} echo 'mocap/**/pose'{at}      # live poses with sigma\n"
+                f"    {cmd} echo 'mocap/**'{at}           # everything\n"
+                f"    {cmd} echo 'imocap/status/**'{at}"
                 + "\n"
                 + ("demo: Ctrl-C stops it" if seconds is None else f"demo: stopping in {seconds:g} s"),
                 file=out,
@@ -209,7 +243,9 @@ def demo(
     subject: str = typer.Option("demo/s01", "--subject", help="Subject id '<site>/<person>'."),
     rate: float = typer.Option(1000.0, "--rate", help="Hub frame rate, Hz."),
     recording: str = typer.Option(None, "--recording", help="Play this recording instead of the procedural subject."),
-    motion: str = typer.Option("walk", "--motion", help="Procedural motion of the virtual subject."),
+    motion: str = typer.Option(
+        "clinic_session", "--motion", help="Procedural motion of the virtual subject (it starts with an I-pose)."
+    ),
     workdir: str = typer.Option(None, "--workdir", help="Folder for the pty link and configs (default: a temp dir)."),
 ) -> None:
     """Run the live demo as processes: router, hub-sim on a pty, ingest (and later services)."""

@@ -1,0 +1,35 @@
+"""The README's demo, end to end: hub-sim → ingest → fusion → anatomy → pose, and the user's view of it,
+``imocap echo 'mocap/**/pose'`` printing live poses with σ. A demo that cannot start says why and exits non-zero.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from conftest import free_port
+
+pytestmark = pytest.mark.integration
+
+
+def test_demo_streams_live_poses_with_sigma_that_echo_shows(processes, tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    demo = processes.start("demo", "demo", "--seconds", "120", "--router", endpoint, "--workdir", str(tmp_path))
+    demo.wait_for("demo: running", timeout=240)
+    echo = processes.start("echo", "echo", "mocap/**/pose", "--router", endpoint, "-n", "30", "--seconds", "90")
+    assert echo.wait(timeout=100) == 0, echo.output
+    lines = [ln for ln in echo.output.splitlines() if "PoseFrame" in ln]
+    assert len(lines) == 30, echo.output
+    # every line carries joints with angle ± sigma, and sigma is a real number of degrees, not 0 everywhere
+    sigmas = [int(s) for ln in lines for s in re.findall(r"°±(\d+)°", ln)]
+    assert len(sigmas) == 30 * 6 and max(sigmas) > 0, lines[:3]
+    assert "calibration accepted" in demo.output
+    assert demo.terminate(timeout=60) == 0  # stops its six processes in turn; fusion saves its states
+    assert "demo: stopped" in demo.output
+
+
+def test_a_demo_that_cannot_start_says_why_and_exits_nonzero(processes, tmp_path):
+    demo = processes.start("demo", "demo", "--seconds", "5", "--motion", "moonwalk", "--workdir", str(tmp_path))
+    assert demo.wait(timeout=120) != 0
+    assert "demo: hub-sim exited with status 2 before it was ready" in demo.output
+    assert "unknown motion 'moonwalk'" in demo.output
