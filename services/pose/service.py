@@ -79,6 +79,7 @@ class PoseService:
         self._first_pending: float | None = None
         self._pubs: dict[str, object] = {}
         self._last_t: dict[str, int] = {}
+        self._first_t: dict[str, np.ndarray] = {}  # first 30 frame times of each subject stream (rate check)
         self._latency_ns: deque[int] = deque(maxlen=20_000)
         self._call_ms: deque[float] = deque(maxlen=2000)
         self._bad_logged = 0
@@ -271,9 +272,27 @@ class PoseService:
             return
         self._last_t[subject] = int(t[keep][-1])
         c.inc("frames_in", int(keep.sum()))
+        self._check_rate(subject, t[keep])
         if new:
             c.inc("subjects_seen")
             log.info("pose: new subject %s", subject)
+
+    def _check_rate(self, subject: str, t: np.ndarray) -> None:
+        """Say once per subject stream when its frame rate is not the model's (±10 %, over its first 30 frames)."""
+        first = self._first_t.get(subject)
+        if first is not None and first.size >= 30:
+            return  # checked already
+        first = self._first_t[subject] = np.concatenate([first if first is not None else t[:0], t])[:30]
+        if first.size < 30:
+            return
+        rate = 1e9 / float(np.median(np.diff(first)))
+        want = self.model.card.rate_hz
+        if abs(rate - want) > 0.1 * want:
+            self.svc.counters.inc("subjects_rate_mismatch")
+            self.svc.error(
+                f"pose: {subject} sends segments at {rate:.1f} Hz, the model expects {want:g} Hz; poses are "
+                "computed as if the frames were at the model's rate (resample upstream)"
+            )
 
     def _flush(self, subject: str, why: str) -> None:
         try:
@@ -285,6 +304,7 @@ class PoseService:
             self._publish(subject, frames)
         self.scheduler.drop(subject)
         self._last_t.pop(subject, None)
+        self._first_t.pop(subject, None)
         self.svc.counters.inc("subjects_gone")
         log.info("pose: subject %s gone (%s)", subject, why)
 
