@@ -116,5 +116,17 @@ def anatomy(
     an.main(minutes=minutes, seed=seed, json_path=json_out, nominal_subject=nominal_subject)
 
 
+@bench_app.command("anatomy-calibration")
+def anatomy_calibration(
+    seeds: int = typer.Option(5, "--seeds", help="Random subjects/mountings (seeds 0..N-1)."),
+) -> None:
+    """Mountings recovered by the static and functional calibrations: noiseless, with sensor errors, sloppy I-pose."""
+    from imocap.bench import anatomy_calibration as ac
+
+    if seeds < 1:
+        raise CliError("--seeds must be ≥ 1")
+    ac.main(seeds=seeds)
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")

@@ -49,11 +49,12 @@ def angular_rate(q: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
 
 
 def find_still_window(
-    q: np.ndarray, t_ns: np.ndarray, min_s: float = 1.0, max_rate: float = 0.05, max_s: float = 3.0
+    q: np.ndarray, t_ns: np.ndarray, min_s: float = 1.0, max_rate: float = 0.05, max_s: float = 2.0
 ) -> tuple[int, int] | None:
-    """First frame range [start, stop) of at least ``min_s`` s in which every sensor turns slower than
-    ``max_rate`` rad/s (averaged over 0.2 s; and no orientation is NaN); at most ``max_s`` s long.
-    None when there is none.
+    """Frame range [start, stop) of the first stretch of at least ``min_s`` s in which every sensor turns
+    slower than ``max_rate`` rad/s (averaged over 0.2 s; and no orientation is NaN). Of a longer stretch
+    the *last* ``max_s`` s are returned: a filter that has just started has converged most there.
+    None when there is no such stretch.
 
     q: [T, S, 4]; t_ns: [T] int64.
     """
@@ -73,13 +74,11 @@ def find_still_window(
     start = None
     for k in range(len(still) + 1):
         if k < len(still) and still[k]:
-            if start is None:
-                start = k
-            if (t[k] - t[start]) * 1e-9 >= max_s:
-                return start, k + 1
+            start = k if start is None else start
             continue
         if start is not None:
             if (t[k - 1] - t[start]) * 1e-9 >= min_s:
-                return start, k
+                first = int(np.searchsorted(t, t[k - 1] - int(max_s * 1e9), side="left"))
+                return max(start, first), k
             start = None
     return None
