@@ -382,6 +382,21 @@ class OnlineScheduler:
             s.base = keep_from
 
 
+def reference_online(x: np.ndarray, estimate: Estimator, past: int = 130, future: int = 30) -> McEstimate:
+    """The readable reference of the online mode (Fig. 7.4b), one model call per frame: frame k of
+    x [T, 30] predicted from the window of frames k − past + 1 … k + future (cut at the ends).
+    :class:`OnlineScheduler` with hop 1 gives the same frames (tests hold them equal)."""
+    x = np.asarray(x, dtype=np.float32)
+    T = x.shape[0]
+    mu = np.zeros((T, features.N_OUTPUTS))
+    sa, se = np.zeros_like(mu), np.zeros_like(mu)
+    for k in range(T):
+        a, b = max(0, k - past + 1), min(T, k + future + 1)
+        e = estimate(x[None, a:b], slice(k - a, k - a + 1))
+        mu[k], sa[k], se[k] = e.mu[0, 0], e.sigma_aleatoric[0, 0], e.sigma_epistemic[0, 0]
+    return McEstimate(mu, sa, se)
+
+
 def offline_estimate(x: np.ndarray, estimate: Estimator, *, chunk: int = 1200, context: int = 160) -> McEstimate:
     """Whole-sequence bidirectional estimate of x [T, 30] → McEstimate [T, 45].
 

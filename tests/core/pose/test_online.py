@@ -14,6 +14,7 @@ from imocap.core.pose.online import (
     WindowParams,
     offline_estimate,
     offline_frames,
+    reference_online,
     sensor_names,
 )
 
@@ -168,3 +169,14 @@ def test_high_sigma_joints_are_flagged_uncertain():
     assert fr.uncertain()[0] == sum(1 << j for j in features.MAJOR_JOINTS)
     fr2 = offline_frames("a/b", np.arange(5), segment_motion(5), SENSORS, fake_estimate)
     assert not np.any(fr2.all_flags() & PoseFlag.UNCERTAIN)
+
+
+def test_hop_one_equals_the_per_frame_reference_window():
+    q = segment_motion(60, seed=7)
+    sched = OnlineScheduler(fake_estimate, WindowParams(past=P, future=F, hop=1, samples=1))
+    for t in range(60):
+        sched.push("a/b", [t], q[t : t + 1], SENSORS)
+    fr = PoseFrames.concat([f for f in (sched.step().get("a/b"),) if f is not None])
+    ref = reference_online(features.model_inputs(q, "6param", SENSORS), fake_estimate, past=P, future=F)
+    assert fr.index.tolist() == list(range(60 - F))  # the last F frames wait for their future
+    assert np.array_equal(fr.mu, ref.mu[: 60 - F])
