@@ -22,12 +22,17 @@ class PortError(OSError):
         self.permanent = permanent
 
 
+#: A port that keeps reporting "ready" with nothing to read for this long is taken as unplugged.
+EMPTY_READY_LOST_S = 0.5
+
+
 class SerialPort:
     def __init__(self, url: str, baudrate: int = 3_000_000) -> None:
         self.url = url
         self.baudrate = baudrate
         self._ser = None
         self._fd: int | None = None
+        self._empty_since: float | None = None  # first of a run of "ready but no data" reads
 
     @property
     def is_open(self) -> bool:
@@ -70,15 +75,35 @@ class SerialPort:
                 r, _, _ = select.select([self._fd], [], [], wait_s)
                 if not r:
                     return b""
-                return ser.read(max_bytes)
+                data = ser.read(max_bytes)
+                self._empty_since = None
+                return data
             data = ser.read(max_bytes)
             if not data:
                 time.sleep(min(wait_s, 0.002))
             return data
         except serial.SerialException as e:
+            if "returned no data" in str(e) and not self._unplugged():
+                return b""  # a busy machine can wake select() on a pty with nothing to read yet: not a loss
             raise PortError(f"hub port {self.url} lost: {e}") from None
         except OSError as e:
             raise PortError(f"hub port {self.url} lost: {e}") from None
+
+    def _unplugged(self) -> bool:
+        """After a "ready but no data" read: True once such reads have gone on for EMPTY_READY_LOST_S (a
+        disconnected device reads empty for ever) or the device path is gone; a single one is a spurious
+        wake-up (seen on ptys under load) and closing the port for it would lose what the hub writes meanwhile."""
+        import os
+
+        now = time.monotonic()
+        if self._empty_since is None:
+            self._empty_since = now
+        if "://" not in self.url and not os.path.exists(self.url):
+            return True
+        if now - self._empty_since >= EMPTY_READY_LOST_S:
+            return True
+        time.sleep(0.001)  # do not spin while select() keeps saying ready
+        return False
 
     def write(self, data: bytes) -> None:
         import serial
