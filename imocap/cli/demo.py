@@ -107,7 +107,7 @@ def anatomy_spec(ctx: DemoContext) -> ProcessSpec:
 
 def pose_spec(ctx: DemoContext) -> ProcessSpec:
     """One pose replica with the shipped model (MC dropout, sliding window)."""
-    return ProcessSpec("pose", command_argv("pose", "serve", "--router", ctx.router), ready="pose: ")
+    return ProcessSpec("pose", command_argv("pose", "serve", "--router", ctx.router), ready="pose: shard")
 
 
 #: The demo's processes, in start order. Later services append their spec function here.

@@ -12,9 +12,10 @@ Robustness: an undecodable or malformed message (wrong shapes, sensors missing) 
 (``messages_bad``), logged (the first three, then every 1000th) and skipped; frames whose hub time
 does not increase are dropped (``frames_out_of_order``); a subject appears with its first message
 and, after ``idle_s`` without frames, is flushed (its last frames published with WARMING_UP, their
-future window cut short) and forgotten. latency_ns is the time from the receive of the newest
-segments message a frame's prediction used to the frame's publication (this service's share:
-SegmentFrames carries no upstream receive times).
+future window cut short) and forgotten. latency_ns is the time from the host's receive of the newest raw
+sample a frame's prediction used (SegmentFrames.rx_ns, set by anatomy) to the frame's publication: the whole
+pipeline's latency, including the model's future window (``future`` / rate: 0.5 s at 60 Hz by default);
+segments without rx_ns (older producers) count from their own arrival here.
 """
 
 from __future__ import annotations
@@ -264,7 +265,7 @@ class PoseService:
                 sensor_names(seg.segments, seg.sensors),
                 stale=None if seg.stale is None else seg.stale[keep],
                 sigma=None if seg.sigma is None else seg.sigma[keep],
-                rx_ns=m.recv_ns,
+                rx_ns=m.recv_ns if seg.rx_ns is None else seg.rx_ns[keep],
             )
         except (FeatureError, ValueError, IndexError) as e:
             c.inc("messages_bad")
