@@ -49,12 +49,12 @@ def angular_rate(q: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
 
 
 def find_still_window(
-    q: np.ndarray, t_ns: np.ndarray, min_s: float = 1.0, max_rate: float = 0.05, max_s: float = 2.0
+    q: np.ndarray, t_ns: np.ndarray, min_s: float = 1.0, max_rate: float = 0.05, max_s: float = 1.5
 ) -> tuple[int, int] | None:
     """Frame range [start, stop) of the first stretch of at least ``min_s`` s in which every sensor turns
     slower than ``max_rate`` rad/s (averaged over 0.2 s; and no orientation is NaN). Of a longer stretch
-    the *last* ``max_s`` s are returned: a filter that has just started has converged most there.
-    None when there is no such stretch.
+    the ``max_s`` s that move least are returned (a just-started filter still converging, or slow sway
+    after the pose, are left out). None when there is no such stretch.
 
     q: [T, S, 4]; t_ns: [T] int64.
     """
@@ -78,7 +78,20 @@ def find_still_window(
             continue
         if start is not None:
             if (t[k - 1] - t[start]) * 1e-9 >= min_s:
-                first = int(np.searchsorted(t, t[k - 1] - int(max_s * 1e9), side="left"))
-                return max(start, first), k
+                return _stillest(q, t, start, k, max_s)
             start = None
     return None
+
+
+def _stillest(q: np.ndarray, t: np.ndarray, start: int, stop: int, max_s: float) -> tuple[int, int]:
+    """The sub-range of [start, stop) lasting max_s (or all of it) whose largest sensor spread is least."""
+    if (t[stop - 1] - t[start]) * 1e-9 <= max_s:
+        return start, stop
+    n = int(np.searchsorted(t, t[start] + int(max_s * 1e9), side="right")) - start
+    step = max(1, int(np.searchsorted(t, t[start] + 100_000_000)) - start)  # candidates every 0.1 s
+    best, best_spread = (stop - n, stop), np.inf
+    for a in range(start, stop - n + 1, step):
+        sp = float(spread_deg(q[a : a + n]).max())
+        if sp < best_spread:
+            best, best_spread = (a, a + n), sp
+    return best
