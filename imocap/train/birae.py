@@ -6,6 +6,11 @@ Dropout is a multiplication by a mask (``[B, T, H]``, already scaled by ``1/(1-p
 exported ONNX graph takes the MC-dropout mask as an input (``../shared/docs/onnx-notes.md`` §3:
 onnxruntime's optimizer silently removes a ``Dropout`` node). ``logsig`` is log σ (rad) of each
 exp-map component.
+
+With ``aux > 0`` the model has a third head that reconstructs ``aux`` of its inputs (§7.5.4: the
+3-parameter+rate model reconstructs the angular rates, an auxiliary task as DIP's acceleration
+reconstruction); it is used only in training (:meth:`BiRAE.forward_aux`), the exported graph has
+mu and logsig only.
 """
 
 from __future__ import annotations
@@ -17,10 +22,17 @@ from imocap.core.pose.features import N_INPUTS, N_OUTPUTS
 
 
 class BiRAE(nn.Module):
-    """hidden: H (input layer and LSTM width per direction); layers: stacked Bi-LSTM layers; p: dropout."""
+    """hidden: H (input layer and LSTM width per direction); layers: stacked Bi-LSTM layers; p: dropout;
+    aux: width of the auxiliary input-reconstruction head (0: none)."""
 
     def __init__(
-        self, hidden: int = 512, layers: int = 2, p: float = 0.2, n_in: int = N_INPUTS, n_out: int = N_OUTPUTS
+        self,
+        hidden: int = 512,
+        layers: int = 2,
+        p: float = 0.2,
+        n_in: int = N_INPUTS,
+        n_out: int = N_OUTPUTS,
+        aux: int = 0,
     ):
         super().__init__()
         if not 0.0 <= p < 1.0:
@@ -30,9 +42,18 @@ class BiRAE(nn.Module):
         self.lstm = nn.LSTM(hidden, hidden, num_layers=layers, bidirectional=True, batch_first=True)
         self.mu = nn.Linear(2 * hidden, n_out)
         self.logsig = nn.Linear(2 * hidden, n_out)
+        self.aux = aux
+        self.rec = nn.Linear(2 * hidden, aux) if aux > 0 else None
 
     def config(self) -> dict:
-        return {"hidden": self.hidden, "layers": self.layers, "p": self.p, "n_in": self.n_in, "n_out": self.n_out}
+        return {
+            "hidden": self.hidden,
+            "layers": self.layers,
+            "p": self.p,
+            "n_in": self.n_in,
+            "n_out": self.n_out,
+            "aux": self.aux,
+        }
 
     def dropout_mask(self, shape: tuple[int, int], generator: torch.Generator | None = None) -> torch.Tensor:
         """A [B, T, H] dropout mask scaled by 1/(1-p) (independent per sample, time step and unit)."""
@@ -44,13 +65,22 @@ class BiRAE(nn.Module):
 
         mask None: no dropout in eval mode (the same as an all-ones mask), a fresh mask in train mode.
         """
+        mu, logsig, _ = self._run(x, mask, False)
+        return mu, logsig
+
+    def forward_aux(self, x: torch.Tensor, mask: torch.Tensor | None = None):
+        """mu, logsig and the auxiliary reconstruction [B, T, aux] (training only)."""
+        return self._run(x, mask, True)
+
+    def _run(self, x, mask, aux: bool):
         h = torch.relu(self.inp(x))
         if mask is not None:
             h = h * mask
         elif self.training and self.p > 0:
             h = h * self.dropout_mask(x.shape[:2]).to(h.device)
         y, _ = self.lstm(h)
-        return self.mu(y), self.logsig(y)
+        rec = self.rec(y) if aux and self.rec is not None else None
+        return self.mu(y), self.logsig(y), rec
 
 
 def gaussian_nll(

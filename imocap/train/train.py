@@ -44,6 +44,7 @@ DEFAULTS: dict = {
     "min_len": 60,
     "batch": 16,
     "clip": 1.0,
+    "aux_weight": 0.0,
     "lr_decay": {"rate": 0.9, "every": 5000},
     "val": {"every": 250, "patience": 8, "window": 300},
     "checkpoint_every": 50,
@@ -73,9 +74,18 @@ def _seed_of(*parts: int) -> int:
     return int(np.random.SeedSequence(list(parts)).generate_state(1, dtype=np.uint64)[0] >> 1)
 
 
+def aux_indices(config: dict) -> list[int]:
+    """Input columns the auxiliary head reconstructs: the rates of the 3-parameter+rate input (§7.5.4)."""
+    if config.get("aux_weight", 0.0) <= 0:
+        return []
+    if config["kind"] != "3param_rate":
+        raise ValueError("aux_weight > 0 needs kind '3param_rate' (the auxiliary task reconstructs the rates)")
+    return [6 * s + 3 + k for s in range(5) for k in range(3)]  # per segment [3 params, 3 rates]
+
+
 def build_model(config: dict) -> BiRAE:
     torch.manual_seed(config["seed"])
-    return BiRAE(**config["model"])
+    return BiRAE(**config["model"], aux=len(aux_indices(config)))
 
 
 def lr_at(config: dict, phase: dict, step: int) -> float:
@@ -130,6 +140,7 @@ def train(
     if ckpt_path.exists() and not resume:
         raise FileExistsError(f"{ckpt_path} exists: pass --resume to continue it, or another --out")
     data_dir = Path(config["data"])
+    aux_idx = aux_indices(config)
     model = build_model(config)
     state = {"phase": 0, "step": 0, "best": math.inf, "best_state": None, "bad": 0, "history": [], "elapsed": 0.0}
     opt_state = None
@@ -201,8 +212,12 @@ def train(
                 mask = model.dropout_mask(x.shape[:2], generator=g)
                 for grp in opt.param_groups:
                     grp["lr"] = lr_at(config, phase, step)
-                mu, ls = model(torch.from_numpy(x), mask)
-                loss = gaussian_nll(mu, ls, torch.from_numpy(y), torch.from_numpy(w))
+                xt, wt = torch.from_numpy(x), torch.from_numpy(w)
+                mu, ls, rec = model.forward_aux(xt, mask)
+                loss = gaussian_nll(mu, ls, torch.from_numpy(y), wt)
+                if rec is not None:
+                    err = ((rec - xt[..., aux_idx]) ** 2).mean(-1)
+                    loss = loss + config["aux_weight"] * (err * wt).sum() / wt.sum().clamp_min(1.0)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 gnorm = float(torch.nn.utils.clip_grad_norm_(model.parameters(), config["clip"]))
@@ -300,7 +315,7 @@ def train(
 def load_trained(path: str | Path) -> tuple[BiRAE, dict, dict]:
     """The model, config and summary from a run's ``model.pt``."""
     ck = torch.load(path, weights_only=False)
-    model = BiRAE(**ck["config"]["model"])
+    model = BiRAE(**ck["config"]["model"], aux=len(aux_indices(ck["config"])))
     model.load_state_dict(ck["model"])
     return model.eval(), ck["config"], ck.get("summary", {})
 

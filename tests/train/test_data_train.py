@@ -65,3 +65,29 @@ def test_train_resume_is_deterministic(fake_build, tmp_path):
     assert [p["steps_run"] for p in full["phases"]] == [6, 4]
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert set(summary["val"]["clean"]["mpjae_deg"]) == {"distal", "tracking", "other", "all15"}
+
+
+def test_aux_reconstruction_for_3param_rate(fake_build, tmp_path):
+    cfg = _merge(_cfg(fake_build), {"kind": "3param_rate", "aux_weight": 1.0})
+    cfg["phases"] = [{"name": "pretrain", "inputs": "clean", "steps": 2, "lr": 1e-3}]
+    train(cfg, tmp_path / "r", progress=False)
+    ck = torch.load(tmp_path / "r" / "model.pt", weights_only=False)
+    assert ck["model"]["rec.weight"].shape == (15, 16)
+    with pytest.raises(ValueError, match="3param_rate"):
+        train(_merge(_cfg(fake_build), {"aux_weight": 1.0}), tmp_path / "s", progress=False)
+
+
+def test_ship_exports_sidecar_and_card(fake_build, tmp_path):
+    pytest.importorskip("onnxruntime")
+    from imocap.train.ship import model_card, ship
+
+    cfg = _cfg(fake_build)
+    cfg["phases"] = [{"name": "pretrain", "inputs": "clean", "steps": 2, "lr": 1e-3}]
+    train(cfg, tmp_path / "run", progress=False, command="imocap train pose --config X")
+    meta = ship(tmp_path / "run", tmp_path / "m", int8=True, golden=False)
+    assert meta["trained"] is True and meta["export_check"]["max_abs_diff"] < 1e-5
+    assert meta["training"]["command"] == "imocap train pose --config X"
+    assert "mc8" in meta["val_metrics"]["onnx"]["fp32"]
+    assert "int8" in meta and (tmp_path / "m" / "model.int8.onnx").exists() == meta["int8"]["shipped"]
+    card = model_card(tmp_path / "m").read_text()
+    assert "CC BY-SA 3.0" in card and "| val" in card
