@@ -80,7 +80,7 @@ class BusConfig:
         # Short reconnect back-off after a router restart (default grows to 4 s).
         _insert(c, "connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2.0})
         if self.mode == "router":
-            _insert(c, "scouting/delay", 0)  # router open in ~3 ms instead of 500 ms (zenoh-notes §1)
+            _insert(c, "scouting/delay", 0)  # router open in ~3 ms instead of 500 ms (docs/bus-notes.md §1)
         for path, value in self.zenoh.items():
             _insert(c, path, value)
         return c

@@ -47,7 +47,7 @@ class KeyKind:
         return tuple(c[1:-1] for c in self.chunks if c.startswith("{"))
 
 
-#: The key table (DESIGN.md §4). Order is the order of docs/keys.md.
+#: The key table; docs/keys.md documents it, in this order.
 KINDS: tuple[KeyKind, ...] = (
     KeyKind(
         "raw",

@@ -4,10 +4,10 @@ Publisher: ``zenoh.ext`` advanced publisher with ``CongestionControl.BLOCK``, a 
 ``cache_samples`` messages, sample-miss detection with a heartbeat and publisher detection.
 Subscriber: advanced subscriber with history (late joiners get the cache) and
 ``RecoveryConfig(heartbeat=True)``, which recovered every message across a router kill in
-zenoh-notes §3(b). Only the last ``cache_samples`` messages can be recovered; a miss beyond that is
+docs/bus-notes.md §3. Only the last ``cache_samples`` messages can be recovered; a miss beyond that is
 reported to ``on_miss`` (and logged), never silently.
 
-Argument types follow the binary, not the stubs (zenoh-notes §3): heartbeat is a float in seconds.
+Argument types follow the binary, not the stubs (docs/bus-notes.md §3): heartbeat is a float in seconds.
 """
 
 from __future__ import annotations

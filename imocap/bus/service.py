@@ -10,7 +10,7 @@ A service adapter (ingest, fusion, anatomy, pose, store) is thin on top of it::
 
 On the bus: token ``imocap/alive/<service>/<instance>``; Status on ``imocap/status/<service>/<instance>``
 about once a second with every counter, the rate of each counter over the last period, recent
-errors and ``info``. Closing the session is what lets the process exit (zenoh-notes §7).
+errors and ``info``. Closing the session is what lets the process exit (docs/bus-notes.md §7).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Open a Zenoh session from a BusConfig, retrying while the router is not up yet.
 
-A client cannot open without a router: ``zenoh.open`` raises within 10 ms (zenoh-notes §1). So
+A client cannot open without a router: ``zenoh.open`` raises within 10 ms (docs/bus-notes.md §1). So
 services retry with a doubling back-off (0.2 s → 2 s by default) and say once, clearly, what
 they are waiting for. After the session is open, zenoh itself reconnects to a restarted router.
 """
@@ -31,7 +31,7 @@ def _init_zenoh_log() -> None:
     if not _log_init:
         import zenoh
 
-        zenoh.try_init_log_from_env()  # RUST_LOG=warn shows TLS/auth causes (zenoh-notes §6)
+        zenoh.try_init_log_from_env()  # RUST_LOG=warn shows TLS/auth causes (docs/bus-notes.md §6)
         _log_init = True
 
 

@@ -9,7 +9,7 @@ The interface is the contract of :mod:`imocap.core.pose.features`:
     outputs  mu [B, T, 45] rad (exp-maps of the 15 major joints), logsig [B, T, 45] (log σ, rad)
 
 Dropout is an explicit mask input because onnxruntime's optimizer removes Dropout nodes
-(docs onnx-notes §3). Masks are drawn here from a seeded numpy generator, so a run is
+(docs/pose-runtime-notes.md §2). Masks are drawn here from a seeded numpy generator, so a run is
 reproducible: the same seed and the same sequence of calls give the same outputs.
 
     model = PoseModel.load("models/birae-6param", threads=1, seed=0)
@@ -237,7 +237,10 @@ class PoseModel:
 
 
 def quantize_int8(src: str | Path, dst: str | Path) -> Path:
-    """Write an int8 (dynamic, QInt8 weights) copy of the ONNX file ``src`` to ``dst`` (onnx-notes §1)."""
+    """Write an int8 (dynamic, QInt8 weights) copy of the ONNX file ``src`` to ``dst``.
+
+    Error and speed of int8: docs/pose-runtime-notes.md §3.
+    """
     import logging
 
     from onnxruntime.quantization import QuantType, quantize_dynamic
