@@ -91,8 +91,30 @@ def run(
     bad = float(np.mean((res.flags & int(Flag.GYR_INVALID | Flag.ACC_INVALID | Flag.TIME_GAP)) != 0))
     typer.echo(
         f"wrote {output}: {rec.n_samples} samples × {len(rec.sensors)} sensors, filter {filter}; "
-        f"heading by gyro only {100 * gyro_only:.1f} % of samples, gyro/acc invalid or gaps {100 * bad:.2f} %"
+        f"heading by gyro only {100 * gyro_only:.1f} % of samples (where the field was judged disturbed), "
+        f"gyro/acc invalid or gaps {100 * bad:.2f} %"
     )
+    if rec.q_world_from_sensor is not None:
+        _report_truth(rec, res)
+        if calibration is None and rec.meta.get("truth_calibration"):
+            typer.echo(
+                "  (run without --calibration: this recording's sensors carry uncalibrated errors (S, b, iron); "
+                "'imocap synth … --calibration-out cal.json' writes their true calibration for --calibration)"
+            )
+
+
+def _report_truth(rec, res) -> None:
+    """Print the RMS error per sensor against the recording's ground truth (after the first 2 s of convergence)."""
+
+    from imocap.core.fusion.metrics import rmse_deg
+
+    skip = (rec.t_ns - rec.t_ns[0]) >= 2e9
+    typer.echo("error against the recording's truth, RMS after the first 2 s (total / inclination / heading):")
+    for k, name in enumerate(rec.sensors):
+        e = rmse_deg(res.q_world_from_sensor[:, k], rec.q_world_from_sensor[:, k], skip)
+        typer.echo(f"  {name:16s} {e['total']:6.2f}° / {e['inclination']:5.2f}° / {e['heading']:6.2f}°")
+    pooled = rmse_deg(res.q_world_from_sensor[skip].reshape(-1, 4), rec.q_world_from_sensor[skip].reshape(-1, 4))
+    typer.echo(f"  {'all':16s} {pooled['total']:6.2f}° / {pooled['inclination']:5.2f}° / {pooled['heading']:6.2f}°")
 
 
 def register(app: typer.Typer) -> None:

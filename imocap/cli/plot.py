@@ -8,7 +8,7 @@ import typer
 
 from imocap.cli.errors import CliError
 
-plot_app = typer.Typer(help="Render a motion or an IMU recording to PNG.", no_args_is_help=True)
+plot_app = typer.Typer(help="Render a motion, an IMU recording or a fusion result to PNG.", no_args_is_help=True)
 
 
 @plot_app.command("motion")
@@ -52,6 +52,35 @@ def plot_imu_cmd(
     except RecordingError as e:
         raise CliError(str(e)) from e
     typer.echo(f"wrote {plots.plot_imu(rec, out, seconds=seconds)}")
+
+
+@plot_app.command("estimate")
+def plot_estimate_cmd(
+    estimate: Path = typer.Argument(..., help="Fusion result (.npz from 'imocap fusion run')."),
+    out: Path = typer.Option(Path("estimate.png"), "--out", "-o", help="PNG file to write."),
+) -> None:
+    """Draw every sensor's estimated orientation, its 1-σ and the filter's flags over time."""
+    import json
+
+    from imocap.core.recording import RecordingError, load_npz
+    from imocap.viz import plots
+
+    if not estimate.exists():
+        raise CliError(f"no file at {estimate}")
+    try:
+        d = load_npz(estimate, "fusion result", RecordingError)
+    except RecordingError as e:
+        raise CliError(str(e)) from None
+    with d:
+        need = ("t_ns", "sensors", "q_world_from_sensor", "flags")
+        if any(k not in d.files for k in need):
+            raise CliError(
+                f"{estimate} is not a fusion result (needs {', '.join(need)}; 'imocap fusion run' writes one)"
+            )
+        names = json.loads(str(d["flag_names"])) if "flag_names" in d.files else {}
+        cov = d["cov"] if "cov" in d.files else None
+        path = plots.plot_estimate(d["t_ns"], list(d["sensors"]), d["q_world_from_sensor"], cov, d["flags"], names, out)
+    typer.echo(f"wrote {path}")
 
 
 def register(app: typer.Typer) -> None:

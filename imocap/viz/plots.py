@@ -109,3 +109,45 @@ def plot_imu(recording: Recording, out: str | Path, seconds: float | None = None
     fig.suptitle(f"IMU signals, {S} sensors at {recording.rate_hz:g} Hz", fontsize=10)
     fig.tight_layout()
     return _save(fig, out)
+
+
+def plot_estimate(
+    t_ns: np.ndarray,
+    sensors,
+    q_world_from_sensor: np.ndarray,
+    cov: np.ndarray | None,
+    flags: np.ndarray,
+    flag_names: dict[str, int],
+    out: str | Path,
+) -> Path:
+    """A fusion result over time, one column per sensor: heading/pitch/roll (ZYX, deg, unwrapped), the 1-σ of the
+    orientation (deg, sqrt of the covariance's diagonal: about world x, y, z) and which flags were raised.
+
+    t_ns [T]; q_world_from_sensor [T, S, 4]; cov [T, S, 3, 3] rad² or None; flags [T, S] bits named by
+    flag_names ({name: bit})."""
+    t = (np.asarray(t_ns) - t_ns[0]) / 1e9
+    S = len(sensors)
+    fig, axes = plt.subplots(3, S, figsize=(3.2 * S, 7.5), sharex=True, squeeze=False)
+    raised = [(n, b) for n, b in flag_names.items() if b and np.any(flags & b)]
+    for k, name in enumerate(sensors):
+        ypr = np.degrees(np.unwrap(rot.as_euler(q_world_from_sensor[:, k], "ZYX"), axis=0))  # no ±180° jumps
+        for i, lab in enumerate(("heading", "pitch", "roll")):
+            axes[0, k].plot(t, ypr[:, i], lw=0.8, label=lab)
+        axes[0, k].set_title(name, fontsize=9)
+        if cov is not None:
+            sd = np.degrees(np.sqrt(np.clip(np.diagonal(cov[:, k], axis1=-2, axis2=-1), 0, None)))
+            for i, lab in enumerate(("σ x", "σ y", "σ z (heading)")):
+                axes[1, k].plot(t, sd[:, i], lw=0.8, label=lab)
+        for j, (_, bit) in enumerate(raised):
+            on = (flags[:, k] & bit) != 0
+            axes[2, k].fill_between(t, j, j + 0.8 * on, step="mid", lw=0)
+        axes[2, k].set_yticks(np.arange(len(raised)) + 0.4)
+        axes[2, k].set_yticklabels([n.lower() for n, _ in raised] if k == 0 else [], fontsize=7)
+        axes[2, k].set_xlabel("s")
+    axes[0, 0].set_ylabel("angle (deg, ZYX)")
+    axes[1, 0].set_ylabel("1-σ (deg)")
+    axes[0, 0].legend(fontsize=7)
+    if cov is not None:
+        axes[1, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, out)

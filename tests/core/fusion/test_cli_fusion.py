@@ -48,3 +48,21 @@ def test_fusion_run_reports_bad_arguments_with_exit_status_2(tmp_path, capsys):
     assert main(["fusion", "run", "-i", str(path), "-o", str(tmp_path / "e.npz"), "--params", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "ekf2 or ekf1" in err and "acc_calib must be true or false" in err
+
+
+def test_fusion_run_reports_its_error_against_the_truth_and_the_result_plots(tmp_path, capsys):
+    path, rec = _recording(tmp_path)
+    out = tmp_path / "est.npz"
+    assert main(["fusion", "run", "-i", str(path), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "error against the recording's truth" in text
+    pooled = [ln for ln in text.splitlines() if ln.strip().startswith("all ")][0]
+    total = float(pooled.split()[1].rstrip("°"))
+    with np.load(out) as e:
+        skip = (rec.t_ns - rec.t_ns[0]) >= 2e9
+        err = rot.angle_between(e["q_world_from_sensor"][skip], rec.q_world_from_sensor[skip])
+    assert abs(total - np.degrees(np.sqrt(np.mean(err**2)))) < 0.01  # the printed figure is the RMS of the file's
+    png = tmp_path / "est.png"
+    assert main(["plot", "estimate", str(out), "-o", str(png)]) == 0 and png.stat().st_size > 10_000
+    assert main(["plot", "estimate", str(path), "-o", str(png)]) == 2  # a recording is not a fusion result
+    assert "is not a fusion result" in capsys.readouterr().err
