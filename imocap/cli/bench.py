@@ -45,6 +45,21 @@ def fusion_speed(
     fs.main(repeat=repeat, seconds=seconds, streams=streams)
 
 
+@bench_app.command("anatomy-speed")
+def anatomy_speed(
+    subjects: int = typer.Option(50, "--subjects", help="Subjects tracked side by side."),
+    seconds: float = typer.Option(20.0, "--seconds", help="Hub time of data per subject (s)."),
+    input_hz: float = typer.Option(100.0, "--input-hz", help="Orientation rate from fusion (Hz)."),
+    repeat: int = typer.Option(3, "--repeat", help="Runs; the range is reported."),
+) -> None:
+    """Subjects one core's anatomy stage carries at 60 Hz (calibrated tracking, drift correction on)."""
+    from imocap.bench import anatomy_speed as a
+
+    if subjects < 1 or seconds <= 0 or input_hz <= 0 or repeat < 1:
+        raise CliError("--subjects and --repeat must be ≥ 1, --seconds and --input-hz > 0")
+    a.main(subjects=subjects, seconds=seconds, input_hz=input_hz, repeat=repeat)
+
+
 @bench_app.command("fusion-synthetic")
 def fusion_synthetic(
     plot: Path = typer.Option(None, "--plot", help="Also draw heading error over time to this PNG."),
