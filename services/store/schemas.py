@@ -1,0 +1,39 @@
+"""Which schema a bus key's messages carry in a recording, and each message's hub time (its log time)."""
+
+from __future__ import annotations
+
+from functools import cache
+
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from imocap.bus import keys
+from imocap.bus.codec import DECODERS
+from imocap.core.store.mcap_file import SchemaSpec
+
+
+@cache
+def schema_of_message(name: str) -> SchemaSpec:
+    """The SchemaSpec of protobuf message ``name`` (e.g. "ImuBatch"): its FileDescriptorSet embedded."""
+    cls = DECODERS[name][1]
+    return SchemaSpec(cls.DESCRIPTOR.full_name, build_file_descriptor_set(cls).SerializeToString())
+
+
+def schema_for(topic: str) -> SchemaSpec | None:
+    """SchemaSpec of the messages on bus key ``topic``; None for keys with no message of ours."""
+    name = keys.message_for_key(topic)
+    return schema_of_message(name) if name else None
+
+
+def hub_time(name: str, msg) -> int | None:
+    """Hub time of a decoded protobuf message (the first sample's ``t_ns`` of a batch), or None.
+
+    A batch is stamped with its first sample, so a message's log time is when its data begins.
+    Events carry hub time only when known (``t_ns`` ≠ 0); Status has none.
+    """
+    if name in ("ImuBatch", "OrientationBatch", "SegmentFrames", "JointAngles"):
+        return int(msg.t_ns[0]) if len(msg.t_ns) else None
+    if name == "PoseFrame":
+        return int(msg.t_ns)
+    if name == "Event":
+        return int(msg.t_ns) or None
+    return None
