@@ -1,0 +1,1 @@
+"""The ``imocap`` command: :mod:`.main` and one module per subcommand group."""

@@ -1,12 +1,8 @@
 """``imocap demo``: the live pipeline as separate processes with an embedded router.
 
-router → hub-sim (a virtual hub on a pty) → ingest → fusion → … Each process is a :class:`ProcessSpec` made
-by one function of ``PIPELINE`` from the shared :class:`DemoContext`; a later service joins the demo
-by appending its function, e.g.::
-
-    def anatomy_spec(ctx):
-        return ProcessSpec("anatomy", command_argv("anatomy", "serve", "--router", ctx.router), ready="anatomy: …")
-    PIPELINE.append(anatomy_spec)
+router → hub-sim (a virtual hub on a pty) → ingest → fusion → anatomy → pose. Each process is a
+:class:`ProcessSpec` made by one function of ``PIPELINE`` from the shared :class:`DemoContext` (e.g.
+:func:`anatomy_spec`); a later service joins the demo by appending its function.
 
 Processes start in order, each once the previous printed its ready line; their output is shown
 prefixed with their name. Ctrl-C (or ``--seconds``) stops them in reverse order with SIGTERM.
@@ -248,7 +244,7 @@ def demo(
     ),
     workdir: str = typer.Option(None, "--workdir", help="Folder for the pty link and configs (default: a temp dir)."),
 ) -> None:
-    """Run the live demo as processes: router, hub-sim on a pty, ingest (and later services)."""
+    """Run the live demo as processes: router, hub-sim on a pty, ingest, fusion, anatomy and pose."""
     from imocap.bus import keys
 
     try:
