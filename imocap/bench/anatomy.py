@@ -12,7 +12,9 @@ still second (true subject's I-pose; ``--nominal-subject`` for the nominal one).
 
 Error: root-relative segment orientation (what the pose model sees, eq. 7.2c), angle of
 (pelvis⁻¹ ⊗ segment)_est against the truth, RMS over the five non-root segments and the minute's
-frames. Neutral-pose detection is scored against the motion's own labels: 'rest' and 'i_pose' parts
+frames. A third row, "floor", runs the fusion output without the injected offsets and drift: the
+error the activity and the fusion itself cause, so the growth the drift adds can be read off.
+Neutral-pose detection is scored against the motion's own labels: 'rest' and 'i_pose' parts
 are rests, 'walk' parts (minus their first and last 1.5 s of standing) are gait.
 
     imocap bench anatomy [--minutes 30] [--seed 0] [--json out.json]
@@ -90,10 +92,20 @@ def run(minutes: float = 30.0, seed: int = 0, nominal_subject: bool = False) -> 
     cal = calibrate_static(q_seen[a:b], rec.sensors, t_ns=rec.t_ns[a:b], acc=rec.acc[a:b], subject=subject)
     out: dict = {"minutes": minutes, "seed": seed, "calibration_window_s": [a / RATE_HZ, b / RATE_HZ]}
     blocks = {}
-    for name, params in (("with", DriftParams()), ("without", DriftParams(enabled=False))):
+    # "floor": the fusion output without the injected offsets and drift (same calibration procedure):
+    # what the activity and the fusion's own errors cost, for reading the other two rows
+    cal_floor = calibrate_static(
+        fused.q_world_from_sensor[a:b], rec.sensors, t_ns=rec.t_ns[a:b], acc=rec.acc[a:b], subject=subject
+    )
+    cases = (
+        ("with", DriftParams(), cal, q_seen),
+        ("without", DriftParams(enabled=False), cal, q_seen),
+        ("floor", DriftParams(), cal_floor, fused.q_world_from_sensor),
+    )
+    for name, params, c, q_in in cases:
         t1 = time.perf_counter()
         blocks[name] = segments_from_orientations(
-            cal, rec.t_ns, q_seen, fused.cov, RATE_HZ, acc=rec.acc, drift_params=params
+            c, rec.t_ns, q_in, fused.cov, RATE_HZ, acc=rec.acc, drift_params=params
         )
         out[f"anatomy_s_{name}"] = time.perf_counter() - t1
     g = blocks["with"].t_ns
@@ -154,13 +166,14 @@ def markdown(res: dict) -> str:
         "|---|" + "---|" * len(res["rms_per_minute_with"]),
         "| with drift correction | " + " | ".join(f"{v:.2f}" for v in res["rms_per_minute_with"]) + " |",
         "| without | " + " | ".join(f"{v:.2f}" for v in res["rms_per_minute_without"]) + " |",
+        "| floor (no injected offsets/drift) | " + " | ".join(f"{v:.2f}" for v in res["rms_per_minute_floor"]) + " |",
         "",
         "| | first 5 min | last 5 min | last / first |",
         "|---|---|---|---|",
     ]
-    for name in ("with", "without"):
+    for name, label in (("with", "with drift correction"), ("without", "without"), ("floor", "floor")):
         f, la = res[f"rms_first5_{name}"], res[f"rms_last5_{name}"]
-        lines.append(f"| {name} drift correction | {f:.2f} | {la:.2f} | {la / f:.2f} |")
+        lines.append(f"| {label} | {f:.2f} | {la:.2f} | {la / f:.2f} |")
     n = res["neutral"]
     lines += [
         "",
@@ -169,7 +182,8 @@ def markdown(res: dict) -> str:
         f"{n['onsets_in_rest']}, in gait {n['onsets_in_gait']}, elsewhere {n['onsets_elsewhere']}; "
         f"rest parts detected {n['rest_parts_detected']} of {n['rest_parts']}.",
         "",
-        f"Per segment (RMS, deg) with: {res['per_segment_rms_with']}; without: {res['per_segment_rms_without']}.",
+        f"Per segment (RMS, deg) with: {res['per_segment_rms_with']}; without: {res['per_segment_rms_without']}; "
+        f"floor: {res['per_segment_rms_floor']}.",
     ]
     return "\n".join(lines)
 
