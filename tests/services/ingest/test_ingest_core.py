@@ -92,7 +92,7 @@ def test_the_example_configuration_loads():
 
     from imocap.bus.config import bus_config, read_file
 
-    doc = read_file(Path(__file__).resolve().parents[2] / "services" / "ingest" / "example.json5")
+    doc = read_file(Path(__file__).resolve().parents[3] / "services" / "ingest" / "example.json5")
     assert len(load_ingest_config(doc, {}).nodes) == 6 and bus_config(doc, {}).connect == ("tcp/127.0.0.1:7447",)
 
 
