@@ -7,7 +7,8 @@ Modules:
   :func:`~.calibration.calibrate_functional` (I-pose + movements, eq. 5.3–5.7),
   :class:`~.calibration.CalibrationRejected` (a sentence a clinician understands).
 - :mod:`.reference` — the I-pose segment orientations from the body model; heading helpers.
-- :mod:`.stillness` — mean orientation, motion spread, still-window detection.
+- :mod:`.stillness` — mean orientation, motion spread, still-window detection (files).
+- :mod:`.capture` — the live I-pose capture buffer for the service's guided calibration.
 - :mod:`.drift` — neutral-pose detection and per-segment earth-heading correction (eq. 5.8–5.10);
   parameters, per-subject state, events.
 - :mod:`.timeline` — :class:`~.timeline.SegmentTracker` (streaming, 60-Hz grid of hub time, slerp,

@@ -61,7 +61,7 @@ class CalibrationRejected(ValueError):
     """A calibration that must not be used; the message says, in clinical words, what to repeat."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AnatomyCalibration:
     """The sensor-to-segment calibration of one subject (S sensors).
 
