@@ -12,7 +12,7 @@ import argparse
 
 from imocap.core.mocap.catalog import catalog, split_minutes, summary_rows, verify
 from imocap.core.mocap.datasets import SPLITS
-from imocap.core.mocap.mapping import derive_file
+from imocap.core.mocap.load import derive_file
 
 
 def _catalog(args: argparse.Namespace) -> int:

@@ -10,14 +10,25 @@ added T-pose frame are applied and the licence and source strings are attached.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from imocap.core.body.motion import Motion
 from imocap.core.mocap import amc as amc_mod
 from imocap.core.mocap.asf import read_asf
 from imocap.core.mocap.bvh import read_bvh
+from imocap.core.mocap.datasets import data_dir as default_data_dir
 from imocap.core.mocap.datasets import dataset_of, rate_of, relative_path, split_of, subject_of
-from imocap.core.mocap.mapping import Mapping, apply_mapping, find_mapping, load_mapping
+from imocap.core.mocap.mapping import (
+    Mapping,
+    MappingError,
+    apply_mapping,
+    derive_corrections,
+    find_mapping,
+    load_mapping,
+    parse_mapping,
+    write_corrections,
+)
 from imocap.core.mocap.resample import ResampleParams, resample_motion
 from imocap.core.mocap.retarget import retarget
 from imocap.core.mocap.source import SourceMotion, SourceSkeleton
@@ -129,3 +140,19 @@ def load_motion(
     if height_m is not None:
         motion = retarget(motion, height_m=height_m)
     return motion
+
+
+def derive_file(path: str | Path, data_dir: str | Path | None = None) -> dict[str, list[float]]:
+    """Re-derive the stored corrections of a mapping file from its reference skeleton; rewrite the file.
+
+    Returns the new corrections by SMPL joint name. Used by ``python -m imocap.core.mocap
+    derive <mapping.json>``; needs the shared data.
+    """
+    path = Path(path)
+    doc = json.loads(path.read_text())
+    m = parse_mapping(doc, str(path))
+    if not m.reference_skeleton:
+        raise MappingError(f"{path}: no reference_skeleton to derive corrections from")
+    root = Path(data_dir) if data_dir is not None else default_data_dir()
+    sk = read_skeleton(root / m.reference_skeleton)
+    return write_corrections(path, doc, m, derive_corrections(m, sk, check=False))

@@ -136,7 +136,8 @@ class Mapping:
         return K
 
 
-def _parse(doc: dict, path: str) -> Mapping:
+def parse_mapping(doc: dict, path: str) -> Mapping:
+    """The Mapping of a mapping file's JSON document ``doc``; ``path`` names the file in errors."""
     where = f"mapping file {path}"
     unknown = set(doc) - _TOP_KEYS
     if unknown:
@@ -207,12 +208,12 @@ def load_mapping(name_or_path: str | Path) -> Mapping:
         doc = json.loads(p.read_text())
     except json.JSONDecodeError as e:
         raise MappingError(f"mapping file {p}: not valid JSON ({e})") from None
-    return _parse(doc, str(p))
+    return parse_mapping(doc, str(p))
 
 
 def shipped_mappings() -> list[Mapping]:
     """Every mapping in ``imocap/core/mocap/mappings/``, sorted by file name."""
-    return [_parse(json.loads(p.read_text()), str(p)) for p in sorted(MAPPINGS_DIR.glob("*.json"))]
+    return [parse_mapping(json.loads(p.read_text()), str(p)) for p in sorted(MAPPINGS_DIR.glob("*.json"))]
 
 
 def find_mapping(skeleton: SourceSkeleton) -> Mapping:
@@ -360,30 +361,20 @@ def position_residual(source: SourceMotion, motion: Motion, mapping: Mapping) ->
     return np.linalg.norm(pos - source_points_m(source, mapping), axis=-1)
 
 
-def derive_file(path: str | Path, data_dir: str | Path | None = None) -> dict[str, list[float]]:
-    """Re-derive the stored corrections of a mapping file from its reference skeleton; rewrite the file.
+def write_corrections(path: str | Path, doc: dict, mapping: Mapping, K: np.ndarray) -> dict[str, list[float]]:
+    """Store the rest corrections ``K`` [24, 4] of the joints that have an ``aim`` in the mapping file's
+    document ``doc`` (of ``mapping``) and rewrite the file ``path`` (one line per joint).
 
-    Returns the new corrections by SMPL joint name. Used by ``python -m imocap.core.mocap
-    derive <mapping.json>``; needs the shared data.
+    Returns the stored corrections by SMPL joint name. Deriving them from the reference skeleton is
+    :func:`imocap.core.mocap.load.derive_file` (``python -m imocap.core.mocap derive``).
     """
-    from imocap.core.mocap.datasets import data_dir as default_data_dir
-    from imocap.core.mocap.load import read_skeleton
-
-    path = Path(path)
-    doc = json.loads(path.read_text())
-    m = _parse(doc, str(path))
-    if not m.reference_skeleton:
-        raise MappingError(f"{path}: no reference_skeleton to derive corrections from")
-    root = Path(data_dir) if data_dir is not None else default_data_dir()
-    sk = read_skeleton(root / m.reference_skeleton)
-    K = derive_corrections(m, sk, check=False)
     out = {}
     for j, n in enumerate(JOINT_NAMES):
-        if m.joints[n].aim is not None:
+        if mapping.joints[n].aim is not None:
             q = [round(float(x), 6) for x in rot.canonical(K[j])]
             doc["joints"][n]["rest_correction"] = q
             out[n] = q
-    path.write_text(_dump(doc))
+    Path(path).write_text(_dump(doc))
     return out
 
 
