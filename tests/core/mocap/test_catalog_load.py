@@ -17,18 +17,27 @@ def test_split_rule_is_by_subject_with_hdm05_mm_and_tr_as_test():
     assert rate_of("cmu_dance_bvh/salsa/01.bvh.xz") == 60.0 and rate_of("cmu_dance_bvh/indian/04.bvh.xz") == 120.0
 
 
+def _manifest_rows(mocap_root) -> list[dict[str, str]]:
+    import csv
+
+    with open(mocap_root / "MANIFEST.tsv", newline="") as f:
+        return [r for r in csv.DictReader(f, delimiter="\t") if r["path"].endswith((".amc.xz", ".bvh.xz"))]
+
+
 def test_catalog_covers_the_manifest_and_only_hdm05_mm_tr_are_test(mocap_root):
+    """The MANIFEST is the authority (the shared data grows: 439 clips in Dec 2026, 547 after its extension)."""
     clips = catalog()
-    assert len(clips) == 439  # README: 439 motion files + 11 ASF
+    rows = _manifest_rows(mocap_root)
+    assert sorted(c.rel for c in clips) == sorted(r["path"] for r in rows)
     test = [c for c in clips if c.split == "test"]
     assert {c.rel.split("/")[1] for c in test} == {"mm", "tr"} and all(c.dataset == "hdm05" for c in test)
-    assert len(test) == 99
+    assert len(test) == sum(r["path"].startswith(("hdm05/mm/", "hdm05/tr/")) for r in rows)
     mins = split_minutes(clips)
-    # README minutes count the dance set's added T-pose frames (43 frames); ours do not.
+    # MANIFEST minutes count the dance set's added T-pose frames (one a file); ours do not.
     tpose_min = sum((c.frames - c.motion_frames) / c.rate_hz / 60 for c in clips)
-    assert sum(mins.values()) + tpose_min == pytest.approx(46.89, abs=0.01)
-    assert mins["test"] == pytest.approx(3.65, abs=0.01)
-    assert mins["val"] == pytest.approx(3.25, abs=0.01) and mins["train"] == pytest.approx(39.98, abs=0.01)
+    assert sum(mins.values()) + tpose_min == pytest.approx(sum(float(r["minutes"]) for r in rows), abs=0.05)
+    assert mins["test"] == pytest.approx(3.65, abs=0.01)  # the HDM05 test actors mm and tr: unchanged
+    assert set(mins) == {"train", "val", "test"} and mins["val"] > 1.0 and mins["train"] > 30.0
 
 
 def test_load_motion_finds_the_asf_and_attaches_source_and_licence(mocap_root):
