@@ -66,8 +66,8 @@ class StoreConfig:
     source_file: str | None = None
 
     def history_keys(self) -> list[str]:
-        """Queryables: the history of every subject (``.../history`` and ``.../history/**``)."""
-        return ["mocap/*/*/history", "mocap/*/*/history/**"]
+        """The queryable of every subject's history (``**`` also matches none: ``.../history`` itself)."""
+        return ["mocap/*/*/history/**"]
 
 
 def load_store_config(

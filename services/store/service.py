@@ -74,6 +74,9 @@ class Store:
         self._inbox: deque[StoredMessage] = deque()
         self._lock = threading.RLock()  # the writers: writer loop vs history queries
         self._restored: dict[str, tuple[str, int]] = {}  # topic → (source, sn) already on disk before this run
+        #: (topic, source) → sequence numbers seen, while the subscription and the cache sweep overlap
+        self._seen: dict[tuple[str, str], set[int]] | None = {}
+        self._seen_until: float | None = None
         self._lockfile = None
         self._disk_ok = True
         self._next_retry = 0.0
@@ -90,6 +93,7 @@ class Store:
             subs = [
                 declare_lossless_subscriber(svc.session, ke, self._on_sample, on_miss=self._on_miss) for ke in cfg.keys
             ]
+            threading.Thread(target=self._sweep, name="store-sweep", daemon=True).start()
             from services.store.history import History
 
             history = History(self)
@@ -190,6 +194,63 @@ class Store:
             src, sn = f"{si.source_id.zid}/{si.source_id.eid}", int(si.source_sn or 0)
         self._inbox.append(StoredMessage(key, 0, rx, sample.payload.to_bytes(), src, sn))
 
+    def _sweep(self) -> None:
+        """Ask every publisher's cache for what it holds, once, shortly after the subscription starts.
+
+        The advanced subscriber's own history query loses the race with live samples when many publishers
+        run (measured: 16 publishers at 10 Hz, a late subscriber got half of the cached samples), so the
+        store fills the gap itself; duplicates are told apart by publisher and sequence number.
+        """
+        import zenoh
+
+        if self.svc.stop_event.wait(0.5):
+            return
+        n = 0
+        for ke in self.cfg.keys:
+            sel = f"{ke.rstrip('/')}/@adv/pub/**"
+            try:
+                replies = self.svc.session.get(
+                    sel,
+                    accept_replies=zenoh.ReplyKeyExpr.ANY,
+                    consolidation=zenoh.ConsolidationMode.NONE,
+                    target=zenoh.QueryTarget.ALL,
+                    timeout=10.0,
+                )
+                for r in replies:
+                    if r.ok is None:
+                        continue
+                    smp = r.ok
+                    si = smp.source_info
+                    if si is None or si.source_id is None:
+                        continue
+                    src = f"{si.source_id.zid}/{si.source_id.eid}"
+                    m = StoredMessage(str(smp.key_expr), 0, time.time_ns(), smp.payload.to_bytes(), src, si.source_sn)
+                    m.swept = True
+                    self._inbox.append(m)
+                    n += 1
+            except Exception as e:  # noqa: BLE001 - the subscription still runs; say so and go on
+                self.svc.error(f"store: asking the publishers' caches ({sel}) failed: {e}")
+        self.svc.counters.inc("messages_swept", n)
+        log.info("store: %d message(s) offered by the publishers' caches", n)
+        self._seen_until = time.monotonic() + 10.0
+
+    def _duplicate(self, m: StoredMessage) -> bool:
+        """True for a message already stored: on disk before this run, or seen twice while subscription
+        and cache sweep overlap (a window that closes 10 s after the sweep)."""
+        seen = self._restored.get(m.topic)
+        if seen is not None and seen[0] == m.source and m.sn <= seen[1]:
+            return True
+        if self._seen is None:
+            return False
+        if self._seen_until is not None and time.monotonic() > self._seen_until:
+            self._seen = None  # the overlap is over: the subscription alone is contiguous
+            return False
+        got = self._seen.setdefault((m.topic, m.source), set())
+        if m.sn in got:
+            return True
+        got.add(m.sn)
+        return False
+
     def _on_miss(self, miss) -> None:
         self.svc.counters.inc("messages_missed", miss.nb)
         self.svc.error(f"store: {miss.nb} message(s) could not be recovered from their publisher ({miss.source})")
@@ -202,11 +263,9 @@ class Store:
         with self._lock:
             while self._inbox:
                 m = self._inbox.popleft()
-                if m.source:
-                    seen = self._restored.get(m.topic)
-                    if seen is not None and seen[0] == m.source and m.sn <= seen[1]:
-                        svc.counters.inc("duplicates_dropped")
-                        continue
+                if m.source and self._duplicate(m):
+                    svc.counters.inc("duplicates_dropped")
+                    continue
                 p = keys.parse(m.topic)
                 subject = p.subject if p is not None and p.subject else OTHER
                 s = self.subjects.get(subject) or self._subject(subject)

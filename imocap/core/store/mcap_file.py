@@ -65,6 +65,7 @@ class StoredMessage:
     data: bytes
     source: str = ""
     sn: int = 0
+    swept: bool = False  # came from a query of the publishers' caches, not from the subscription
 
     @property
     def nbytes(self) -> int:
