@@ -1,14 +1,14 @@
 """Calibration accuracy: mountings recovered by the static and functional calibrations (issue 15).
 
-Per seed (0–4 by default): the §5.5.1 sequence (I-pose, leg, arm swings, trunk bends; 24 s at 60 Hz)
+Per seed (0–4 by default): the §5.5.1 sequence (3 s I-pose, leg, arm swings, trunk bends; 24 s at 60 Hz)
 of a random subject, six sensors mounted with random rotations of 15–30°, heading random.
 
 - ``noiseless``: the true sensor orientations. Static: the tilt error (the observable part, deg) and
   the full error (includes the pelvis strap's turn about vertical, common to all sensors); functional:
   the full mounting error, with earth heading offsets of ±5° per sensor injected.
 - ``sensor errors``: the simulator's default errors, EKF#2 with the switch-on calibration, the same
-  injected heading offsets; functional mounting error and the root-relative segment error over the
-  sequence (deg).
+  injected heading offsets, the I-pose's first second left out (the filter starts there); functional
+  mounting error and the median root-relative segment error over the sequence (deg).
 - ``sloppy I-pose``: noiseless, but the I-pose held with the arms, trunk and head up to 10° off
   (uniform per channel); mounting errors (what a sloppy I-pose costs).
 
@@ -71,7 +71,7 @@ def _one(seed: int) -> dict:
     delta = np.deg2rad(rng.uniform(-5, 5, 6))
     delta[-1] = 0.0
     off = ref.heading_rotation(delta)
-    m = generate("functional_calibration", SECONDS, rate_hz=RATE_HZ, seed=seed)
+    m = generate("functional_calibration", SECONDS, rate_hz=RATE_HZ, seed=seed, static_s=3.0)
     subj = Subject(**m.meta["subject"])
     seg = m.meta["segments"]
     a, b = seg[0]["start"], seg[0]["stop"]
@@ -94,7 +94,10 @@ def _one(seed: int) -> dict:
     recn = synthesize_recording(m, None, RATE_HZ, seed=seed, joint_truth=False, sites=sites, heading_deg=heading)
     fused = run_recording(recn, calibration=switch_on_calibration(recn))
     qn = rot.mul(rot.conj(off)[None], fused.q_world_from_sensor)
-    caln = calibrate_functional(qn, recn.sensors, seg, t_ns=recn.t_ns, subject=subj)
+    # the filter starts from scratch at t = 0: leave its first second out of the I-pose
+    win = {w["name"]: (w["start"], w["stop"]) for w in reversed(seg)}
+    win["i_pose"] = (seg[0]["start"] + int(RATE_HZ), seg[0]["stop"])
+    caln = calibrate_functional(qn, recn.sensors, win, t_ns=recn.t_ns, subject=subj)
     out["noisy_functional"] = np.rad2deg(rot.angle_between(caln.q_segment_from_sensor, mounts))
     est = caln.apply(qn)
     tru = recn.extras["truth_q_world_from_segment"]

@@ -234,7 +234,7 @@ def _check_still(
 ) -> tuple[np.ndarray, dict[str, float]]:
     """Window checks; returns (mean orientations [S, 4], quality)."""
     T = q.shape[0]
-    if duration < p.min_duration_s - 1e-9:
+    if duration < 0.99 * p.min_duration_s:  # 1 %: clock-rate error and jitter of the stamps
         raise CalibrationRejected(
             f"the {what} lasted {duration:.1f} s; hold it still for at least {p.min_duration_s:.0f} s and repeat"
         )
