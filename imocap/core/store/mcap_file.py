@@ -92,7 +92,8 @@ class McapFileWriter:
 
     path: the file to create (it must not exist); schema_for(topic) → SchemaSpec, or None to refuse the
     topic (ValueError); chunk_size: bytes of uncompressed messages that close a chunk early; fsync: also
-    fsync at each flush (survives power loss, not only a crash). Any OSError from the file propagates
+    fsync at each flush (survives power loss, not only a crash); opener: how the file is opened (tests
+    give one whose disk fills up). Any OSError from the file propagates
     and leaves the writer ``broken``: the caller keeps its :attr:`unflushed` messages, and the file on
     disk is recovered by :func:`recover`.
     """
@@ -107,6 +108,7 @@ class McapFileWriter:
         fsync: bool = True,
         library: str = "imocap",
         sources: dict[str, tuple[str, int]] | None = None,
+        opener: Callable = open,
     ) -> None:
         self.path = Path(path)
         self._schema_for = schema_for
@@ -123,7 +125,7 @@ class McapFileWriter:
         #: every topic's last publisher and sequence number that is on disk (from earlier files too)
         self.persisted_sources: dict[str, tuple[str, int]] = dict(sources or {})
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-        self._f = open(self.path, "xb")  # noqa: SIM115 - closed in finish()/abandon()
+        self._f = opener(self.path, "xb")  # closed in finish()/abandon()
         try:
             self._w = Writer(self._f, chunk_size=chunk_size, compression=comp)
             self._w.start(profile=PROFILE, library=library)
