@@ -490,7 +490,9 @@ def calibrate_functional(
     and the body's left–right axis) with the vertical kept exactly and the axis orthogonalised
     (eq. 5.5–5.7). Then the subject heading ψ comes from the root and each sensor's earth heading
     offset R^{GI_i} from the I-pose residual (quality ``heading_offset_deg.<sensor>``; the residual tilt,
-    which no heading can explain, is ``tilt_residual_deg.<sensor>``).
+    which no heading can explain, is ``tilt_residual_deg.<sensor>``; ``axis_vs_ipose_deg.<sensor>`` is
+    the angle between the measured axis and the one the I-pose alone predicts — a sloppy I-pose or a
+    wrong movement shows there, unless the error is a rotation about that axis).
 
     Raises :class:`CalibrationRejected` for a bad I-pose (see :func:`calibrate_static`), a movement
     that is missing, too small, or turns about an inconsistent or vertical axis, or a sensor whose
@@ -534,6 +536,8 @@ def calibrate_functional(
         n_pred = rot.rotate(rot.conj(sol.q_segment_from_sensor[s]), n_b)
         if n_s @ n_pred < 0:
             n_s = -n_s
+        # the I-pose and the movement disagree (sloppy I-pose, wrong movement), except about the axis itself
+        quality[f"axis_vs_ipose_deg.{name}"] = float(np.rad2deg(np.arccos(np.clip(n_s @ n_pred, -1.0, 1.0))))
         mount[s] = _triad(u_s, n_s, v_b, n_b)
         quality[f"axis_spread_deg.{name}"] = spread
         quality[f"range_deg.{name}"] = rng
