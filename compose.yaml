@@ -125,6 +125,30 @@ services:
       retries: 3
       start_period: 20s
 
+  # Store: every mocap/** message into MCAP files, one per subject session, in its volume
+  # (<dir>/<site>/<person>/<session>-<part>.mcap); serves mocap/<site>/<person>/history. Copy a file out with
+  # 'docker compose cp store:/var/lib/imocap/recordings ./recordings' and open it in Foxglove.
+  store:
+    <<: *imocap
+    command: ["store", "serve"]
+    environment:
+      <<: *env
+      IMOCAP_INSTANCE: edge
+      IMOCAP_STORE_DIR: /var/lib/imocap/recordings
+    volumes:
+      - recordings:/var/lib/imocap/recordings
+    stop_grace_period: 10s   # SIGTERM: write what arrived, close every file with its index
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "imocap", "health", "store", "--instance", "edge"]
+      interval: 10s
+      timeout: 5s
+      retries: 3
+      start_period: 10s
+
 volumes:
   fusion-state:
   anatomy-state:
+  recordings:

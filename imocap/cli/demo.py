@@ -106,6 +106,13 @@ def pose_spec(ctx: DemoContext) -> ProcessSpec:
     return ProcessSpec("pose", command_argv("pose", "serve", "--router", ctx.router), ready="pose: shard")
 
 
+def store_spec(ctx: DemoContext) -> ProcessSpec:
+    """The store: every mocap/** message into MCAP files under the demo's recordings folder."""
+    folder = ctx.extra.setdefault("recordings", ctx.workdir / "recordings")
+    argv = command_argv("store", "serve", "--router", ctx.router, "--dir", folder, "--session-gap-s", "3600")
+    return ProcessSpec("store", argv, ready="store: recording")
+
+
 #: The demo's processes, in start order. Later services append their spec function here.
 PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [
     router_spec,
@@ -114,6 +121,7 @@ PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [
     fusion_spec,
     anatomy_spec,
     pose_spec,
+    store_spec,
 ]
 
 
@@ -256,12 +264,33 @@ def demo(
     wd.mkdir(parents=True, exist_ok=True)
     try:
         ctx = DemoContext(wd, _free_endpoint(router), subject, rate, recording, motion)
+        # recordings outlive a temporary workdir: they go to the store's default folder then
+        ctx.extra["recordings"] = wd / "recordings" if workdir else _demo_recordings()
         status = run_demo(ctx, seconds)
+        _say_recording(ctx.extra["recordings"])
     finally:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
     if status:
         raise typer.Exit(status)
+
+
+def _demo_recordings() -> Path:
+    from services.store.config import default_dir
+
+    return default_dir() / "demo"
+
+
+def _say_recording(folder: Path) -> None:
+    files = sorted(Path(folder).rglob("*.mcap"), key=lambda p: p.stat().st_mtime) if Path(folder).is_dir() else []
+    if files:
+        cmd = _imocap_command()
+        print(
+            f"demo: recorded {files[-1]}\n"
+            f"    open it in Foxglove (File → Open local file), or: {cmd} store info {files[-1]}\n"
+            f"    {cmd} export {files[-1]} --format csv --out {Path(folder) / 'export'}",
+            flush=True,
+        )
 
 
 def register(app: typer.Typer) -> None:
