@@ -204,28 +204,32 @@ def drift_update(
     cand = np.flatnonzero(held)
     if cand.size:
         r = calibration.root_index
+        err_all = neutral_heading_error(calibration, calibration.apply(q[cand], offsets[cand]))  # [C, S]
+        st.last_update_ns = st.last_update_ns.copy()
+        min_gap = int(params.min_interval_s * 1e9)
         for s in range(S):
             if s == r:
                 continue
             last = int(st.last_update_ns[s])
+            err = err_all[:, s]
             k0 = 0
             while k0 < cand.size:
-                ks = cand[k0:]
-                seg = calibration.apply(q[ks], offsets[ks])
-                err = neutral_heading_error(calibration, seg)[:, s]
-                elig = (t[ks] - last >= int(params.min_interval_s * 1e9)) & (np.abs(err) > params.eps1)
-                elig &= np.abs(err) <= params.max_correction
+                elig = (t[cand[k0:]] - last >= min_gap) & (np.abs(err[k0:]) > params.eps1)
+                elig &= np.abs(err[k0:]) <= params.max_correction
                 hit = np.flatnonzero(elig)
                 if hit.size == 0:
                     break
-                j = int(ks[hit[0]])
-                corr = float(err[hit[0]])
-                new = rot.mul(ref.heading_rotation(corr), offsets[j, s])
-                offsets[j:, s] = new
+                i = k0 + int(hit[0])
+                j = int(cand[i])
+                corr = float(err[i])
+                offsets[j:, s] = rot.mul(ref.heading_rotation(corr), offsets[j, s])
                 last = int(t[j])
                 events.append(DriftEvent(calibration.sensors[s], calibration.segments[s], corr, int(t[j])))
-                k0 += int(hit[0]) + 1
-            st.last_update_ns = st.last_update_ns.copy()
+                k0 = i + 1
+                if k0 < cand.size:  # this segment's error on the later frames, with its new offset
+                    ks = cand[k0:]
+                    err = err.copy()
+                    err[k0:] = neutral_heading_error(calibration, calibration.apply(q[ks], offsets[ks]))[:, s]
             st.last_update_ns[s] = last
     st.q_world_from_earth = offsets[-1].copy()
     st.acc_avg = avg[-1].copy()

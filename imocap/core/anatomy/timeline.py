@@ -113,37 +113,63 @@ class _Buffer:
             self.t, self.q, self.sigma, self.acc = self.t[k:], self.q[k:], self.sigma[k:], self.acc[k:]
 
     def sample(self, g: np.ndarray, stale_ns: int):
-        """(q [G, 4], sigma [G], acc [G, 3], stale [G]) at grid times g [G]."""
-        G = g.shape[0]
-        n = self.t.shape[0]
+        """(q [G, 4], sigma [G], acc [G, 3], stale [G]) at grid times g [G] (see :func:`_sample_many`)."""
+        q, sig, acc, stale = _sample_many([self], g, stale_ns)
+        return q[:, 0], sig[:, 0], acc[:, 0], stale[:, 0]
+
+
+def _sample_many(bufs: list[_Buffer], g: np.ndarray, stale_ns: int):
+    """Every buffer at grid times g [G]: (q [G, S, 4], sigma [G, S], acc [G, S, 3], stale [G, S]).
+
+    Bracketing samples are gathered per sensor, then slerp, interpolation and the stale rules run once
+    on the whole [G, S] block.
+    """
+    G, S = g.shape[0], len(bufs)
+    J = np.zeros((G, S), dtype=np.int64)
+    N = np.ones(S, dtype=np.int64)
+    T_lo = np.broadcast_to(g[:, None], (G, S)).copy()
+    T_hi = T_lo.copy()
+    Q_lo = np.tile(rot.IDENTITY, (G, S, 1))
+    Q_hi = Q_lo.copy()
+    SIG_lo = np.zeros((G, S))
+    SIG_hi = np.zeros((G, S))
+    ACC_lo = np.zeros((G, S, 3))
+    ACC_hi = np.zeros((G, S, 3))
+    empty = np.zeros(S, dtype=bool)
+    for s, b in enumerate(bufs):
+        n = b.t.shape[0]
         if n == 0:
-            return np.full((G, 4), np.nan), np.full(G, np.pi), np.full((G, 3), np.nan), np.ones(G, dtype=bool)
-        j = np.searchsorted(self.t, g, side="right")  # first sample after g
+            empty[s] = True
+            continue
+        j = np.searchsorted(b.t, g, side="right")  # first sample after g
         lo = np.clip(j - 1, 0, n - 1)
         hi = np.clip(j, 0, n - 1)
-        exact = self.t[lo] == g
-        inside = (j > 0) & (j < n)
-        t_lo, t_hi = self.t[lo], self.t[hi]
-        span = np.where(inside, t_hi - t_lo, 1).astype(float)
-        f = np.where(inside, (g - t_lo) / np.maximum(span, 1.0), 0.0)
-        f = np.where(exact, 0.0, f)
-        q = rot.slerp(self.q[lo], self.q[hi], f)
-        sig = (1 - f) * self.sigma[lo] + f * self.sigma[hi]
-        acc = (1 - f)[:, None] * self.acc[lo] + f[:, None] * self.acc[hi]
-        before_first = j == 0
-        stale = ~(exact | inside) | (inside & ~exact & (t_hi - t_lo > stale_ns))
-        # held values: after the last sample (age g - t_last), or before the first sample (no data yet)
-        age = np.where(before_first, 0, g - t_lo).astype(float) * 1e-9
-        held = stale & ~inside
-        q = np.where(held[:, None], np.where(before_first[:, None], np.nan, self.q[lo]), q)
-        acc = np.where(held[:, None], np.nan, acc)
-        sig_held = np.where(before_first, np.pi, self.sigma[lo])
-        sig = np.where(held, sig_held, sig)
-        gap_age = np.minimum(g - t_lo, t_hi - g).astype(float) * 1e-9
-        age = np.where(inside, gap_age, age)
-        grown = np.minimum(np.sqrt(np.nan_to_num(sig, nan=0.0) ** 2 + (STALE_SIGMA_RATE * age) ** 2), np.pi)
-        sig = np.where(stale, grown, sig)
-        return q, sig, acc, stale
+        J[:, s], N[s] = j, n
+        T_lo[:, s], T_hi[:, s] = b.t[lo], b.t[hi]
+        Q_lo[:, s], Q_hi[:, s] = b.q[lo], b.q[hi]
+        SIG_lo[:, s], SIG_hi[:, s] = b.sigma[lo], b.sigma[hi]
+        ACC_lo[:, s], ACC_hi[:, s] = b.acc[lo], b.acc[hi]
+    gg = g[:, None]
+    exact = T_lo == gg
+    inside = (J > 0) & (J < N[None])
+    span = np.where(inside, T_hi - T_lo, 1).astype(float)
+    f = np.where(inside & ~exact, (gg - T_lo) / np.maximum(span, 1.0), 0.0)
+    q = rot.slerp(Q_lo, Q_hi, f)
+    sig = (1 - f) * SIG_lo + f * SIG_hi
+    acc = (1 - f)[..., None] * ACC_lo + f[..., None] * ACC_hi
+    before_first = J == 0
+    stale = ~(exact | inside) | (inside & ~exact & (T_hi - T_lo > stale_ns))
+    # held values: after the last sample (age g - t_last), or before the first sample (no data yet)
+    held = stale & ~inside
+    q = np.where(held[..., None], np.where(before_first[..., None], np.nan, Q_lo), q)
+    acc = np.where(held[..., None], np.nan, acc)
+    sig = np.where(held, np.where(before_first, np.pi, SIG_lo), sig)
+    age = np.where(inside, np.minimum(gg - T_lo, T_hi - gg), np.where(before_first, 0, gg - T_lo)) * 1e-9
+    grown = np.minimum(np.sqrt(np.nan_to_num(sig, nan=0.0) ** 2 + (STALE_SIGMA_RATE * age) ** 2), np.pi)
+    sig = np.where(stale, grown, sig)
+    if empty.any():  # never had a sample
+        q[:, empty], sig[:, empty], acc[:, empty], stale[:, empty] = np.nan, np.pi, np.nan, True
+    return q, sig, acc, stale
 
 
 class SegmentTracker:
@@ -258,14 +284,9 @@ class SegmentTracker:
 
     def _frames(self, g: np.ndarray) -> SegmentBlock:
         cal = self.calibration
-        S = len(cal.sensors)
-        q = np.empty((g.shape[0], S, 4))
-        sig = np.empty((g.shape[0], S))
-        acc = np.empty((g.shape[0], S, 3))
-        stale = np.empty((g.shape[0], S), dtype=bool)
-        for s, name in enumerate(cal.sensors):
-            buf = self._buf[name]
-            q[:, s], sig[:, s], acc[:, s], stale[:, s] = buf.sample(g, self.stale_ns)
+        bufs = [self._buf[name] for name in cal.sensors]
+        q, sig, acc, stale = _sample_many(bufs, g, self.stale_ns)
+        for buf in bufs:
             buf.drop_before(int(g[-1]))
         have_acc = np.any(np.isfinite(acc))
         self.drift_state, offsets, _, events = drift_update(
