@@ -36,6 +36,11 @@ def serve(
     session_gap_s: float = typer.Option(
         None, "--session-gap-s", help="A subject silent this long ends its session file, s (default 60)."
     ),
+    skeleton_hz: float = typer.Option(
+        None,
+        "--skeleton-hz",
+        help="Rate of the Foxglove skeleton channel (FrameTransforms from the poses), Hz (default 20; 0: off).",
+    ),
     config: str = typer.Option(None, "--config", "-c", help="json5 file with 'bus' and 'store' sections."),
     router: str = typer.Option(None, "--router", help="Router endpoint (default IMOCAP_ROUTER or tcp/127.0.0.1:7447)."),
     instance: str = typer.Option(None, "--instance", help="Instance name (default IMOCAP_INSTANCE or host-pid)."),
@@ -70,6 +75,7 @@ def serve(
             max_file_mb=max_file_mb,
             max_file_s=max_file_s,
             session_gap_s=session_gap_s,
+            skeleton_hz=skeleton_hz,
             source_file=path,
         )
         Store(cfg, bus, instance=instance).run(seconds)

@@ -12,6 +12,7 @@
       max_pending_mb: 256,         // held in memory while the disk refuses (beyond: oldest dropped)
       retry_s: 2,                  // retry a refused disk this often, s
       history_max_replies: 10000,  // most messages one history query answers (the rest: ask again from next_from)
+      skeleton_hz: 20,             // foxglove.FrameTransforms of the poses on foxglove/<site>/<person>/skeleton
     }
 
 Environment: IMOCAP_STORE_DIR, IMOCAP_STORE_KEYS (comma-separated), IMOCAP_STORE_FSYNC (true/false).
@@ -40,6 +41,7 @@ _KNOWN = {
     "max_pending_mb",
     "retry_s",
     "history_max_replies",
+    "skeleton_hz",
 }
 
 
@@ -63,6 +65,7 @@ class StoreConfig:
     max_pending_bytes: int = 256 * 2**20
     retry_s: float = 2.0
     history_max_replies: int = 10_000
+    skeleton_hz: float = 20.0
     source_file: str | None = None
 
     def history_keys(self) -> list[str]:
@@ -81,6 +84,7 @@ def load_store_config(
     max_file_mb: float | None = None,
     max_file_s: float | None = None,
     session_gap_s: float | None = None,
+    skeleton_hz: float | None = None,
     source_file: str | None = None,
 ) -> StoreConfig:
     """Merge the file's ``store`` section, the environment and flags; raise ConfigError saying what to fix."""
@@ -114,5 +118,6 @@ def load_store_config(
         max_pending_bytes=int(layers.number("max_pending_mb", None, 256.0) * 2**20),
         retry_s=layers.number("retry_s", None, 2.0),
         history_max_replies=layers.integer("history_max_replies", None, 10_000, high=1_000_000),
+        skeleton_hz=layers.number("skeleton_hz", skeleton_hz, 20.0, allow_zero=True),
         source_file=source_file,
     )

@@ -142,8 +142,9 @@ def sessions(store, subject: str) -> list[dict]:
 
 
 def _topic_filter(keyexpr: str | None):
+    """Topics a query wants: bus keys matching ``keyexpr`` (the derived foxglove/ channels never)."""
     if not keyexpr:
-        return lambda topic: True
+        return lambda topic: topic.startswith(keys.MOCAP + "/")
     import zenoh
 
     ke = zenoh.KeyExpr(keyexpr)
@@ -152,7 +153,7 @@ def _topic_filter(keyexpr: str | None):
     def ok(topic: str) -> bool:
         v = cache.get(topic)
         if v is None:
-            v = cache[topic] = ke.intersects(zenoh.KeyExpr(topic))
+            v = cache[topic] = topic.startswith(keys.MOCAP + "/") and ke.intersects(zenoh.KeyExpr(topic))
         return v
 
     return ok

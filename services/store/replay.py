@@ -32,8 +32,8 @@ def _messages(path: Path, keyexpr: str | None):
 
     ke = zenoh.KeyExpr(keyexpr) if keyexpr else None
 
-    def ok(topic: str) -> bool:
-        return ke is None or ke.intersects(zenoh.KeyExpr(topic))
+    def ok(topic: str) -> bool:  # bus keys only: not the derived foxglove/ channels
+        return keys.message_for_key(topic) is not None and (ke is None or ke.intersects(zenoh.KeyExpr(topic)))
 
     if is_complete(path):
         for topic, m, _ in read_messages(path, topic_filter=ok):

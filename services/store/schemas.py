@@ -8,6 +8,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from imocap.bus import keys
 from imocap.bus.codec import DECODERS
+from imocap.core.store import foxglove as fox
 from imocap.core.store.mcap_file import SchemaSpec
 
 
@@ -18,8 +19,14 @@ def schema_of_message(name: str) -> SchemaSpec:
     return SchemaSpec(cls.DESCRIPTOR.full_name, build_file_descriptor_set(cls).SerializeToString())
 
 
+SKELETON = SchemaSpec(fox.SCHEMA_NAME, fox.SCHEMA_DATA, encoding="jsonschema", message_encoding="json")
+
+
 def schema_for(topic: str) -> SchemaSpec | None:
-    """SchemaSpec of the messages on bus key ``topic``; None for keys with no message of ours."""
+    """SchemaSpec of the messages on bus key ``topic`` (or the skeleton channel); None for keys with no
+    message of ours."""
+    if topic.startswith("foxglove/"):
+        return SKELETON
     name = keys.message_for_key(topic)
     return schema_of_message(name) if name else None
 

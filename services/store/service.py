@@ -28,11 +28,13 @@ from pathlib import Path
 
 import imocap
 from imocap.bus import keys
-from imocap.bus.codec import DECODERS
+from imocap.bus.codec import DECODERS, PoseFrame
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_subscriber
 from imocap.bus.service import DEGRADED, RUNNING, Service
+from imocap.core.store import foxglove as fox
 from imocap.core.store import layout
+from imocap.core.store.foxglove import SkeletonEncoder
 from imocap.core.store.mcap_file import McapFileWriter, StoredMessage, is_complete, recover
 from services.store.config import StoreConfig
 from services.store.schemas import hub_time, schema_for
@@ -60,6 +62,8 @@ class SubjectLog:
     calibrations: set[str] = field(default_factory=set)
     broken: list[Path] = field(default_factory=list)  # abandoned files to recover when the disk allows
     sources: dict[str, tuple[str, int]] = field(default_factory=dict)  # on disk: last publisher/sn per topic
+    skeleton: SkeletonEncoder | None = None
+    skeleton_t: int = -(2**62)  # log time of the last skeleton frame written
 
 
 class Store:
@@ -269,29 +273,46 @@ class Store:
                 p = keys.parse(m.topic)
                 subject = p.subject if p is not None and p.subject else OTHER
                 s = self.subjects.get(subject) or self._subject(subject)
-                if not self._stamp(s, m):
+                msg = self._stamp(s, m)
+                if msg is None:
                     continue
                 svc.counters.inc("messages_in")
                 s.last_rx_mono = time.monotonic()
                 self._write(s, m)
+                if isinstance(msg, PoseFrame) and self.cfg.skeleton_hz > 0:
+                    self._skeleton(s, m, msg)
+
+    def _skeleton(self, s: SubjectLog, m: StoredMessage, pose) -> None:
+        """The pose as foxglove.FrameTransforms on foxglove/<subject>/skeleton, at most skeleton_hz."""
+        if m.log_time - s.skeleton_t < 1e9 / self.cfg.skeleton_hz and m.log_time >= s.skeleton_t:
+            return
+        if s.skeleton is None:
+            s.skeleton = SkeletonEncoder(s.name)
+        try:
+            data = s.skeleton.encode(m.log_time, pose.joint_rotvec, pose.root_position or None)
+        except (ValueError, IndexError):
+            return  # a malformed pose has no skeleton; the PoseFrame itself is kept
+        s.skeleton_t = m.log_time
+        self._write(s, StoredMessage(fox.topic(s.name), m.log_time, m.publish_time, data))
 
     def _subject(self, name: str) -> SubjectLog:
         s = self.subjects[name] = SubjectLog(name, layout.subject_dir(self.cfg.dir, name))
         s.sources = {k: v for k, v in self._restored.items() if _subject_of(k) == name}
         return s
 
-    def _stamp(self, s: SubjectLog, m: StoredMessage) -> bool:
-        """Set the log time (hub time, else receive time mapped onto hub time); False for a message to skip."""
+    def _stamp(self, s: SubjectLog, m: StoredMessage):
+        """Set the log time (hub time, else receive time mapped onto hub time); returns the decoded
+        protobuf message, or None for a message to skip."""
         name = keys.message_for_key(m.topic)
         if name is None or schema_for(m.topic) is None:
             self.svc.counters.inc("messages_unknown_key")
-            return False
+            return None
         try:
             msg = DECODERS[name][1].FromString(m.data)
         except Exception as e:  # noqa: BLE001 - garbage is counted and kept out of the archive
             self.svc.counters.inc("messages_bad")
             self.svc.error(f"store: unreadable {name} on {m.topic} ({type(e).__name__}); not archived")
-            return False
+            return None
         t = hub_time(name, msg)
         if t is not None:
             s.offset_ns = t - m.publish_time
@@ -301,7 +322,7 @@ class Store:
         if name == "SegmentFrames" and msg.calibration and msg.calibration not in s.calibrations:
             s.calibrations.add(msg.calibration)
             self._metadata(s, "imocap.calibration", {"id": msg.calibration, "first_log_time": str(m.log_time)})
-        return True
+        return msg
 
     def _metadata(self, s: SubjectLog, name: str, data: dict[str, str]) -> None:
         if s.writer is None:

@@ -57,11 +57,16 @@ def stored(folder: Path) -> tuple[dict[str, list[int]], list]:
     times: dict[str, list[int]] = {}
     rows = []
     for f in sorted(folder.rglob("*.mcap")):
+        factory = DecoderFactory()  # it caches decoders by schema id, which is per file
         with open(f, "rb") as fh:
-            r = make_reader(fh, decoder_factories=[DecoderFactory()])
+            r = make_reader(fh)
             assert r.get_summary() is not None, f"{f} has no summary"
-            for schema, ch, m, dec in r.iter_decoded_messages(log_time_order=True):
-                times.setdefault(ch.topic, []).append(m.log_time)
+            for schema, ch, m in r.iter_messages(log_time_order=True):
+                if ch.message_encoding == "json":  # the derived Foxglove skeleton channel
+                    dec = json.loads(m.data)
+                else:
+                    dec = factory.decoder_for(ch.message_encoding, schema)(m.data)
+                    times.setdefault(ch.topic, []).append(m.log_time)
                 rows.append((ch.topic, schema.name, dec, m.publish_time, m.log_time))
     return times, rows
 
@@ -81,7 +86,13 @@ def test_every_message_type_round_trips_through_mcap(router, processes, tmp_path
     for key, ts in pub.items():
         assert sorted(times.get(key, [])) == sorted(ts), key  # log time = hub time, every message, once
     kinds = {name for _, name, *_ in rows}
-    assert kinds == {
+    skeleton = [(m, lt) for t, n, m, _, lt in rows if t == f"foxglove/{SUBJECT}/skeleton"]
+    assert {n for t, n, *_ in rows if t.startswith("foxglove/")} == {"foxglove.FrameTransforms"}
+    assert 35 <= len(skeleton) <= 41  # 2 s of poses at 20 Hz
+    m, lt = skeleton[0]
+    assert len(m["transforms"]) == 25 and m["transforms"][1]["child_frame_id"] == f"{SUBJECT}/pelvis"
+    assert m["transforms"][1]["timestamp"] == {"sec": lt // 10**9, "nsec": lt % 10**9}
+    assert kinds - {"foxglove.FrameTransforms"} == {
         "imocap.v1.ImuBatch",
         "imocap.v1.OrientationBatch",
         "imocap.v1.SegmentFrames",
