@@ -242,3 +242,22 @@ def test_unwritable_folder_is_reported_and_writing_resumes(router, processes, tm
     times, _ = stored(rec)
     for key, ts in published(report).items():
         assert Counter(times.get(key, [])) == Counter(ts), key  # held in memory, then written
+
+
+def test_files_rotate_by_duration_and_every_part_is_complete(router, processes, tmp_path):
+    from imocap.core.store.mcap_file import file_metadata, is_complete
+
+    rec = tmp_path / "rec"
+    store = start_store(processes, router, rec, "--max-file-s", "1")
+    report = tmp_path / "pub.json"
+    load = start_load(processes, router, report, 3.5)
+    assert load.wait(30) == 0
+    time.sleep(1.0)
+    assert store.terminate() == 0
+    files = sorted((rec / "clinic" / "p01").glob("*.mcap"))
+    assert len(files) >= 3 and all(is_complete(f) for f in files)
+    parts = [int(file_metadata(f)["imocap"]["part"]) for f in files]
+    assert parts == list(range(len(files)))  # one session, numbered parts
+    times, _ = stored(rec)
+    for key, ts in published(report).items():
+        assert Counter(times.get(key, [])) == Counter(ts), key
