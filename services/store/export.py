@@ -35,7 +35,9 @@ def recorded(path: Path, kinds: tuple[str, ...]):
             if p is not None and p.kind in kinds:
                 out.append((ch.topic, m.log_time, m.data))
 
-        scan(path, on)
+        res = scan(path, on)
+        if res.message_count == 0 and res.error:
+            raise ExportError(f"{path}: not a readable MCAP recording ({res.error})")
         out.sort(key=lambda x: x[1])
     return out
 

@@ -261,3 +261,41 @@ def test_files_rotate_by_duration_and_every_part_is_complete(router, processes, 
     times, _ = stored(rec)
     for key, ts in published(report).items():
         assert Counter(times.get(key, [])) == Counter(ts), key
+
+
+def test_replay_republishes_a_recording_with_its_timing(router, processes, tmp_path):
+    rec, again = tmp_path / "rec", tmp_path / "again"
+    store = start_store(processes, router, rec)
+    load = start_load(processes, router, tmp_path / "pub.json", 2.0)
+    assert load.wait(30) == 0
+    time.sleep(1.0)
+    assert store.terminate() == 0
+    original, _ = stored(rec)
+    f = next((rec / "clinic" / "p01").glob("*.mcap"))
+    store2 = start_store(processes, router, again)
+    t0 = time.monotonic()
+    rp = processes.start(
+        "replay", "replay", str(f), "--speed", "2", "--as-subject", "clinic/p02", "--router", router.endpoint
+    )
+    assert rp.wait(30) == 0
+    took = time.monotonic() - t0
+    rp.wait_for(r"replay: \d+ message\(s\) published")
+    time.sleep(1.0)
+    assert store2.terminate() == 0
+    replayed, _ = stored(again)
+    assert {k.replace("clinic/p02", "clinic/p01"): sorted(v) for k, v in replayed.items() if "/p02/" in k} == {
+        k: sorted(v) for k, v in original.items() if k.startswith("mocap/")
+    }
+    assert 1.0 <= took <= 8.0  # 2 s of hub time at speed 2, plus start-up and the 2 s linger
+
+
+def test_cli_errors_say_what_to_fix(processes, tmp_path):
+    p = processes.start("export", "export", str(tmp_path / "none.mcap"), "--format", "csv", "--out", str(tmp_path))
+    assert p.wait(30) == 2 and "no such file" in p.output and "Traceback" not in p.output
+    (tmp_path / "x.mcap").write_bytes(b"not an mcap")
+    p = processes.start("export", "export", str(tmp_path / "x.mcap"), "--format", "xls", "--out", str(tmp_path))
+    assert p.wait(30) == 2 and "choose csv, bvh or mot" in p.output
+    p = processes.start("replay", "replay", str(tmp_path / "x.mcap"), "--speed", "0")
+    assert p.wait(30) == 2 and "--speed must be > 0" in p.output
+    p = processes.start("info", "store", "info", str(tmp_path / "x.mcap"))
+    assert p.wait(30) == 0 and "incomplete" in p.output
