@@ -19,6 +19,11 @@ pytestmark = pytest.mark.integration
 SECONDS = 12.0
 
 
+#: How long a replica may take to reach each sensor: it first replays the raw publishers' recovery caches
+#: (history for late joiners), which on a busy 2-core machine took more than 10 s for the sixth sensor.
+LOADED_S = 60
+
+
 def _events(collector_):
     return [e for ms in collector_.snapshot().values() for e in ms]
 
@@ -43,13 +48,13 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
     # B starts at once: every sensor resumed from its checkpoint, the raw history of the gap replayed
     second = start_fusion(processes, router, state, "fusion-b")
     for s in SENSORS:
-        second.wait_for(f"fusion: resumed {SUBJECT} {s} from the saved state of age", timeout=10)
+        second.wait_for(f"fusion: resumed {SUBJECT} {s} from the saved state of age", timeout=LOADED_S)
     assert ori.wait(lambda c: c.n_samples() >= 6 * 8000, timeout=20)
     assert second.terminate() == 0
     # C with a limit of 0 s: every checkpoint is too old, so every sensor is re-initialised and says why
     third = start_fusion(processes, router, state, "fusion-c", "--resume-max-age", "0")
     for s in SENSORS:
-        third.wait_for(rf"fusion: re-initialised {SUBJECT} {s} at 1000 Hz \(saved state too old", timeout=10)
+        third.wait_for(rf"fusion: re-initialised {SUBJECT} {s} at 1000 Hz \(saved state too old", timeout=LOADED_S)
     assert hub.wait(timeout=SECONDS + 30) == 0
     assert raw.wait(lambda c: c.n_samples() >= 6 * n, timeout=20)
     assert ori.wait(lambda c: c.n_samples() >= 6 * n, timeout=30), f"{ori.n_samples()} of {6 * n}"
