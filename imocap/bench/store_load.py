@@ -123,6 +123,7 @@ def run(
         streams.append([1_000_000_000, t0_ns, keys.events(s), ev, "e"])
     pubs = {st[2]: declare_lossless_publisher(session, st[2], cache_samples=cache) for st in streams}
     times: dict[str, list[int]] = {st[2]: [] for st in streams}
+    counts: dict[str, int] = {st[2]: 0 for st in streams}
     n_msgs = n_bytes = 0
     c0 = resource.getrusage(resource.RUSAGE_SELF)
     wall0 = time.monotonic()
@@ -147,6 +148,7 @@ def run(
                         m.t_ns = t
                     data = m.SerializeToString()
                     pubs[key].put(data)
+                    counts[key] += 1
                     if keep_times:
                         times[key].append(t)
                     n_msgs += 1
@@ -176,6 +178,7 @@ def run(
         "mb_per_s": n_bytes / max(wall, 1e-9) / 1e6,
         "cpu_s": (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime),
         "times": times if keep_times else {},
+        "counts": counts,
     }
 
 
@@ -192,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t0-ns", type=int, default=1_000_000_000)
     ap.add_argument("--linger-s", type=float, default=0.0, help="keep the publishers (and caches) this long after")
     ap.add_argument("--report", default=None)
+    ap.add_argument("--counts-only", action="store_true", help="report message counts per key, not every time")
     a = ap.parse_args(argv)
     subs = [f"{a.site}/s{i:02d}" for i in range(int(a.subjects))] if a.subjects.isdigit() else a.subjects.split(",")
     stop = threading.Event()
@@ -209,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         cache=a.cache,
         t0_ns=a.t0_ns,
         stop=stop,
-        keep_times=a.report is not None,
+        keep_times=a.report is not None and not a.counts_only,
         linger_s=a.linger_s,
     )
     if a.report:

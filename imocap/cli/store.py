@@ -253,7 +253,33 @@ def export(
         typer.echo(f"export: {p} ({n} frame(s))")
 
 
+def bench_store(
+    subjects: str = typer.Option("50", "--subjects", help="Comma-separated subject counts, one run each."),
+    seconds: float = typer.Option(30.0, "--seconds", help="Publishing time per run, s."),
+    procs: int = typer.Option(2, "--procs", help="Publisher processes sharing the subjects."),
+    cache: int = typer.Option(300, "--cache", help="Cache of each lossless publisher, messages."),
+    fsync: bool = typer.Option(True, "--fsync/--no-fsync", help="The store fsyncs at each flush (its default)."),
+) -> None:
+    """Store throughput with zero loss: N subjects' load (raw + orientation 6 × 100 Hz in 10-sample batches,
+    segments, joints, pose 60 Hz), messages/s, MB/s, the store's CPU, loss and catch-up time."""
+    from imocap.bench import store as bs
+
+    try:
+        counts = [int(x) for x in subjects.split(",") if x.strip()]
+    except ValueError:
+        raise CliError(f"--subjects {subjects!r}: give whole numbers separated by commas, e.g. 10,50,100") from None
+    if not counts or min(counts) < 1 or seconds <= 0 or procs < 1 or cache < 1:
+        raise CliError("--subjects, --procs and --cache must be ≥ 1 and --seconds > 0")
+    try:
+        bs.main(counts, seconds, procs, cache, fsync)
+    except RuntimeError as e:
+        raise CliError(str(e)) from None
+
+
 def register(app: typer.Typer) -> None:
+    from imocap.cli.bench import bench_app
+
+    bench_app.command("store")(bench_store)
     app.add_typer(store_app, name="store")
     app.command("replay")(replay)
     app.command("export")(export)

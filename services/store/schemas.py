@@ -22,6 +22,7 @@ def schema_of_message(name: str) -> SchemaSpec:
 SKELETON = SchemaSpec(fox.SCHEMA_NAME, fox.SCHEMA_DATA, encoding="jsonschema", message_encoding="json")
 
 
+@cache
 def schema_for(topic: str) -> SchemaSpec | None:
     """SchemaSpec of the messages on bus key ``topic`` (or the skeleton channel); None for keys with no
     message of ours."""

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import imocap
 from imocap.bus import keys
-from imocap.bus.codec import DECODERS, PoseFrame
+from imocap.bus.codec import DECODERS
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_subscriber
 from imocap.bus.service import DEGRADED, RUNNING, Service
@@ -81,6 +81,7 @@ class Store:
         #: (topic, source) → sequence numbers seen, while the subscription and the cache sweep overlap
         self._seen: dict[tuple[str, str], set[int]] | None = {}
         self._seen_until: float | None = None
+        self._topics: dict[str, tuple[str, str | None]] = {}  # key → (subject, message name), parsed once
         self._lockfile = None
         self._disk_ok = True
         self._next_retry = 0.0
@@ -264,23 +265,40 @@ class Store:
     def drain(self) -> None:
         """Write everything received so far into its subject's file (or its pending queue)."""
         svc = self.svc
+        n_in = n_written = n_bytes = n_dup = 0
+        skeleton = self.cfg.skeleton_hz > 0
         with self._lock:
-            while self._inbox:
-                m = self._inbox.popleft()
-                if m.source and self._duplicate(m):
-                    svc.counters.inc("duplicates_dropped")
-                    continue
-                p = keys.parse(m.topic)
-                subject = p.subject if p is not None and p.subject else OTHER
-                s = self.subjects.get(subject) or self._subject(subject)
-                msg = self._stamp(s, m)
-                if msg is None:
-                    continue
-                svc.counters.inc("messages_in")
-                s.last_rx_mono = time.monotonic()
-                self._write(s, m)
-                if isinstance(msg, PoseFrame) and self.cfg.skeleton_hz > 0:
-                    self._skeleton(s, m, msg)
+            now = time.monotonic()
+            inbox = self._inbox
+            try:
+                while inbox:
+                    m = inbox.popleft()
+                    if m.source and self._duplicate(m):
+                        n_dup += 1
+                        continue
+                    known = self._topics.get(m.topic)
+                    if known is None:
+                        known = self._topics[m.topic] = _topic_info(m.topic)
+                    s = self.subjects.get(known[0]) or self._subject(known[0])
+                    msg = self._stamp(s, m, known[1])
+                    if msg is None:
+                        continue
+                    n_in += 1
+                    s.last_rx_mono = now
+                    if self._write(s, m):
+                        n_written += 1
+                        n_bytes += len(m.data)
+                    if skeleton and known[1] == "PoseFrame":
+                        self._skeleton(s, m, msg)
+            finally:
+                for name, n in (
+                    ("messages_in", n_in),
+                    ("messages_written", n_written),
+                    ("bytes_in", n_bytes),
+                    ("duplicates_dropped", n_dup),
+                ):
+                    if n:
+                        svc.counters.inc(name, n)
 
     def _skeleton(self, s: SubjectLog, m: StoredMessage, pose) -> None:
         """The pose as foxglove.FrameTransforms on foxglove/<subject>/skeleton, at most skeleton_hz."""
@@ -293,18 +311,18 @@ class Store:
         except (ValueError, IndexError):
             return  # a malformed pose has no skeleton; the PoseFrame itself is kept
         s.skeleton_t = m.log_time
-        self._write(s, StoredMessage(fox.topic(s.name), m.log_time, m.publish_time, data))
+        if self._write(s, StoredMessage(fox.topic(s.name), m.log_time, m.publish_time, data)):
+            self.svc.counters.inc("skeleton_frames")
 
     def _subject(self, name: str) -> SubjectLog:
         s = self.subjects[name] = SubjectLog(name, layout.subject_dir(self.cfg.dir, name))
         s.sources = {k: v for k, v in self._restored.items() if _subject_of(k) == name}
         return s
 
-    def _stamp(self, s: SubjectLog, m: StoredMessage):
+    def _stamp(self, s: SubjectLog, m: StoredMessage, name: str | None):
         """Set the log time (hub time, else receive time mapped onto hub time); returns the decoded
-        protobuf message, or None for a message to skip."""
-        name = keys.message_for_key(m.topic)
-        if name is None or schema_for(m.topic) is None:
+        protobuf message, or None for a message to skip. ``name``: the key's message (None: not ours)."""
+        if name is None:
             self.svc.counters.inc("messages_unknown_key")
             return None
         try:
@@ -332,20 +350,20 @@ class Store:
         except OSError as e:
             self._writer_failed(s, e)
 
-    def _write(self, s: SubjectLog, m: StoredMessage) -> None:
-        if s.pending or not self._disk_ok:
+    def _write(self, s: SubjectLog, m: StoredMessage) -> bool:
+        """Into the subject's file (True), or held in memory while the disk refuses (False)."""
+        w = s.writer
+        if w is not None and not s.pending and self._disk_ok:
+            try:
+                w.add(m)
+                return True
+            except OSError as e:
+                self._writer_failed(s, e, also=m)
+                return False
+        if s.pending or not self._disk_ok or not self._open(s):
             self._hold(s, m)
-            return
-        if s.writer is None and not self._open(s):
-            self._hold(s, m)
-            return
-        try:
-            s.writer.add(m)
-        except OSError as e:
-            self._writer_failed(s, e, also=m)
-            return
-        self.svc.counters.inc("messages_written")
-        self.svc.counters.inc("bytes_in", len(m.data))
+            return False
+        return self._write(s, m)
 
     def _hold(self, s: SubjectLog, m: StoredMessage) -> None:
         s.pending.append(m)
@@ -564,6 +582,13 @@ class StoreBusy(RuntimeError):
 
 def _library() -> str:
     return f"imocap {imocap.__version__} store"
+
+
+def _topic_info(topic: str) -> tuple[str, str | None]:
+    """(subject or OTHER, protobuf message name or None) of a bus key; the store keeps these per key."""
+    p = keys.parse(topic)
+    name = keys.KIND[p.kind].message if p is not None else None
+    return (p.subject if p is not None and p.subject else OTHER), name
 
 
 def _subject_of(topic: str) -> str:

@@ -21,13 +21,15 @@ from __future__ import annotations
 import io
 import json
 import os
+import struct
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mcap._chunk_builder import ChunkBuilder
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
@@ -87,6 +89,48 @@ def decode_sources(data: dict[str, str]) -> dict[str, tuple[str, int]]:
     return out
 
 
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+
+
+class _FastChunkBuilder(ChunkBuilder):
+    """mcap's ChunkBuilder with a message record packed in one struct call; the bytes are the same
+    (tests/core/store/test_mcap_file.py reads them back with the mcap library)."""
+
+    def add(self, ch: int, seq: int, lt: int, pt: int, data: bytes) -> None:
+        if self.num_messages == 0 or lt < self.message_start_time:
+            self.message_start_time = lt
+        if lt > self.message_end_time:
+            self.message_end_time = lt
+        idx = self.message_indices.get(ch)
+        if idx is None:
+            idx = self.message_indices[ch] = MessageIndex(channel_id=ch, records=[])
+        buf = self.record_writer._buffer  # noqa: SLF001 - mcap 1.6.0's RecordBuilder (pinned)
+        idx.records.append((lt, buf.tell()))
+        self.num_messages += 1
+        buf.write(_MESSAGE_HEADER.pack(5, 22 + len(data), ch, seq, lt, pt))
+        buf.write(data)
+
+    def add_message(self, message: Message) -> None:
+        lt = message.log_time
+        if self.num_messages == 0:
+            self.message_start_time = lt
+        elif lt < self.message_start_time:
+            self.message_start_time = lt
+        if lt > self.message_end_time:
+            self.message_end_time = lt
+        idx = self.message_indices.get(message.channel_id)
+        if idx is None:
+            idx = self.message_indices[message.channel_id] = MessageIndex(channel_id=message.channel_id, records=[])
+        buf = self.record_writer._buffer  # noqa: SLF001 - mcap 1.6.0's RecordBuilder (pinned)
+        idx.records.append((lt, buf.tell()))
+        self.num_messages += 1
+        data = message.data
+        buf.write(
+            _MESSAGE_HEADER.pack(5, 22 + len(data), message.channel_id, message.sequence, lt, message.publish_time)
+        )
+        buf.write(data)
+
+
 class McapFileWriter:
     """Writes one MCAP file. Not thread-safe: one thread writes (the store's writer loop).
 
@@ -128,6 +172,9 @@ class McapFileWriter:
         self._f = opener(self.path, "xb")  # closed in finish()/abandon()
         try:
             self._w = Writer(self._f, chunk_size=chunk_size, compression=comp)
+            self._cb = self._w._Writer__chunk_builder = _FastChunkBuilder()  # noqa: SLF001 - see _FastChunkBuilder
+            self._stats = self._w._Writer__statistics  # noqa: SLF001 - updated by add() as add_message would
+            self._chunk_size = chunk_size
             self._w.start(profile=PROFILE, library=library)
             if self.persisted_sources:
                 self._w.add_metadata(SOURCES_RECORD, encode_sources(self.persisted_sources))
@@ -143,25 +190,42 @@ class McapFileWriter:
             return 0
 
     def add(self, m: StoredMessage) -> None:
-        """Add a message to the chunk being built (written when it is full or at the next flush)."""
-        self._guard()
-        ch = self._channels.get(m.topic)
+        """Add a message to the chunk being built (written when it is full or at the next flush).
+
+        The fast path of mcap's Writer.add_message (same statistics, same records): a few µs a message.
+        """
+        if self.broken or self.finished:
+            self._guard()
+        topic = m.topic
+        ch = self._channels.get(topic)
+        t = m.log_time if m.log_time > 0 else 0
         try:
             if ch is None:
-                ch = self._channel(m.topic)
-            if m.source and self._file_sources.get(m.topic) != m.source:
+                ch = self._channel(topic)
+            if m.source and self._file_sources.get(topic) != m.source:
                 self._finalize_chunk()  # the record must come after the previous publisher's messages
-                self._w.add_metadata(SOURCE_RECORD, {"topic": m.topic, "source": m.source})
-                self._file_sources[m.topic] = m.source
-            self._w.add_message(ch, max(0, int(m.log_time)), m.data, max(0, int(m.publish_time)), m.sn & 0xFFFFFFFF)
+                self._w.add_metadata(SOURCE_RECORD, {"topic": topic, "source": m.source})
+                self._file_sources[topic] = m.source
+            st = self._stats
+            if st.message_count == 0 or t < st.message_start_time:
+                st.message_start_time = t
+            if t > st.message_end_time:
+                st.message_end_time = t
+            st.channel_message_counts[ch] += 1
+            st.message_count += 1
+            cb = self._cb
+            cb.add(ch, m.sn & 0xFFFFFFFF, t, m.publish_time if m.publish_time > 0 else 0, m.data)
+            if cb.record_writer._buffer.tell() > self._chunk_size:  # noqa: SLF001
+                self._finalize_chunk()
         except OSError:
             self.broken = True
             raise
         self.unflushed.append(m)
         self.message_count += 1
-        t = max(0, int(m.log_time))
-        self.start_time = t if self.start_time is None else min(self.start_time, t)
-        self.end_time = t if self.end_time is None else max(self.end_time, t)
+        if self.start_time is None or t < self.start_time:
+            self.start_time = t
+        if self.end_time is None or t > self.end_time:
+            self.end_time = t
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._guard()
