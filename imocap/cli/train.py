@@ -30,6 +30,7 @@ def pose_cmd(
     ),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint."),
     data: Path = typer.Option(None, "--data", help="Builder output folder (overrides the config's 'data')."),
+    threads: int = typer.Option(None, "--threads", help="torch threads (overrides the config's 'threads', default 2)."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar (for logs)."),
 ) -> None:
     """Train a BiRAE pose model: pre-train on clean, fine-tune on augmented sensor orientations (thesis 7.5.5).
@@ -44,6 +45,8 @@ def pose_cmd(
     cfg = load_config(config)
     if data is not None:
         cfg["data"] = str(data)
+    if threads is not None:
+        cfg["threads"] = threads
     out = out or Path("runs") / cfg["model_id"]
     try:
         summary = train(cfg, out, resume=resume, progress=not no_progress, command=command_line())

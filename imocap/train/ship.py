@@ -77,7 +77,10 @@ def ship(run: str | Path, out: str | Path, int8: bool = False, golden: bool = Tr
     diff = agreement(model, onnx_path)
     val_npz = Path(config["data"]) / "val.npz"
     hp = (model.hidden, model.p)
-    val = {"fp32": evaluate_onnx(onnx_path, val_npz, config["kind"], "aug", *hp)}
+    val = {
+        "fp32": evaluate_onnx(onnx_path, val_npz, config["kind"], "aug", *hp),
+        "fp32_clean": evaluate_onnx(onnx_path, val_npz, config["kind"], "clean", *hp, m=0),
+    }
     extra: dict = {"export_check": {"max_abs_diff": diff, "what": "torch eval vs onnxruntime, ones and MC masks"}}
     if int8:
         q = quantize_int8(onnx_path, out / "model.int8.onnx")
@@ -138,7 +141,8 @@ def _fmt_metrics(m: dict) -> str:
 
 
 def model_card(out: str | Path, test: dict | None = None) -> Path:
-    """Write ``out``/MODEL_CARD.md from ``out``/model.json (and the one test-split evaluation, if given)."""
+    """Write ``out``/MODEL_CARD.md from ``out``/model.json and the one test-split evaluation, if given
+    (``{"aug": evaluate_onnx(...), "clean": ...}``)."""
     out = Path(out)
     meta = json.loads((out / "model.json").read_text())
     tr = meta["training"]
@@ -160,7 +164,7 @@ def model_card(out: str | Path, test: dict | None = None) -> Path:
                 )
     phases = "\n".join(
         f"- {p['name']} on {p['inputs']} inputs: {p['steps_run']} steps ({p['minutes']:.1f} min), stop: {p['stop']}, "
-        f"best val NLL {p['best_val_nll']:.3f} at step {p['best_step']}"
+        f"best val {p.get('select', 'nll')} {p['best_val']:.3f} at step {p['best_step']}"
         for p in tr["phases"]
     )
     src = ", ".join(f"{k} {v}" for k, v in tr["data"]["train"]["minutes_by_source"].items())
@@ -230,8 +234,8 @@ MPJAE (deg) per thesis group (distal = shoulders and hips, tracking = knees, elb
 spine1–3, neck, collars), σ coverage = fraction of exp-map components with |error| ≤ σ (68.3 % if
 calibrated), Spearman ρ(σ, |error|). 300-frame windows, offline bidirectional; `mc8` = M=8 MC-dropout
 masks, σ² = mean σ_a² + var μ (law of total variance; the thesis' eq. 7.8 mixes σ and σ²).
-Inputs: the builder's augmented orientations (noise, drift, interference). The test split was
-evaluated once, after training, for this card only.
+Inputs: the builder's augmented orientations (`aug`: noise, impulses, yaw drift, magnetic interference)
+or its ideal ones (`clean`). The test split was evaluated once, after training, for this card only.
 
 | set | distal | tracking | other | all 15 | within 1σ | Spearman |
 |---|---|---|---|---|---|---|

@@ -4,8 +4,10 @@ augmented sensor orientations (§7.4.1).
 Recipe: random 300-frame subsequences, batch 16, Adam with lr decayed ×``lr_decay.rate`` every
 ``lr_decay.every`` steps (continuous exponential decay, the thesis' 0.9 per 5000 of ~20k steps; a
 shorter run scales ``every`` so the total decay is the same), gradient-norm clipping 1, Gaussian NLL
-(eq. 7.6 with logsig = log σ), validation every ``val.every`` steps with early stopping on the
-validation NLL (``val.patience`` evaluations without improvement), the best model of each phase kept.
+(eq. 7.6 with logsig = log σ), validation every ``val.every`` steps with early stopping on
+``val.select`` (``nll``: the validation NLL, the thesis' "loss on validation set"; ``mpjae``: the mean
+MPJAE of the 15 joints) after ``val.patience`` evaluations without improvement, the best model of each
+phase kept. Resuming with another ``val.select`` restarts the selection from the resumed weights.
 
 Deterministic by ``seed``: the initial weights come from ``seed``; every batch and every dropout mask
 is a pure function of (seed, phase, step), so a resumed run repeats the run it continues. The only
@@ -46,7 +48,7 @@ DEFAULTS: dict = {
     "clip": 1.0,
     "aux_weight": 0.0,
     "lr_decay": {"rate": 0.9, "every": 5000},
-    "val": {"every": 250, "patience": 8, "window": 300},
+    "val": {"every": 250, "patience": 8, "window": 300, "select": "nll"},
     "checkpoint_every": 50,
     "log_every": 10,
     "phases": [
@@ -86,6 +88,15 @@ def aux_indices(config: dict) -> list[int]:
 def build_model(config: dict) -> BiRAE:
     torch.manual_seed(config["seed"])
     return BiRAE(**config["model"], aux=len(aux_indices(config)))
+
+
+def select_score(v: dict, select: str) -> float:
+    """The validation score that early stopping and model selection minimise."""
+    if select == "nll":
+        return v["nll"]
+    if select == "mpjae":
+        return v["mpjae_deg"]["all15"]
+    raise ValueError(f"val.select must be 'nll' or 'mpjae', got '{select}'")
 
 
 def lr_at(config: dict, phase: dict, step: int) -> float:
@@ -148,6 +159,9 @@ def train(
         ck = torch.load(ckpt_path, weights_only=False)
         model.load_state_dict(ck["model"])
         opt_state, state = ck["optimizer"], ck["state"]
+        if state.get("select", "nll") != config["val"]["select"]:  # criterion changed: restart the selection
+            state.update(best=math.inf, best_state=None, bad=0, best_step=None)
+    state["select"] = config["val"]["select"]
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
     log = (out / "log.jsonl").open("a")
 
@@ -242,9 +256,10 @@ def train(
                 if is_val:
                     v = validate(model)
                     model.train()
-                    improved = v["nll"] < state["best"]
+                    score = select_score(v, config["val"]["select"])
+                    improved = score < state["best"]
                     if improved:
-                        state["best"], state["bad"] = v["nll"], 0
+                        state["best"], state["bad"] = score, 0
                         state["best_state"] = {k: t.clone() for k, t in model.state_dict().items()}
                         state["best_step"] = step
                     else:
@@ -278,7 +293,8 @@ def train(
                 "phase": phase["name"],
                 "steps": state["step"],
                 "stop": stop_reason,
-                "best_val_nll": state["best"],
+                "best_val": state["best"],
+                "select": config["val"]["select"],
                 "best_step": state.get("best_step"),
                 "minutes": state["phase_elapsed"] / 60.0,
             }
@@ -290,7 +306,8 @@ def train(
                 "steps_run": state["step"],
                 "stop": stop_reason,
                 "best_step": state.get("best_step"),
-                "best_val_nll": state["best"],
+                "best_val": state["best"],
+                "select": config["val"]["select"],
                 "minutes": state["phase_elapsed"] / 60.0,
             }
         ]
