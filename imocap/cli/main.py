@@ -40,7 +40,7 @@ app = typer.Typer(
     name="imocap",
     help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
     epilog=(
-        "Planned, not here yet: the store (MCAP archive, history, replay, exports; issue #17), offline sensor "
+        "Planned, not here yet: the live Foxglove bridge (issue #17), offline sensor "
         "calibration (thesis ch. 3; #18), joint limits (ch. 6; #19), secure multi-site deployment (#20) and "
         "the dashboard (#21)."
     ),
@@ -52,7 +52,7 @@ app = typer.Typer(
 
 @app.callback()
 def _root() -> None:
-    """imocap: ingest, fusion, anatomy and pose services on a Zenoh bus, plus offline tools.
+    """imocap: ingest, fusion, anatomy, pose and store services on a Zenoh bus, plus offline tools.
 
     Run 'imocap demo' for a live demo, or 'imocap COMMAND --help' for one command.
     """
