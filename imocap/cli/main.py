@@ -28,6 +28,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "anatomy",
     "anatomy_serve",
     "pose",
+    "pipeline",
     "store",
     "synth",
     "data",

@@ -84,7 +84,6 @@ def run(
     threads: int = typer.Option(1, "--threads", help="onnxruntime threads."),
 ) -> None:
     """Predict the pose of every frame of a segment file and write it with its σ."""
-    import numpy as np
 
     from imocap.core.pose.features import FeatureError
     from imocap.core.pose.online import OnlineScheduler, PoseFrames, WindowParams, offline_frames
@@ -118,17 +117,9 @@ def run(
             fr = PoseFrames.concat([p for p in (sched.step().get("file"), sched.flush("file")) if p is not None])
     except FeatureError as e:
         raise CliError(f"--input {input}: {e}") from None
-    sa, se = fr.sigmas()
-    np.savez_compressed(
-        output,
-        t_ns=fr.t_ns,
-        joint_rotvec=fr.joint_rotvec(),
-        sigma_aleatoric=sa,
-        sigma_epistemic=se,
-        flags=fr.all_flags(),
-        uncertain_joints=fr.uncertain(),
-        model_id=np.array(m.model_id),
-    )
+    from imocap.core.pose.pose_file import save_pose
+
+    save_pose(output, fr, m.model_id)
     typer.echo(
         f"pose: {len(fr)} frame(s) of {input} → {output} ({mode}, M={samples}, model {m.model_id}"
         f"{'' if m.card.trained else ', UNTRAINED'})"
