@@ -8,7 +8,9 @@ import typer
 
 from imocap.cli.errors import CliError
 
-plot_app = typer.Typer(help="Render a motion, an IMU recording or a fusion result to PNG.", no_args_is_help=True)
+plot_app = typer.Typer(
+    help="Render a motion, an IMU recording, a fusion result or a pose file to PNG.", no_args_is_help=True
+)
 
 
 @plot_app.command("motion")
@@ -80,6 +82,35 @@ def plot_estimate_cmd(
         names = json.loads(str(d["flag_names"])) if "flag_names" in d.files else {}
         cov = d["cov"] if "cov" in d.files else None
         path = plots.plot_estimate(d["t_ns"], list(d["sensors"]), d["q_world_from_sensor"], cov, d["flags"], names, out)
+    typer.echo(f"wrote {path}")
+
+
+@plot_app.command("pose")
+def plot_pose_cmd(
+    pose: Path = typer.Argument(..., help="Pose file (.npz from 'imocap pose run' or 'imocap pipeline run')."),
+    out: Path = typer.Option(Path("pose.png"), "--out", "-o", help="PNG file to write."),
+    frames: int = typer.Option(6, "--frames", help="Number of skeleton frames."),
+) -> None:
+    """Draw skeleton frames with each joint's total σ, and knee/hip/elbow angles over time with ±1σ bands."""
+    import numpy as np
+
+    from imocap.core.pose.pose_file import load_pose
+    from imocap.viz import plots
+
+    if frames < 1:
+        raise CliError("--frames must be ≥ 1")
+    try:
+        d = load_pose(pose)
+    except ValueError as e:
+        raise CliError(str(e)) from None
+    if len(d["t_ns"]) == 0:
+        raise CliError(f"{pose} has no frames to draw")
+    sigma = np.sqrt(d["sigma_aleatoric"] ** 2 + d["sigma_epistemic"] ** 2)
+    title = f"{pose.name} (model {d['model_id']})" if "model_id" in d else pose.name
+    path = plots.plot_pose(
+        d["t_ns"], d["joint_rotvec"], sigma, out, truth_joint_rotvec=d.get("truth_joint_rotvec"), n_frames=frames,
+        title=title,
+    )  # fmt: skip
     typer.echo(f"wrote {path}")
 
 

@@ -39,6 +39,18 @@ def _save(fig, out: str | Path) -> Path:
     return out
 
 
+def _draw_skeleton(ax, pos: np.ndarray, lo, mid, half: float, height: float) -> None:
+    """Bones of one frame's joint positions pos [24, 3] (ENU, m) in a 3D axis with equal scales."""
+    for j in range(1, len(PARENTS)):
+        a, b = pos[PARENTS[j]], pos[j]
+        ax.plot(*np.stack([a, b]).T, color=_bone_colour(j), lw=2)
+    ax.set(xlim=(mid[0] - half, mid[0] + half), ylim=(mid[1] - half, mid[1] + half), zlim=(lo[2], lo[2] + height))
+    ax.set_xticklabels([])
+    ax.set_yticklabels([])
+    ax.view_init(elev=12, azim=-60)
+    ax.set_box_aspect((2 * half, 2 * half, height), zoom=1.2)  # equal scale on every axis
+
+
 def plot_skeleton_frames(motion: Motion, out: str | Path, n_frames: int = 6) -> Path:
     """Stick figures of ``n_frames`` evenly spaced frames, drawn in ENU (z up), one 3D panel each."""
     _, pos = motion_kinematics(motion)  # [T, 24, 3] SMPL world
@@ -51,15 +63,8 @@ def plot_skeleton_frames(motion: Motion, out: str | Path, n_frames: int = 6) -> 
     fig = plt.figure(figsize=(2.2 * n_frames, 4.0))
     for k, f in enumerate(frames):
         ax = fig.add_subplot(1, n_frames, k + 1, projection="3d")
-        for j in range(1, len(PARENTS)):
-            a, b = pos[f, PARENTS[j]], pos[f, j]
-            ax.plot(*np.stack([a, b]).T, color=_bone_colour(j), lw=2)
-        ax.set(xlim=(mid[0] - half, mid[0] + half), ylim=(mid[1] - half, mid[1] + half), zlim=(lo[2], lo[2] + height))
+        _draw_skeleton(ax, pos[f], lo, mid, half, height)
         ax.set_title(f"t = {f / motion.rate_hz:.2f} s", fontsize=9)
-        ax.set_xticklabels([])
-        ax.set_yticklabels([])
-        ax.view_init(elev=12, azim=-60)
-        ax.set_box_aspect((2 * half, 2 * half, height), zoom=1.2)  # equal scale on every axis
     fig.suptitle(f"{motion.name}: skeleton (ENU, blue = left)", fontsize=10)
     fig.subplots_adjust(left=0, right=1, bottom=0, top=0.9, wspace=0)
     return _save(fig, out)
@@ -150,4 +155,93 @@ def plot_estimate(
     if cov is not None:
         axes[1, 0].legend(fontsize=7)
     fig.tight_layout()
+    return _save(fig, out)
+
+
+#: Joints whose angle curves a pose plot draws: the knees, hips and elbows.
+POSE_ANGLE_JOINTS = ("left_knee", "right_knee", "left_hip", "right_hip", "left_elbow", "right_elbow")
+
+
+def joint_angle_with_sigma(rotvec: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation angle θ = |r| (deg) of exp-maps r [..., 3] rad and its 1-σ (deg) to first order,
+    σ_θ² = Σ_i (r_i/|r| · σ_i)² for independent components with σ [..., 3] rad."""
+    r = np.asarray(rotvec, dtype=float)
+    th = np.linalg.norm(r, axis=-1)
+    u = r / np.maximum(th, 1e-9)[..., None]
+    s = np.sqrt(np.sum((u * np.asarray(sigma, dtype=float)) ** 2, axis=-1))
+    return np.degrees(th), np.degrees(s)
+
+
+def plot_pose(
+    t_ns: np.ndarray,
+    joint_rotvec: np.ndarray,
+    sigma_total: np.ndarray,
+    out: str | Path,
+    *,
+    offsets: np.ndarray | None = None,
+    truth_joint_rotvec: np.ndarray | None = None,
+    n_frames: int = 6,
+    joints: tuple[str, ...] = POSE_ANGLE_JOINTS,
+    title: str = "pose",
+) -> Path:
+    """A pose file: skeleton frames with every joint's marker sized and coloured by its total σ (deg, norm of
+    the three components), and the knee/hip/elbow rotation angles over time with ±1σ bands (and the truth
+    when given).
+
+    t_ns [T] ns; joint_rotvec, sigma_total, truth_joint_rotvec [T, 24, 3] rad; offsets [24, 3] m (default:
+    the rest skeleton of a 1.75 m body). The root stays at the origin (a pose file has no translation)."""
+    from imocap.core.body.kinematics import forward_kinematics
+    from imocap.core.body.skeleton import rest_offsets
+
+    rv = np.asarray(joint_rotvec, dtype=float)
+    sig = np.asarray(sigma_total, dtype=float)
+    T = rv.shape[0]
+    if T == 0:
+        raise ValueError("plot_pose: the pose file has no frames")
+    t = (np.asarray(t_ns, dtype=np.int64) - int(t_ns[0])) * 1e-9
+    _, pos = forward_kinematics(rot.from_rotvec(rv), rest_offsets() if offsets is None else offsets)
+    pos = pos @ R_ENU_FROM_SMPL.T
+    sig_deg = np.degrees(np.linalg.norm(sig, axis=-1))  # [T, 24]
+    n_frames = max(1, min(n_frames, T))
+    frames = np.linspace(0, T - 1, n_frames).round().astype(int)
+    lo, hi = pos[frames].reshape(-1, 3).min(0), pos[frames].reshape(-1, 3).max(0)
+    half = 0.5 * max(hi[:2] - lo[:2]) + 0.2
+    mid = 0.5 * (lo + hi)
+    height = hi[2] - lo[2] + 0.1
+    vmax = max(float(np.nanpercentile(sig_deg, 99)), 1.0)
+    fig = plt.figure(figsize=(max(2.4 * n_frames, 10), 4.5 + 1.3 * len(joints)))
+    grid = fig.add_gridspec(
+        1 + len(joints), n_frames, height_ratios=[3.6] + [1.0] * len(joints), left=0.07, right=0.9, top=0.95,
+        bottom=0.05, hspace=0.25, wspace=0.0,
+    )  # fmt: skip
+    sc = None
+    for k, f in enumerate(frames):
+        ax = fig.add_subplot(grid[0, k], projection="3d")
+        _draw_skeleton(ax, pos[f], lo, mid, half, height)
+        sc = ax.scatter(*pos[f].T, s=8 + 120 * np.clip(sig_deg[f] / vmax, 0, 1), c=sig_deg[f], cmap="viridis",
+                        vmin=0, vmax=vmax, depthshade=False)  # fmt: skip
+        ax.set_title(f"t = {t[f]:.2f} s", fontsize=9)
+    if sc is not None:
+        top = fig.axes[0].get_position()
+        cb = fig.colorbar(sc, cax=fig.add_axes((0.92, top.y0 + 0.1 * top.height, 0.012, 0.8 * top.height)))
+        cb.set_label("total σ (deg, norm of 3 comp.)", fontsize=8)
+    first = None
+    for i, name in enumerate(joints):
+        ax = fig.add_subplot(grid[1 + i, :], sharex=first)
+        first = first or ax
+        j = JOINT_INDEX[name]
+        th, s = joint_angle_with_sigma(rv[:, j], sig[:, j])
+        ax.fill_between(t, th - s, th + s, color="tab:orange", alpha=0.3, lw=0, label="±1σ")
+        ax.plot(t, th, color="tab:orange", lw=1, label="estimate")
+        if truth_joint_rotvec is not None:
+            ax.plot(t, np.degrees(np.linalg.norm(truth_joint_rotvec[:, j], axis=-1)), "k", lw=0.8, label="truth")
+        ax.set_ylabel(f"{name}\n(deg)", fontsize=8)
+        ax.grid(alpha=0.3)
+        if i == 0:
+            ax.legend(ncol=3, fontsize=7, loc="upper right")
+        if i == len(joints) - 1:
+            ax.set_xlabel("time (s)")
+        else:
+            ax.tick_params(labelbottom=False)
+    fig.suptitle(f"{title}: skeleton (ENU, blue = left; markers: total σ) and joint rotation angles", fontsize=10)
     return _save(fig, out)
