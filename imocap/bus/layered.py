@@ -148,6 +148,16 @@ class Layered:
             hint = f"; write {key}: {str(value.strip().lower() in TRUE_WORDS).lower()} without quotes"
         raise ConfigError(f"{self.where}: {self.section}.{key} must be true or false (got {value!r}){hint}")
 
+    def shard(self, flag: str | None, env_var: str) -> tuple[int, int]:
+        """Setting ``shard``: replica i of n as ``"i/n"`` (default "0/1": everything) → (i, n); ConfigError else."""
+        from imocap.core.fusion.sharding import parse_shard
+
+        text = self.pick("shard", flag, env_var, "0/1")
+        try:
+            return parse_shard(str(text))
+        except ValueError as e:
+            raise ConfigError(f"{self.where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
+
     def subjects(self, flag: str | None = None, env_var: str | None = None) -> tuple[str, ...]:
         """Setting ``subjects``: '<site>/<person>' patterns ('*' for any chunk; '*' alone is '*/*'), from the
         flag or environment as one comma-separated string, or the file's list; default ('*/*',). Duplicates

@@ -27,12 +27,27 @@ from collections.abc import Callable, Mapping
 import imocap
 from imocap.bus import keys
 from imocap.bus.codec import Event, Status
-from imocap.bus.config import BusConfig, instance_name
+from imocap.bus.config import BusConfig, ConfigError, instance_name
 from imocap.bus.session import open_session
 
 log = logging.getLogger("imocap.service")
 
 STARTING, RUNNING, DEGRADED, STOPPING = (Status.STARTING, Status.RUNNING, Status.DEGRADED, Status.STOPPING)
+
+
+class StartupError(ConfigError):
+    """A service cannot start; the message says what to fix (a bad model, an unwritable folder, …)."""
+
+
+def undeclare_all(entities) -> None:
+    """Undeclare subscribers, listeners, queryables and publishers while stopping; a failure is ignored (best
+    effort: the session closes next anyway). ``entities``: any iterable, also of (subscriber, listener) pairs."""
+    for ent in entities:
+        for e in ent if isinstance(ent, tuple) else (ent,):
+            try:
+                e.undeclare()
+            except Exception:  # noqa: BLE001 - best effort while stopping
+                pass
 
 
 class Counters:

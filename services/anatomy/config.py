@@ -25,7 +25,7 @@ from typing import Any
 from imocap.bus import keys
 from imocap.bus.config import ConfigError
 from imocap.bus.layered import Layered
-from imocap.core.fusion.sharding import parse_shard, shard_of
+from imocap.core.fusion.sharding import shard_of
 
 _KNOWN = {"shard", "subjects", "rate_hz", "state_dir", "auto_calibrate", "still_s", "stale_after_s", "max_wait_ms"}
 
@@ -73,11 +73,7 @@ def load_anatomy_config(
 ) -> AnatomyConfig:
     """Merge the file's ``anatomy`` section, the environment and flags; raise ConfigError saying what to fix."""
     layers = Layered.of("anatomy", doc, env, known=_KNOWN, source_file=source_file)
-    shard_text = layers.pick("shard", shard, "IMOCAP_ANATOMY_SHARD", "0/1")
-    try:
-        shard_t = parse_shard(str(shard_text))
-    except ValueError as e:
-        raise ConfigError(f"{layers.where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
+    shard_t = layers.shard(shard, "IMOCAP_ANATOMY_SHARD")
     rate = layers.number("rate_hz", rate_hz, 60.0)
     if not 15.0 <= rate <= 240.0:
         raise ConfigError(f"{layers.where}: anatomy.rate_hz must be 15–240 Hz (got {rate:g}); 60 is the default")

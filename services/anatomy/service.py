@@ -23,7 +23,7 @@ from imocap.bus import keys
 from imocap.bus.codec import Event, Orientations, Segments, decode_orientation, encode_segments
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
-from imocap.bus.service import Service
+from imocap.bus.service import Service, undeclare_all
 from imocap.core.anatomy.calibration import AnatomyCalibration, calibrate_static
 from imocap.core.anatomy.capture import CaptureParams, StillWindow
 from imocap.core.anatomy.timeline import SegmentTracker
@@ -112,11 +112,7 @@ class Anatomy:
                         svc.error(f"anatomy: a tick failed ({type(e).__name__}: {e}); going on")
                         log.debug("tick failure", exc_info=True)
             finally:
-                for ent in [*queryables, *(x for pair in subs for x in pair)]:
-                    try:
-                        ent.undeclare()
-                    except Exception:  # noqa: BLE001 - best effort while stopping
-                        pass
+                undeclare_all([*queryables, *subs])
                 self.tick()
                 log.info("anatomy: stopped; %d frame(s) published", svc.counters.get("frames_published"))
         return 0

@@ -36,7 +36,7 @@ from imocap.bus.layered import Layered
 from imocap.bus.layered import default_state_dir as layered_state_dir
 from imocap.bus.lossless import DEFAULT_CACHE
 from imocap.core.fusion.params import DEFAULT, Ekf1Params, Ekf2Params
-from imocap.core.fusion.sharding import owns, parse_shard
+from imocap.core.fusion.sharding import owns
 
 FILTERS = ("ekf2", "ekf1")
 
@@ -139,11 +139,7 @@ def load_fusion_config(
     layers = Layered.of("fusion", doc, env, known=_KNOWN, source_file=source_file)
     where = layers.where
 
-    shard_text = layers.pick("shard", shard, "IMOCAP_FUSION_SHARD", "0/1")
-    try:
-        shard_t = parse_shard(str(shard_text))
-    except ValueError as e:
-        raise ConfigError(f"{where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
+    shard_t = layers.shard(shard, "IMOCAP_FUSION_SHARD")
 
     subj_t = layers.subjects(subjects, "IMOCAP_FUSION_SUBJECTS")
 

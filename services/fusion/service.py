@@ -24,9 +24,9 @@ import numpy as np
 
 from imocap.bus import keys
 from imocap.bus.codec import Event, ImuSamples, Orientations, decode_imu, encode_orientation
-from imocap.bus.config import BusConfig, ConfigError
+from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
-from imocap.bus.service import Service
+from imocap.bus.service import Service, StartupError, undeclare_all
 from imocap.core.fusion.state import Ekf2State
 from services.fusion import checkpoint as ckpt
 from services.fusion.bank import Block, SensorBank, SensorKey, warm_up
@@ -36,10 +36,6 @@ log = logging.getLogger("imocap.fusion")
 
 #: A sensor that sent nothing for this long is not waited for when a tick is gathered.
 ACTIVE_S = 0.5
-
-
-class StartupError(ConfigError):
-    """Start-up cannot go on; the message says what to fix."""
 
 
 @dataclass
@@ -144,12 +140,7 @@ class Fusion:
             try:
                 self._loop(deadline)
             finally:
-                for sub, listener in subs:
-                    for ent in (listener, sub):
-                        try:
-                            ent.undeclare()
-                        except Exception:  # noqa: BLE001 - best effort while stopping
-                            pass
+                undeclare_all(subs)
                 try:
                     self._process(self._drain())
                 finally:

@@ -13,9 +13,9 @@ import time
 
 from imocap.bus import keys
 from imocap.bus.codec import Event, encode_imu
-from imocap.bus.config import BusConfig, ConfigError
+from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher
-from imocap.bus.service import DEGRADED, RUNNING, Service
+from imocap.bus.service import DEGRADED, RUNNING, Service, StartupError
 from imocap.core.hub.decoder import HubDecoder
 from imocap.core.hub.protocol import Command, encode_command
 from services.ingest.config import IngestConfig
@@ -26,10 +26,6 @@ log = logging.getLogger("imocap.ingest")
 
 #: Unknown nodes seen within this long after the first frame stop the start-up.
 STARTUP_S = 1.0
-
-
-class StartupError(ConfigError):
-    """Start-up cannot go on; the message says what to fix."""
 
 
 def load_calibrations(cfg: IngestConfig):

@@ -27,9 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from imocap.bus import keys
-from imocap.bus.config import ConfigError
 from imocap.bus.layered import Layered
-from imocap.core.fusion.sharding import owns, parse_shard
+from imocap.core.fusion.sharding import owns
 from imocap.core.pose.online import WindowParams
 from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD
 from imocap.runtime.pose_model import DEFAULT_MODEL_DIR
@@ -97,12 +96,7 @@ def load_pose_config(
 ) -> PoseConfig:
     """Merge the file's ``pose`` section, the environment and flags; ConfigError saying what to fix."""
     layers = Layered.of("pose", doc, env, known=_KNOWN, source_file=source_file)
-    where = layers.where
-    shard_text = layers.pick("shard", shard, "IMOCAP_POSE_SHARD", "0/1")
-    try:
-        shard_t = parse_shard(str(shard_text))
-    except ValueError as e:
-        raise ConfigError(f"{where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
+    shard_t = layers.shard(shard, "IMOCAP_POSE_SHARD")
     subj_t = layers.subjects(subjects, "IMOCAP_POSE_SUBJECTS")
     model_p = Path(str(layers.pick("model", model, "IMOCAP_POSE_MODEL", str(DEFAULT_MODEL_DIR)))).expanduser()
 

@@ -30,9 +30,9 @@ import numpy as np
 
 from imocap.bus import keys
 from imocap.bus.codec import Pose, Segments, decode_segments, encode_pose
-from imocap.bus.config import BusConfig, ConfigError
+from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
-from imocap.bus.service import Service
+from imocap.bus.service import Service, StartupError, undeclare_all
 from imocap.core.pose.features import FeatureError
 from imocap.core.pose.online import OnlineScheduler, PoseFlag, PoseFrames, sensor_names
 from imocap.core.pose.uncertainty import mc_dropout
@@ -43,10 +43,6 @@ log = logging.getLogger("imocap.pose")
 
 #: Messages kept per pose publisher for recovery (60 Hz frames, one a message: 10 s, about 1 MB a subject).
 POSE_CACHE = 600
-
-
-class StartupError(ConfigError):
-    """Start-up cannot go on; the message says what to fix."""
 
 
 @dataclass
@@ -126,12 +122,7 @@ class PoseService:
             try:
                 self._loop(deadline)
             finally:
-                for sub, listener in subs:
-                    for ent in (listener, sub):
-                        try:
-                            ent.undeclare()
-                        except Exception:  # noqa: BLE001 - best effort while stopping
-                            pass
+                undeclare_all(subs)
                 self._process(self._take())
                 for subject in self.scheduler.subjects:
                     self._flush(subject, "stopping")

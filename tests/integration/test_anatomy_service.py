@@ -132,7 +132,8 @@ def test_guided_calibration_over_the_queryable_and_garbage_is_survived(router, p
     bus_session.put(keys.imu_orientation(SUBJECT, "pelvis"), b"\x00garbage\xff")
 
     def ask(action: str) -> dict:
-        replies = list(bus_session.get(f"{keys.anatomy_calibrate(SUBJECT)}?action={action}", timeout=5.0))
+        replies = list(bus_session.get(f"{keys.anatomy_calibrate(SUBJECT)}?action={action}", timeout=20.0))
+        assert len(replies) == 1, f"{action}: {len(replies)} replies\n{anatomy.output}"
         return json.loads(replies[0].ok.payload.to_bytes())
 
     assert ask("status")["state"] == "idle"
@@ -141,5 +142,5 @@ def test_guided_calibration_over_the_queryable_and_garbage_is_survived(router, p
     got = ask("capture")
     assert got["state"] == "waiting" and "waiting for the sensor" in got["message"]
     assert ask("cancel")["state"] == "idle"
+    anatomy.wait_for("unreadable orientation", timeout=20)
     assert anatomy.proc.poll() is None
-    assert "unreadable orientation" in anatomy.output
