@@ -51,13 +51,16 @@ def anatomy_speed(
     seconds: float = typer.Option(20.0, "--seconds", help="Hub time of data per subject (s)."),
     input_hz: float = typer.Option(100.0, "--input-hz", help="Orientation rate from fusion (Hz)."),
     repeat: int = typer.Option(3, "--repeat", help="Runs; the range is reported."),
+    tracker: bool = typer.Option(
+        False, "--tracker", help="Time the reference (one SegmentTracker per subject) instead of the bank."
+    ),
 ) -> None:
     """Subjects one core's anatomy stage carries at 60 Hz (calibrated tracking, drift correction on)."""
     from imocap.bench import anatomy_speed as a
 
     if subjects < 1 or seconds <= 0 or input_hz <= 0 or repeat < 1:
         raise CliError("--subjects and --repeat must be ≥ 1, --seconds and --input-hz > 0")
-    a.main(subjects=subjects, seconds=seconds, input_hz=input_hz, repeat=repeat)
+    a.main(subjects=subjects, seconds=seconds, input_hz=input_hz, repeat=repeat, tracker=tracker)
 
 
 @bench_app.command("fusion-synthetic")
@@ -141,6 +144,53 @@ def anatomy_calibration(
     if seeds < 1:
         raise CliError("--seeds must be ≥ 1")
     ac.main(seeds=seeds)
+
+
+@bench_app.command("pose")
+def pose(
+    mode: str = typer.Option("segments", "--mode", help="segments (ideal + noise, §7.6.1) or pipeline (raw → pose)."),
+    model: Path = typer.Option(None, "--model", "-m", help="Model folder (default models/birae-6param)."),
+    json_out: Path = typer.Option(None, "--json", help="Also write every figure to this JSON file."),
+    limit: int = typer.Option(
+        None, "--limit", help="At most N clips (default: all; pipeline: 8, spread over the set)."
+    ),
+    data: Path = typer.Option(None, "--data", help="Folder of .amc/.bvh[.xz] files (default: HDM05 test actors)."),
+    mapping: Path = typer.Option(None, "--mapping", help="Joint-mapping JSON for --data (default: by joint names)."),
+    rate: float = typer.Option(60.0, "--rate", help="segments: frame rate the model sees (60/k Hz: 30, 15, 6)."),
+    window: str = typer.Option(None, "--window", help="Online PAST:FUTURE frames (e.g. 130:30; default offline)."),
+    samples: int = typer.Option(8, "--samples", "-M", help="MC-dropout passes."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the MC-dropout masks and the pipeline's synthesis."),
+    train_data: Path = typer.Option(
+        None, "--train-data", help="Built train split for the mean-pose baseline (default data_build/full/train.npz)."
+    ),
+    no_speed: bool = typer.Option(False, "--no-speed", help="Skip the serving-speed measurement."),
+) -> None:
+    """Pose accuracy (MPJAE per thesis group, SIP/angular error, jitter), σ calibration and speed, with baselines.
+
+    Default data: the HDM05 test actors mm and tr (evaluation only: never tune on them)."""
+    from imocap.bench import pose as bp
+    from imocap.runtime.pose_model import ModelError
+
+    win = None
+    if window is not None:
+        try:
+            win = tuple(int(v) for v in window.split(":"))
+        except ValueError:
+            raise CliError(f"--window {window!r}: write PAST:FUTURE in frames, e.g. 130:30") from None
+        if len(win) != 2 or win[0] < 1 or win[1] < 0:
+            raise CliError(f"--window {window!r}: write PAST:FUTURE with PAST ≥ 1 and FUTURE ≥ 0, e.g. 130:30")
+    if samples < 1 or (limit is not None and limit < 1):
+        raise CliError("--samples and --limit must be ≥ 1")
+    if mapping is not None and data is None:
+        raise CliError("--mapping applies to --data DIR (the default test set needs none)")
+    kwargs = {"train_data": train_data} if train_data is not None else {}
+    try:
+        bp.main(
+            json_path=json_out, model_dir=model, mode=mode, data=data, mapping=mapping, limit=limit, rate_hz=rate,
+            window=win, samples=samples, seed=seed, with_speed=not no_speed, **kwargs,
+        )  # fmt: skip
+    except (bp.BenchError, ModelError) as e:
+        raise CliError(str(e)) from None
 
 
 def register(app: typer.Typer) -> None:
