@@ -203,34 +203,10 @@ def drift_update(
     events: list[DriftEvent] = []
     cand = np.flatnonzero(held)
     if cand.size:
-        r = calibration.root_index
         err_all = neutral_heading_error(calibration, calibration.apply(q[cand], offsets[cand]))  # [C, S]
-        st.last_update_ns = st.last_update_ns.copy()
-        min_gap = int(params.min_interval_s * 1e9)
-        for s in range(S):
-            if s == r:
-                continue
-            last = int(st.last_update_ns[s])
-            err = err_all[:, s]
-            k0 = 0
-            while k0 < cand.size:
-                elig = (t[cand[k0:]] - last >= min_gap) & (np.abs(err[k0:]) > params.eps1)
-                elig &= np.abs(err[k0:]) <= params.max_correction
-                hit = np.flatnonzero(elig)
-                if hit.size == 0:
-                    break
-                i = k0 + int(hit[0])
-                j = int(cand[i])
-                corr = float(err[i])
-                offsets[j:, s] = rot.mul(ref.heading_rotation(corr), offsets[j, s])
-                last = int(t[j])
-                events.append(DriftEvent(calibration.sensors[s], calibration.segments[s], corr, int(t[j])))
-                k0 = i + 1
-                if k0 < cand.size:  # this segment's error on the later frames, with its new offset
-                    ks = cand[k0:]
-                    err = err.copy()
-                    err[k0:] = neutral_heading_error(calibration, calibration.apply(q[ks], offsets[ks]))[:, s]
-            st.last_update_ns[s] = last
+        st.last_update_ns = correct_segments(
+            calibration, params, t, q, offsets, cand, err_all, st.last_update_ns, events
+        )
     st.q_world_from_earth = offsets[-1].copy()
     st.acc_avg = avg[-1].copy()
     st.n_seen = n_seen[-1].copy()
@@ -243,6 +219,52 @@ def drift_update(
     st.neutral_since_ns = None if not cond[-1] else int(since[-1])
     events.sort(key=lambda e: e.t_ns)
     return st, offsets, held, events
+
+
+def correct_segments(
+    calibration: AnatomyCalibration,
+    params: DriftParams,
+    t: np.ndarray,
+    q: np.ndarray,
+    offsets: np.ndarray,
+    cand: np.ndarray,
+    err_all: np.ndarray,
+    last_update_ns: np.ndarray,
+    events: list,
+) -> np.ndarray:
+    """Eq. 5.8 at the held neutral frames ``cand`` [C] of a block: t [T] ns, q [T, S, 4], err_all [C, S]
+    rad (heading errors there with ``offsets``). Corrects ``offsets`` [T, S, 4] in place from each
+    correction's frame on, appends a :class:`DriftEvent` per correction to ``events`` and returns the new
+    last_update_ns [S]."""
+    S = q.shape[1]
+    r = calibration.root_index
+    last_update_ns = last_update_ns.copy()
+    min_gap = int(params.min_interval_s * 1e9)
+    for s in range(S):
+        if s == r:
+            continue
+        last = int(last_update_ns[s])
+        err = err_all[:, s]
+        k0 = 0
+        while k0 < cand.size:
+            elig = (t[cand[k0:]] - last >= min_gap) & (np.abs(err[k0:]) > params.eps1)
+            elig &= np.abs(err[k0:]) <= params.max_correction
+            hit = np.flatnonzero(elig)
+            if hit.size == 0:
+                break
+            i = k0 + int(hit[0])
+            j = int(cand[i])
+            corr = float(err[i])
+            offsets[j:, s] = rot.mul(ref.heading_rotation(corr), offsets[j, s])
+            last = int(t[j])
+            events.append(DriftEvent(calibration.sensors[s], calibration.segments[s], corr, int(t[j])))
+            k0 = i + 1
+            if k0 < cand.size:  # this segment's error on the later frames, with its new offset
+                ks = cand[k0:]
+                err = err.copy()
+                err[k0:] = neutral_heading_error(calibration, calibration.apply(q[ks], offsets[ks]))[:, s]
+        last_update_ns[s] = last
+    return last_update_ns
 
 
 def correct_drift(

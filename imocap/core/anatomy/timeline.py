@@ -149,9 +149,20 @@ def _sample_many(bufs: list[_Buffer], g: np.ndarray, stale_ns: int):
         Q_lo[:, s], Q_hi[:, s] = b.q[lo], b.q[hi]
         SIG_lo[:, s], SIG_hi[:, s] = b.sigma[lo], b.sigma[hi]
         ACC_lo[:, s], ACC_hi[:, s] = b.acc[lo], b.acc[hi]
-    gg = g[:, None]
+    return interpolate(g[:, None], J, N[None], T_lo, T_hi, Q_lo, Q_hi, SIG_lo, SIG_hi, ACC_lo, ACC_hi, empty, stale_ns)
+
+
+def interpolate(gg, J, N, T_lo, T_hi, Q_lo, Q_hi, SIG_lo, SIG_hi, ACC_lo, ACC_hi, empty, stale_ns: int):
+    """The resampling rules of the module docstring on gathered bracketing samples, for any batch [..., S].
+
+    gg: grid times [..., 1] int64 (broadcast over sensors); J: [..., S] index of the first sample after
+    g; N: sample counts (broadcast to [..., S]); T_lo/T_hi [..., S] int64, Q_lo/Q_hi [..., S, 4],
+    SIG_lo/SIG_hi [..., S] rad, ACC_lo/ACC_hi [..., S, 3] m/s²: the samples at lo = clip(J − 1) and
+    hi = clip(J); empty: bool (broadcast to [..., S]), sensors without any sample.
+    Returns (q [..., S, 4], sigma [..., S], acc [..., S, 3], stale [..., S]).
+    """
     exact = T_lo == gg
-    inside = (J > 0) & (J < N[None])
+    inside = (J > 0) & (J < N)
     span = np.where(inside, T_hi - T_lo, 1).astype(float)
     f = np.where(inside & ~exact, (gg - T_lo) / np.maximum(span, 1.0), 0.0)
     q = rot.slerp(Q_lo, Q_hi, f)
@@ -167,8 +178,12 @@ def _sample_many(bufs: list[_Buffer], g: np.ndarray, stale_ns: int):
     age = np.where(inside, np.minimum(gg - T_lo, T_hi - gg), np.where(before_first, 0, gg - T_lo)) * 1e-9
     grown = np.minimum(np.sqrt(np.nan_to_num(sig, nan=0.0) ** 2 + (STALE_SIGMA_RATE * age) ** 2), np.pi)
     sig = np.where(stale, grown, sig)
-    if empty.any():  # never had a sample
-        q[:, empty], sig[:, empty], acc[:, empty], stale[:, empty] = np.nan, np.pi, np.nan, True
+    if np.any(empty):  # never had a sample
+        empty = np.broadcast_to(empty, stale.shape)
+        q = np.where(empty[..., None], np.nan, q)
+        sig = np.where(empty, np.pi, sig)
+        acc = np.where(empty[..., None], np.nan, acc)
+        stale = stale | empty
     return q, sig, acc, stale
 
 
