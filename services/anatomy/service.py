@@ -3,10 +3,12 @@
 Subscribes ``mocap/<site>/<person>/imu/<sensor>/orientation`` (lossless) for the subjects whose id
 hashes to this replica (``--shard i/n``). A subject is first calibrated (guided over the queryable
 ``.../anatomy/calibrate``, or automatically from its first still I-pose, or restored from the calibration
-kept on disk); then every orientation goes into its :class:`~imocap.core.anatomy.timeline.SegmentTracker`,
-and each tick publishes the frames that became complete on ``.../segments`` (SegmentFrames, 60 Hz on hub
-time) and, where adjacent segments exist, ``.../joints``. Calibration steps and drift corrections are
-Events on ``.../events``. No algorithm lives here: it is imocap.core.anatomy.
+kept on disk); then every orientation goes into the replica's
+:class:`~imocap.core.anatomy.bank.SegmentTrackerBank` (all subjects stepped together, each as a
+:class:`~imocap.core.anatomy.timeline.SegmentTracker` would be), and each tick publishes the frames that
+became complete on ``.../segments`` (SegmentFrames, 60 Hz on hub time) and, where adjacent segments exist,
+``.../joints``. Calibration steps and drift corrections are Events on ``.../events``. No algorithm lives
+here: it is imocap.core.anatomy.
 """
 
 from __future__ import annotations
@@ -24,9 +26,9 @@ from imocap.bus.codec import Event, Orientations, Segments, decode_orientation, 
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, undeclare_all
+from imocap.core.anatomy.bank import SegmentTrackerBank
 from imocap.core.anatomy.calibration import AnatomyCalibration, calibrate_static
 from imocap.core.anatomy.capture import CaptureParams, StillWindow
-from imocap.core.anatomy.timeline import SegmentTracker
 from imocap.core.body.sites import SENSOR_NAMES
 from services.anatomy.calibration_store import CalibrationStore
 from services.anatomy.config import AnatomyConfig
@@ -38,14 +40,13 @@ TICK_S = 0.02
 
 
 class Subject:
-    """One subject's calibration workflow, tracker and publishers."""
+    """One subject's calibration workflow and publishers (its tracking lives in the service's bank)."""
 
     def __init__(self, name: str, service: Anatomy) -> None:
         self.name = name
         self.sensors: tuple[str, ...] = SENSOR_NAMES
         cfg = service.cfg
         self.guided = Guided(self.sensors, self._calibrate, CaptureParams(still_s=cfg.still_s))
-        self.tracker: SegmentTracker | None = None
         self.calibration: AnatomyCalibration | None = None
         self.heard: set[str] = set()
         self.rx_newest = 0
@@ -54,9 +55,9 @@ class Subject:
     def _calibrate(self, w: StillWindow) -> AnatomyCalibration:
         return calibrate_static(w.q_world_from_sensor, self.sensors, t_ns=w.t_ns, subject_id=self.name)
 
-    def use(self, cal: AnatomyCalibration, cfg: AnatomyConfig) -> None:
+    def use(self, cal: AnatomyCalibration, bank: SegmentTrackerBank) -> None:
         self.calibration = cal
-        self.tracker = SegmentTracker(cal, rate_hz=cfg.rate_hz, stale_after_s=cfg.stale_after_s)
+        bank.add(self.name, cal)  # a recalibrated subject starts afresh
 
     @property
     def missing(self) -> tuple[str, ...]:
@@ -78,6 +79,7 @@ class Anatomy:
         self.store = CalibrationStore(cfg.state_dir)
         self.svc: Service | None = None
         self.subjects: dict[str, Subject] = {}
+        self.bank = SegmentTrackerBank(SENSOR_NAMES, rate_hz=cfg.rate_hz, stale_after_s=cfg.stale_after_s)
         self._inbox: deque[Orientations] = deque()
         self._lock = threading.RLock()  # subjects are touched by the tick and by calibration queries
         self._unknown_logged: set[tuple[str, str]] = set()
@@ -151,7 +153,7 @@ class Anatomy:
             if problem:
                 self.svc.error(f"anatomy: {problem}")
             if cal is not None:
-                s.use(cal, self.cfg)
+                s.use(cal, self.bank)
                 self._event(s, Event.CALIBRATION_ACCEPTED, f"anatomy: {name}: calibration restored from disk", cal)
             elif self.cfg.auto_calibrate:
                 s.guided.start()
@@ -163,10 +165,10 @@ class Anatomy:
             while self._inbox:
                 self._feed(self._inbox.popleft())
             for s in self.subjects.values():
-                if s.guided.state == "waiting" and self.cfg.auto_calibrate and s.tracker is None:
+                if s.guided.state == "waiting" and self.cfg.auto_calibrate and s.calibration is None:
                     self._auto_capture(s)
-                if s.tracker is not None:
-                    self._publish(s)
+            for name, block in self.bank.pull().items():
+                self._publish(self.subjects[name], block)
 
     def _feed(self, o: Orientations) -> None:
         s = self.subject(o.subject)
@@ -183,9 +185,9 @@ class Anatomy:
         if o.rx_ns is not None and len(o):
             s.rx_newest = max(s.rx_newest, int(o.rx_ns.max()))
         s.guided.push(o.sensor, o.t_ns, o.q_world_from_sensor, o.flags)
-        if s.tracker is not None:
+        if s.calibration is not None:
             try:
-                s.tracker.push(o.sensor, o.t_ns, o.q_world_from_sensor, o.cov)
+                self.bank.push(s.name, o.sensor, o.t_ns, o.q_world_from_sensor, o.cov)
             except ValueError as e:
                 self.svc.counters.inc("samples_refused", len(o))
                 self.svc.error(f"anatomy: {o.subject}/{o.sensor}: {e}; samples skipped")
@@ -200,7 +202,7 @@ class Anatomy:
 
     def _accept(self, s: Subject) -> AnatomyCalibration:
         cal = s.guided.accept()
-        s.use(cal, self.cfg)
+        s.use(cal, self.bank)
         problem = self.store.save(s.name, cal)
         if problem:
             self.svc.error(f"anatomy: {problem}")
@@ -211,9 +213,8 @@ class Anatomy:
         values = {} if cal is None else {k: float(v) for k, v in cal.quality.items()}
         self.svc.publish_event(s.name, kind, message, t_ns=0 if cal is None else int(cal.t_ns), values=values)
 
-    def _publish(self, s: Subject) -> None:
-        block = s.tracker.pull()
-        if block is None or len(block.t_ns) == 0:
+    def _publish(self, s: Subject, block) -> None:
+        if len(block.t_ns) == 0:
             return
         if s.pub is None:
             s.pub = declare_lossless_publisher(self.svc.session, keys.segments(s.name))
