@@ -85,20 +85,23 @@ def run(subjects: int, seconds: float, *, procs: int = 2, cache: int = 300, fsyn
             report = tmp / f"load-{k}.json"
             cmd = [sys.executable, "-m", "imocap.bench.store_load", "--router", ep, "--subjects", ",".join(mine)]
             cmd += ["--seconds", f"{seconds:g}", "--cache", str(cache), "--report", str(report), "--counts-only"]
+            cmd += ["--linger-s", "120"]  # until stopped: caches up and transmit queues drained
             child = _Child(cmd, tmp / f"load-{k}.log")
             children.append(child)
             loads.append((child, report))
         for k, (child, _) in enumerate(loads):
             child.wait_for("store-load: publishing", tmp / f"load-{k}.log")
         cpu0, t0 = _cpu_s(store.proc.pid), time.monotonic()
-        for child, _ in loads:
-            child.proc.wait(seconds + 120)
+        for _, r in loads:  # written when the publishing ends (the publishers then linger)
+            deadline = time.monotonic() + seconds + 120
+            while not r.exists() and time.monotonic() < deadline:
+                time.sleep(0.1)
         t_pub_end = time.monotonic()
         reports = [json.loads(r.read_text()) for _, r in loads]
         published = sum(r["messages"] for r in reports)
-        # the store has caught up when its written count reaches what was published (or it stops moving)
+        # the store has caught up when the count it received reaches what was published
         caught_up = None
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline:
             status = watcher.latest()
             if status and status.get("messages_in", 0) >= published:
@@ -108,6 +111,8 @@ def run(subjects: int, seconds: float, *, procs: int = 2, cache: int = 300, fsyn
         cpu1, t1 = _cpu_s(store.proc.pid), time.monotonic()
         watcher.close()
         store.stop()
+        for child, _ in loads:
+            child.stop()
         counts = _stored_counts(rec)
         want = Counter()
         for r in reports:
@@ -124,6 +129,7 @@ def run(subjects: int, seconds: float, *, procs: int = 2, cache: int = 300, fsyn
             "messages_per_s": round(published / pub_s),
             "payload_mb_per_s": round(payload / pub_s / 1e6, 2),
             "store_cpu_core": round((cpu1 - cpu0) / (t1 - t0), 3),
+            "store_cpu_us_per_message": round((cpu1 - cpu0) / max(published, 1) * 1e6, 1),
             "publisher_cpu_s": round(sum(r["cpu_s"] for r in reports), 1),
             "stored": sum(counts.get(k, 0) for k in want),
             "lost": lost,
@@ -195,16 +201,17 @@ class _StatusWatcher:
 def main(subjects: list[int], seconds: float, procs: int, cache: int, fsync: bool) -> list[dict]:
     rows = []
     print(
-        "| subjects | messages/s | payload MB/s | store CPU (cores) | stored / published | lost | duplicates | "
-        "caught up after | disk MB (zstd ratio) |"
+        "| subjects | messages/s | payload MB/s | store CPU (cores) | CPU µs/message | stored / published | lost | "
+        "duplicates | caught up after | disk MB (zstd ratio) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for n in subjects:
         r = run(n, seconds, procs=procs, cache=cache, fsync=fsync)
         rows.append(r)
         up = "—" if r["caught_up_s"] is None else f"{r['caught_up_s']:.1f} s"
         print(
             f"| {n} | {r['messages_per_s']:,} | {r['payload_mb_per_s']:.1f} | {r['store_cpu_core']:.2f} | "
+            f"{r['store_cpu_us_per_message']:.0f} | "
             f"{r['stored']:,} / {r['published']:,} | {r['lost']} | {r['duplicates']} | {up} | "
             f"{r['disk_mb']} ({r['compression']}×) |",
             flush=True,

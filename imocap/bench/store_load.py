@@ -97,8 +97,13 @@ def run(
     stop: threading.Event | None = None,
     keep_times: bool = True,
     linger_s: float = 0.0,
+    on_done=None,
 ) -> dict:
-    """Publish for ``seconds`` (or until ``stop``); returns the report (see the module docstring)."""
+    """Publish for ``seconds`` (or until ``stop``); returns the report (see the module docstring).
+
+    on_done(report) is called when the publishing ends, before the publishers linger ``linger_s`` (or
+    until ``stop``) with their caches up: a lossless publisher that closes at once may drop what its
+    transmit queue still holds, so a reader that is behind would miss it."""
     from imocap.bus import keys
     from imocap.bus.config import BusConfig
     from imocap.bus.lossless import declare_lossless_publisher
@@ -157,29 +162,41 @@ def run(
                 st[1] = t
             time.sleep(0.005)
         wall = time.monotonic() - wall0
+        c1 = resource.getrusage(resource.RUSAGE_SELF)
+        report = {
+            "subjects": subjects,
+            "seconds": wall,
+            "wall0_unix": wall0_unix,
+            "t0_ns": t0_ns,
+            "messages": n_msgs,
+            "bytes": n_bytes,
+            "messages_per_s": n_msgs / max(wall, 1e-9),
+            "mb_per_s": n_bytes / max(wall, 1e-9) / 1e6,
+            "cpu_s": (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime),
+            "times": times if keep_times else {},
+            "counts": counts,
+        }
+        if on_done is not None:
+            on_done(report)
         if linger_s:
             stop.wait(linger_s)  # keep the caches up for a late subscriber
     finally:
-        c1 = resource.getrusage(resource.RUSAGE_SELF)
         for p in pubs.values():
             try:
                 p.undeclare()
             except Exception:  # noqa: BLE001
                 pass
         session.close()
-    return {
-        "subjects": subjects,
-        "seconds": wall,
-        "wall0_unix": wall0_unix,
-        "t0_ns": t0_ns,
-        "messages": n_msgs,
-        "bytes": n_bytes,
-        "messages_per_s": n_msgs / max(wall, 1e-9),
-        "mb_per_s": n_bytes / max(wall, 1e-9) / 1e6,
-        "cpu_s": (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime),
-        "times": times if keep_times else {},
-        "counts": counts,
-    }
+    return report
+
+
+def _write_report(path: str | None, rep: dict) -> None:
+    print(f"store-load: published {rep['messages']} message(s)", flush=True)
+    if path:
+        tmp = path + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(rep, f)
+        os.replace(tmp, path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -215,12 +232,8 @@ def main(argv: list[str] | None = None) -> int:
         stop=stop,
         keep_times=a.report is not None and not a.counts_only,
         linger_s=a.linger_s,
+        on_done=lambda rep: _write_report(a.report, rep),
     )
-    if a.report:
-        tmp = a.report + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(rep, f)
-        os.replace(tmp, a.report)
     print(
         f"store-load: done, {rep['messages']} message(s), {rep['messages_per_s']:.0f} msg/s, "
         f"{rep['mb_per_s']:.2f} MB/s, CPU {rep['cpu_s']:.1f} s",
