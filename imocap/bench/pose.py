@@ -82,12 +82,23 @@ class Clip:
     licence: str
 
 
+def mocap_files(data: Path) -> list[Path]:
+    """The .amc/.bvh[.xz] files below ``data``, sorted; BenchError when there are none."""
+    from imocap.core.sources import MOCAP_SUFFIXES
+
+    if not data.is_dir():
+        raise BenchError(f"--data {data} is not a folder")
+    files = sorted(p for p in data.rglob("*") if p.is_file() and p.name.lower().endswith(MOCAP_SUFFIXES))
+    if not files:
+        raise BenchError(f"--data {data}: no .amc/.bvh[.xz] files below it")
+    return files
+
+
 def load_clips(data: Path | None = None, mapping: Path | None = None, limit: int | None = None, spread=False):
     """The clips to score: the catalog's test split, or every mocap file under ``data``.
 
     limit: at most this many (the first ones, or evenly spread over the sorted list with ``spread``)."""
     from imocap.core.mocap import catalog, load_motion
-    from imocap.core.sources import MOCAP_SUFFIXES
 
     if data is None:
         try:
@@ -95,11 +106,7 @@ def load_clips(data: Path | None = None, mapping: Path | None = None, limit: int
         except FileNotFoundError as e:
             raise BenchError(f"{e}; or give --data DIR with mocap files") from None
     else:
-        if not data.is_dir():
-            raise BenchError(f"--data {data} is not a folder")
-        files = sorted(p for p in data.rglob("*") if p.is_file() and p.name.lower().endswith(MOCAP_SUFFIXES))
-        if not files:
-            raise BenchError(f"--data {data}: no .amc/.bvh[.xz] files below it")
+        files = mocap_files(data)
         entries = [(str(p.relative_to(data)), p, "custom", "see the data's own licence") for p in files]
     if limit is not None and limit < len(entries):
         idx = np.linspace(0, len(entries) - 1, limit).round().astype(int) if spread else np.arange(limit)
@@ -239,6 +246,8 @@ def run(
         raise BenchError("--rate applies to mode segments (the chain's anatomy grid is 30–120 Hz)")
     if mode == "pipeline" and limit is None:
         limit = DEFAULT_PIPELINE_LIMIT
+    if data is not None:
+        mocap_files(data)  # fail before loading the model
     model = PoseModel.load(model_dir or DEFAULT_MODEL_DIR, threads=1, seed=seed)
     t0 = time.perf_counter()
     clips = load_clips(data, mapping, limit, spread=mode == "pipeline")
