@@ -102,7 +102,7 @@ def run(
             sensors,
             est["q_world_from_sensor"],
             est.get("cov"),
-            acc=None if rec is None else rec.acc,
+            acc=est.get("acc") if rec is None else rec.acc,  # an MVNX import carries its own
             rate_hz=rate,
             method=method,
             window_s=_window(calibration_window),

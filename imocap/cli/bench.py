@@ -193,5 +193,16 @@ def pose(
         raise CliError(str(e)) from None
 
 
+@bench_app.command("mvnx")
+def mvnx(file: Path = typer.Argument(..., help="An MVNX file (3 or 4) with sensor data and joint angles.")) -> None:
+    """Our calibration + joint angles on an Xsens recording vs MVN's own (RMS per joint; real files you own)."""
+    from imocap.bench import mvnx as bm
+
+    try:
+        bm.main(file)
+    except bm.BenchError as e:
+        raise CliError(str(e)) from None
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")

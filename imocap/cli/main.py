@@ -30,6 +30,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "pose",
     "pipeline",
     "store",
+    "importers",
     "synth",
     "data",
     "plot",

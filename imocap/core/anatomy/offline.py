@@ -3,7 +3,7 @@ error against synthetic truth. The work behind ``imocap anatomy run``."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +19,7 @@ from imocap.core.anatomy.drift import DriftParams
 from imocap.core.anatomy.joint_angles import JointAngleBlock, joint_angles
 from imocap.core.anatomy.stillness import find_still_window
 from imocap.core.anatomy.timeline import SegmentBlock, resample, segments_from_orientations
+from imocap.core.body.sites import DEFAULT_SITES, SensorSite
 
 
 @dataclass
@@ -50,13 +51,15 @@ def run_anatomy(
     windows_s: Mapping[str, tuple[float, float]] | None = None,
     drift_params: DriftParams | None = None,
     convention: str = "ISB",
+    sites: Sequence[SensorSite] = DEFAULT_SITES,
 ) -> OfflineResult:
     """Calibrate and convert a whole fusion result.
 
-    t_ns [T] int64; sensors [S]; q_world_from_sensor [T, S, 4]; cov [T, S, 3, 3] rad² or None; acc
-    [T, S, 3] m/s² or None; rate_hz: output grid; method: "static" (I-pose in ``window_s`` = (start,
-    end) s from the first sample, default the first still stretch of ≥ 1 s) or "functional" (needs
-    ``windows_s``: 'i_pose' and the movements, (start, end) s each). Raises CalibrationRejected.
+        t_ns [T] int64; sensors [S]; q_world_from_sensor [T, S, 4]; cov [T, S, 3, 3] rad² or None; acc
+        [T, S, 3] m/s² or None; rate_hz: output grid; method: "static" (I-pose in ``window_s`` = (start,
+        end) s from the first sample, default the first still stretch of ≥ 1 s) or "functional" (needs
+        ``windows_s``: 'i_pose' and the movements, (start, end) s each); sites: the sensors' sites (static
+    method; default our six, imocap.core.mvnx.labels.MVN_SITES for an Xsens suit). Raises CalibrationRejected.
     """
     t = np.asarray(t_ns, dtype=np.int64)
     q = np.asarray(q_world_from_sensor, dtype=float)
@@ -75,7 +78,7 @@ def run_anatomy(
                 raise CalibrationRejected("no still stretch of 1 s found for the I-pose: record one at the start")
             win = found
         a, b = win
-        cal = calibrate_static(q[a:b], sensors, t_ns=t[a:b], acc=None if acc is None else acc[a:b])
+        cal = calibrate_static(q[a:b], sensors, t_ns=t[a:b], acc=None if acc is None else acc[a:b], sites=sites)
     else:
         raise ValueError(f"anatomy: method {method!r} is not 'static' or 'functional'")
     block = segments_from_orientations(
