@@ -82,6 +82,8 @@ class Store:
         self._seen: dict[tuple[str, str], set[int]] | None = {}
         self._seen_until: float | None = None
         self._topics: dict[str, tuple[str, str | None]] = {}  # key → (subject, message name), parsed once
+        self._to_sync: list[int] = []
+        self._sync_wanted = threading.Event()
         self._lockfile = None
         self._disk_ok = True
         self._next_retry = 0.0
@@ -99,6 +101,7 @@ class Store:
                 declare_lossless_subscriber(svc.session, ke, self._on_sample, on_miss=self._on_miss) for ke in cfg.keys
             ]
             threading.Thread(target=self._sweep, name="store-sweep", daemon=True).start()
+            threading.Thread(target=self._syncer, name="store-fsync", daemon=True).start()
             from services.store.history import History
 
             history = History(self)
@@ -475,13 +478,33 @@ class Store:
         self.svc.info["disk"] = f"refused: {why}"
 
     def flush_all(self) -> None:
+        """Hand every open file's data to the OS (the kill -9 bound); the disk sync is the syncer's."""
         with self._lock:
             for s in list(self.subjects.values()):
                 if s.writer is not None:
                     try:
-                        s.writer.flush()
+                        s.writer.flush(fsync=False)
                     except OSError as e:
                         self._writer_failed(s, e)
+            if self.cfg.fsync:
+                self._to_sync = [s.writer.fileno() for s in self.subjects.values() if s.writer is not None]
+                self._sync_wanted.set()
+
+    def _syncer(self) -> None:
+        """fsync the open files after each flush, off the writer loop (fsync of 50 files every 0.5 s in the
+        loop halved the rate it kept up with, measured by 'imocap bench store'). A file closed meanwhile
+        was synced by its close; a sync that fails is said on the status."""
+        while not self.svc.stop_event.is_set():
+            if not self._sync_wanted.wait(0.5):
+                continue
+            self._sync_wanted.clear()
+            for fd in list(self._to_sync):
+                try:
+                    os.fsync(fd)
+                except OSError as e:
+                    if e.errno != errno.EBADF:
+                        self.svc.counters.inc("fsync_errors")
+                        self.svc.error(f"store: fsync failed ({os.strerror(e.errno or 0)}); a power loss may cost more")
 
     def flush_subject(self, name: str) -> tuple[Path | None, int]:
         """Flush one subject's open file (for a history query): its path and size, or (None, 0)."""

@@ -182,6 +182,9 @@ class McapFileWriter:
             self.abandon()
             raise
 
+    def fileno(self) -> int:
+        return self._f.fileno()
+
     @property
     def bytes_on_disk(self) -> int:
         try:
@@ -235,13 +238,14 @@ class McapFileWriter:
             self.broken = True
             raise
 
-    def flush(self) -> None:
-        """Write the chunk being built and hand the bytes to the OS (and the disk with ``fsync``)."""
+    def flush(self, fsync: bool | None = None) -> None:
+        """Write the chunk being built and hand the bytes to the OS (and to the disk with ``fsync``; None:
+        the writer's setting). A caller may fsync :meth:`fileno` from another thread instead."""
         self._guard()
         try:
             self._finalize_chunk()
             self._f.flush()
-            if self._fsync:
+            if self._fsync if fsync is None else fsync:
                 os.fsync(self._f.fileno())
         except OSError:
             self.broken = True
