@@ -20,8 +20,11 @@ Modes.
   biases at t = 0, as :mod:`imocap.bench.fusion_synthetic`), static anatomical calibration on 1.0–2.9 s,
   drift correction, pose — :func:`imocap.core.pipeline.run_pipeline`, the chain of ``imocap pipeline
   run``. Scored on the clip's frames only. Synthesis is slow (about 1 s of CPU per second of motion), so
-  the default ``--limit`` is 8 clips, taken evenly over the sorted test catalog (both actors); the same
+  the default ``--limit`` is 16 clips, taken evenly over the sorted test catalog (both actors); the same
   clips are also scored in mode segments (``segments_same_clips``) for the pipeline/segments ratio.
+  The hands (no sensor, not scored) are held at identity before synthesis; a clip the simulator's
+  rotation spline cannot fit (HDM05's throwBasketball clips turn a shoulder by > 90° between 60 Hz
+  frames) is left out and listed under ``skipped`` with the reason.
 
 Inference: offline (whole sequence, both directions; the thesis' end-to-end mode) with M = 8 MC-dropout
 passes, or online with ``--window PAST:FUTURE`` (the service's sliding window, hop 5). ``--rate`` keeps
@@ -54,7 +57,7 @@ from imocap.core.pose import metrics
 from imocap.core.pose.online import WindowParams
 
 RATE_HZ = 60.0
-DEFAULT_PIPELINE_LIMIT = 8
+DEFAULT_PIPELINE_LIMIT = 16
 PIPELINE_RATE_HZ = 100.0
 IPOSE_S = 3.0
 BLEND_S = 0.5

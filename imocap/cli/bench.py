@@ -152,7 +152,7 @@ def pose(
     model: Path = typer.Option(None, "--model", "-m", help="Model folder (default models/birae-6param)."),
     json_out: Path = typer.Option(None, "--json", help="Also write every figure to this JSON file."),
     limit: int = typer.Option(
-        None, "--limit", help="At most N clips (default: all; pipeline: 8, spread over the set)."
+        None, "--limit", help="At most N clips (default: all; pipeline: 16, spread over the set)."
     ),
     data: Path = typer.Option(None, "--data", help="Folder of .amc/.bvh[.xz] files (default: HDM05 test actors)."),
     mapping: Path = typer.Option(None, "--mapping", help="Joint-mapping JSON for --data (default: by joint names)."),
