@@ -97,7 +97,7 @@ def run(
         None, "--calibration-window", help="I-pose START:END in s from the first sample (default: first still ≥ 1 s)."
     ),
     windows: Path = typer.Option(
-        None, "--windows", help="functional: JSON {name: [start_s, end_s]} for i_pose and each movement."
+        None, "--windows", help="functional: JSON file mapping i_pose and each movement to (start_s, end_s)."
     ),
     sensor_calibration: Path = typer.Option(
         None, "--sensor-calibration", help="Sensor calibration JSON for fusion (default: identity)."
@@ -170,7 +170,8 @@ def run(
                 **(ori or {}),
             )
         except CalibrationRejected as e:
-            raise CliError(f"calibration rejected: {e} (give the I-pose with --calibration-window START:END)") from None
+            hint = " (give the I-pose with --calibration-window START:END)" if "still" in str(e) else ""
+            raise CliError(f"calibration rejected: {e}{hint}") from None
         except FeatureError as e:
             raise CliError(f"--input {input}: {e}") from None
         except (CalibrationError, FileNotFoundError) as e:
