@@ -42,7 +42,7 @@ app = typer.Typer(
     name="imocap",
     help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
     epilog=(
-        "Planned, not here yet: the live Foxglove bridge (issue #17), offline sensor "
+        "Planned, not here yet: offline sensor "
         "calibration (thesis ch. 3; #18), joint limits (ch. 6; #19), secure multi-site deployment (#20) and "
         "the dashboard (#21)."
     ),

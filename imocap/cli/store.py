@@ -142,6 +142,45 @@ def history(
         typer.echo(f"# more: ask again with --from {rep.more['next_from']} (skip {rep.more['skip']})", err=True)
 
 
+@store_app.command("bridge")
+def bridge(
+    keys_: str = typer.Option("mocap/**", "--keys", help="Key expressions to show, comma-separated."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address the WebSocket server listens on."),
+    port: int = typer.Option(8765, "--port", help="WebSocket port (Foxglove's default 8765)."),
+    skeleton_hz: float = typer.Option(20.0, "--skeleton-hz", help="Rate of the skeleton channel, Hz (0: none)."),
+    router: str = typer.Option(None, "--router", help="Router endpoint (default IMOCAP_ROUTER or tcp/127.0.0.1:7447)."),
+    seconds: float = typer.Option(None, "--seconds", help="Stop after this long (default: until Ctrl-C / SIGTERM)."),
+    verbose: bool = typer.Option(False, "--verbose", "-v"),
+) -> None:
+    """Live view in Foxglove: chosen mocap/** keys on a Foxglove WebSocket server (needs foxglove-sdk).
+
+    In Foxglove: Open connection → Foxglove WebSocket → ws://HOST:PORT. Every key is a channel with its
+    protobuf schema; foxglove/<site>/<person>/skeleton shows the body in the 3D panel. For watching only:
+    it recovers nothing (the store is what keeps everything).
+    """
+    import signal
+    import threading
+
+    from imocap.bus.config import ConfigError, bus_config
+    from imocap.bus.session import BusError, Stopped
+    from imocap.cli._proc import setup_logging
+    from services.store.bridge import Bridge, BridgeError
+
+    setup_logging(verbose)
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        ks = [k.strip() for k in keys_.split(",") if k.strip()]
+        Bridge(bus_config({}, router=router), ks, host=host, port=port, skeleton_hz=skeleton_hz).run(stop, seconds)
+    except (ConfigError, BusError, BridgeError) as e:
+        raise CliError(str(e).removeprefix("bridge: ")) from None
+    except Stopped:
+        return
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
 @store_app.command("info")
 def info(
     files: list[Path] = typer.Argument(..., help="MCAP recordings."),
