@@ -464,6 +464,7 @@ class Store:
             errno.EROFS: "mount it read-write",
             errno.ENOTDIR: "a file is in the way of the folder",
             errno.EEXIST: "a file is in the way of the folder",
+            errno.EFBIG: "the file size limit (ulimit -f) is reached; lower max_file_mb or raise the limit",
         }.get(e.errno or 0, "check the disk")
         self.svc.counters.inc("write_errors")
         if self._disk_ok:

@@ -299,3 +299,37 @@ def test_cli_errors_say_what_to_fix(processes, tmp_path):
     assert p.wait(30) == 2 and "--speed must be > 0" in p.output
     p = processes.start("info", "store", "info", str(tmp_path / "x.mcap"))
     assert p.wait(30) == 0 and "incomplete" in p.output
+
+
+def test_a_disk_that_refuses_mid_file_loses_nothing_and_leaves_no_corrupt_file(router, processes, tmp_path):
+    """The disk refuses writes while a file is being written (a file size limit stands in for a full disk:
+    every write past 40 kB fails with EFBIG); the status says so, messages wait in memory, and when the
+    limit is lifted everything is written and every file, the interrupted one included, is valid."""
+    import resource
+    import shlex
+
+    from imocap.cli._proc import command_argv
+    from imocap.core.store.mcap_file import is_complete
+
+    rec = tmp_path / "rec"
+    argv = command_argv("store", "serve", "--dir", str(rec), "--router", router.endpoint, "--flush-s", f"{FLUSH_S}")
+    inner = " ".join(shlex.quote(a) for a in argv)
+    store = Proc("store", ["bash", "-c", f"trap '' XFSZ; ulimit -S -f 40; exec {inner}"])
+    processes.started.append(store)
+    store.wait_for("store: recording", timeout=30)
+    report = tmp_path / "pub.json"
+    load = start_load(processes, router, report, 4.0, "--linger-s", "10")
+    store.wait_for("File too large", timeout=20)  # the refusal is said, with what to do
+    time.sleep(1.0)
+    hard = resource.RLIM_INFINITY
+    resource.prlimit(store.proc.pid, resource.RLIMIT_FSIZE, (hard, hard))  # space is back
+    wait_file(report, timeout=30)
+    store.wait_for("store: writing again", timeout=15)
+    time.sleep(1.5)
+    assert store.terminate() == 0
+    load.terminate()
+    files = list(rec.rglob("*.mcap"))
+    assert len(files) >= 2 and all(is_complete(f) for f in files)  # the interrupted file was recovered
+    times, _ = stored(rec)
+    for key, ts in published(report).items():
+        assert Counter(times.get(key, [])) == Counter(ts), key
