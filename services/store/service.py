@@ -35,7 +35,7 @@ from imocap.bus.service import DEGRADED, RUNNING, Service
 from imocap.core.store import foxglove as fox
 from imocap.core.store import layout
 from imocap.core.store.foxglove import SkeletonEncoder
-from imocap.core.store.mcap_file import McapFileWriter, StoredMessage, is_complete, recover
+from imocap.core.store.mcap_file import McapFileWriter, StoredMessage, is_complete, recover, scan
 from services.store.config import StoreConfig
 from services.store.schemas import hub_time, schema_for
 
@@ -83,6 +83,7 @@ class Store:
         self._seen_until: float | None = None
         self._topics: dict[str, tuple[str, str | None]] = {}  # key → (subject, message name), parsed once
         self._to_sync: list[int] = []
+        self._recovered = False  # the folder's truncated files were recovered (once, at start)
         self._sync_wanted = threading.Event()
         self._lockfile = None
         self._disk_ok = True
@@ -144,9 +145,9 @@ class Store:
                 )
         return 0
 
-    def _prepare_dir(self) -> bool:
-        """Create the folder, take its lock, recover truncated files, load what is on disk. False if the
-        disk refuses (said on the status; retried)."""
+    def _prepare_dir(self, *, recover_files: bool = True) -> bool:
+        """Create the folder, take its lock and (at start only: later, files in it are open) recover truncated
+        files and load what is on disk. False if the disk refuses (said on the status; retried)."""
         cfg, svc = self.cfg, self.svc
         try:
             cfg.dir.mkdir(parents=True, exist_ok=True)
@@ -161,7 +162,9 @@ class Store:
                         "give each store its own --dir"
                     ) from None
                 self._lockfile = f
-            self._recover_all()
+            if recover_files and not self._recovered:
+                self._recover_all()
+                self._recovered = True
         except OSError as e:
             self._disk_refused(f"cannot use the recordings folder {cfg.dir}", e)
             return False
@@ -544,7 +547,7 @@ class Store:
                     s.part += 1
 
     def _retry(self) -> None:
-        if not self._prepare_dir():
+        if not self._prepare_dir(recover_files=not self._recovered):
             return
         for s in self.subjects.values():
             for path in list(s.broken):
@@ -552,6 +555,7 @@ class Store:
                     if path.exists() and not is_complete(path):
                         recover(path, library=_library(), fsync=self.cfg.fsync)
                         self.svc.counters.inc("files_recovered")
+                    self._drop_held_on_disk(s, path)
                     s.broken.remove(path)
                 except OSError as e:
                     self._disk_refused(f"recovering {path} failed", e)
@@ -571,6 +575,23 @@ class Store:
                 self.svc.counters.inc("bytes_in", len(m.data))
         self.svc.counters.update({"messages_pending": 0})
         log.info("store: writing again; every message held in memory is on disk")
+
+    def _drop_held_on_disk(self, s: SubjectLog, path: Path) -> None:
+        """Forget held messages that the refused file holds after all (a chunk can reach the disk before the
+        write that failed): a message is its key and receive time."""
+        if not s.pending or not path.exists():
+            return
+        present: set[tuple[str, int]] = set()
+        scan(path, lambda ch, m: present.add((ch.topic, m.publish_time)))
+        keep = deque()
+        for m in s.pending:
+            if (m.topic, m.publish_time) in present:
+                s.pending_bytes -= m.nbytes
+                self._pending_total -= m.nbytes
+                self.svc.counters.inc("duplicates_dropped")
+            else:
+                keep.append(m)
+        s.pending = keep
 
     def _close(self, s: SubjectLog, why: str) -> None:
         w = s.writer

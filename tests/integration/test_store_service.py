@@ -303,7 +303,7 @@ def test_cli_errors_say_what_to_fix(processes, tmp_path):
 
 def test_a_disk_that_refuses_mid_file_loses_nothing_and_leaves_no_corrupt_file(router, processes, tmp_path):
     """The disk refuses writes while a file is being written (a file size limit stands in for a full disk:
-    every write past 40 kB fails with EFBIG); the status says so, messages wait in memory, and when the
+    every write past 20 kB fails with EFBIG); the status says so, messages wait in memory, and when the
     limit is lifted everything is written and every file, the interrupted one included, is valid."""
     import resource
     import shlex
@@ -314,11 +314,11 @@ def test_a_disk_that_refuses_mid_file_loses_nothing_and_leaves_no_corrupt_file(r
     rec = tmp_path / "rec"
     argv = command_argv("store", "serve", "--dir", str(rec), "--router", router.endpoint, "--flush-s", f"{FLUSH_S}")
     inner = " ".join(shlex.quote(a) for a in argv)
-    store = Proc("store", ["bash", "-c", f"trap '' XFSZ; ulimit -S -f 40; exec {inner}"])
+    store = Proc("store", ["bash", "-c", f"trap '' XFSZ; ulimit -S -f 20; exec {inner}"])
     processes.started.append(store)
     store.wait_for("store: recording", timeout=30)
     report = tmp_path / "pub.json"
-    load = start_load(processes, router, report, 4.0, "--linger-s", "10")
+    load = start_load(processes, router, report, 4.0, "--linger-s", "10", subjects="clinic/p01,clinic/p02")
     store.wait_for("File too large", timeout=20)  # the refusal is said, with what to do
     time.sleep(1.0)
     hard = resource.RLIM_INFINITY
@@ -329,7 +329,7 @@ def test_a_disk_that_refuses_mid_file_loses_nothing_and_leaves_no_corrupt_file(r
     assert store.terminate() == 0
     load.terminate()
     files = list(rec.rglob("*.mcap"))
-    assert len(files) >= 2 and all(is_complete(f) for f in files)  # the interrupted file was recovered
+    assert len(files) >= 4 and all(is_complete(f) for f in files)  # the interrupted files were recovered
     times, _ = stored(rec)
     for key, ts in published(report).items():
         assert Counter(times.get(key, [])) == Counter(ts), key
