@@ -97,17 +97,21 @@ def collect(store, subject: str, req: HistoryRequest) -> tuple[list[HistoryItem]
     def wanted(t: int, topic: str) -> bool:
         return t >= lo and (hi is None or t < hi) and topic_ok(topic)
 
-    active, size = store.flush_subject(subject)
+    active, size, channels = store.flush_subject(subject)
     items: list[HistoryItem] = []
+
+    def on_message(ch, m) -> None:
+        if wanted(m.log_time, ch.topic):
+            items.append(HistoryItem(ch.topic, m.log_time, m.publish_time, m.data))
+
+    def overlaps(start: int, end: int) -> bool:  # a chunk's log times against [lo, hi)
+        return end >= lo and (hi is None or start < hi)
+
     for path in layout.recordings(store.cfg.dir, subject=subject):
-        if path == active or not is_complete(path):
-            limit = size if path == active else None
-
-            def on_message(ch, m) -> None:
-                if wanted(m.log_time, ch.topic):
-                    items.append(HistoryItem(ch.topic, m.log_time, m.publish_time, m.data))
-
-            scan(path, on_message, limit_bytes=limit)
+        if path == active:  # the open file: its chunks out of range are skipped unread
+            scan(path, on_message, limit_bytes=size, channels=channels, chunk_wanted=overlaps)
+        elif not is_complete(path):
+            scan(path, on_message)
         else:
             for topic, m, _ in read_messages(path, start_ns=lo, end_ns=hi, topic_filter=topic_ok):
                 items.append(HistoryItem(topic, m.log_time, m.publish_time, m.data))
@@ -132,7 +136,7 @@ def collect(store, subject: str, req: HistoryRequest) -> tuple[list[HistoryItem]
 
 def sessions(store, subject: str) -> list[dict]:
     root = store.cfg.dir
-    active, _ = store.flush_subject(subject)
+    active, _, _ = store.flush_subject(subject)
     out = []
     for path in layout.recordings(root, subject=subject):
         d = layout.describe(path).as_dict(root)

@@ -510,19 +510,19 @@ class Store:
                         self.svc.counters.inc("fsync_errors")
                         self.svc.error(f"store: fsync failed ({os.strerror(e.errno or 0)}); a power loss may cost more")
 
-    def flush_subject(self, name: str) -> tuple[Path | None, int]:
-        """Flush one subject's open file (for a history query): its path and size, or (None, 0)."""
+    def flush_subject(self, name: str) -> tuple[Path | None, int, dict]:
+        """Flush one subject's open file (for a history query): its path, size and channels, or (None, 0, {})."""
         with self._lock:
             self.drain()
             s = self.subjects.get(name)
             if s is None or s.writer is None:
-                return None, 0
+                return None, 0, {}
             try:
-                s.writer.flush()
+                s.writer.flush(fsync=False)
             except OSError as e:
                 self._writer_failed(s, e)
-                return None, 0
-            return s.writer.path, s.writer.bytes_on_disk
+                return None, 0, {}
+            return s.writer.path, s.writer.bytes_on_disk, s.writer.channels()
 
     def pending_of(self, name: str) -> list[StoredMessage]:
         with self._lock:

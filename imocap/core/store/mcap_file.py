@@ -185,6 +185,10 @@ class McapFileWriter:
     def fileno(self) -> int:
         return self._f.fileno()
 
+    def channels(self) -> dict[int, Channel]:
+        """The file's channels by id (for reading the open file, see :func:`scan`)."""
+        return {cid: Channel(cid, topic, "", 0, {}) for topic, cid in self._channels.items()}
+
     @property
     def bytes_on_disk(self) -> int:
         try:
@@ -317,13 +321,17 @@ class ScanResult:
 
 
 class _CountingReader:
-    """A file wrapper that tells how far the reader got."""
+    """A file wrapper that tells how far the reader got and reads no further than ``limit`` bytes."""
 
-    def __init__(self, f) -> None:
+    def __init__(self, f, limit: int | None = None) -> None:
         self._f = f
         self.pos = 0
+        self._limit = limit
 
     def read(self, n: int = -1) -> bytes:
+        if self._limit is not None:
+            left = self._limit - self.pos
+            n = left if n < 0 else min(n, left)
         b = self._f.read(n)
         self.pos += len(b)
         return b
@@ -338,21 +346,31 @@ def scan(
     *,
     on_metadata: Callable[[Metadata], None] | None = None,
     limit_bytes: int | None = None,
+    channels: dict[int, Channel] | None = None,
+    chunk_wanted: Callable[[int, int], bool] | None = None,
 ) -> ScanResult:
     """Read ``path`` from the start, record by record, until its end or the first record that does not read.
 
     on_message(channel, message) and on_metadata(record) are called in file order; limit_bytes: read no
-    further than this (a file still being written). Never raises for a damaged file:
-    :attr:`ScanResult.error` says what stopped it, :attr:`ScanResult.valid_bytes` where.
+    further than this (a file still being written). With ``channels`` (the file's channels by id, known to
+    its writer), ``chunk_wanted(start, end)`` may skip chunks by their log-time range without decompressing
+    them. Never raises for a damaged file: :attr:`ScanResult.error` says what stopped it,
+    :attr:`ScanResult.valid_bytes` where.
     """
     res = ScanResult()
+    if channels:
+        res.channels.update(channels)
+    skip = chunk_wanted if channels else None
     file_sources: dict[str, str] = {}
     with open(path, "rb") as raw:
-        f = _CountingReader(io.BytesIO(raw.read(limit_bytes)) if limit_bytes is not None else raw)
+        f = _CountingReader(raw, limit_bytes)
         reader = StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True)
         try:
             for rec in reader.records:
                 if isinstance(rec, Chunk):
+                    if skip is not None and not skip(rec.message_start_time, rec.message_end_time):
+                        res.valid_bytes = f.pos
+                        continue
                     for inner in breakup_chunk(rec, validate_crc=True):
                         _note(inner, res, file_sources, on_message, on_metadata)
                 else:
