@@ -2,7 +2,8 @@
 
 ``imocap train export --run runs/birae-6param --out models/birae-6param`` writes ``model.onnx``
 (fp32) and ``model.json``; with ``--int8`` also ``model.int8.onnx`` if its validation accuracy stays
-within ``INT8_TOLERANCE_DEG`` of fp32 (mean MPJAE over the 15 joints), recorded in the sidecar either way.
+within ``INT8_TOLERANCE_DEG`` of fp32 (mean MPJAE over the 15 joints) and its σ coverage within
+``INT8_TOLERANCE_COVERAGE``; the comparison is recorded in the sidecar either way.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from imocap.train.export import agreement, export_onnx, ort_session, quantize_in
 from imocap.train.metrics import pose_metrics
 
 INT8_TOLERANCE_DEG = 0.25
+#: int8 must also keep the σ coverage (fraction within 1σ) within this of fp32.
+INT8_TOLERANCE_COVERAGE = 0.02
 GOLDEN = Path("tests/golden/pose_model_io.npz")
 
 
@@ -85,20 +88,31 @@ def ship(run: str | Path, out: str | Path, int8: bool = False, golden: bool = Tr
     if int8:
         q = quantize_int8(onnx_path, out / "model.int8.onnx")
         val["int8"] = evaluate_onnx(q, val_npz, config["kind"], "aug", *hp)
-        d = val["int8"]["deterministic"]["mpjae_deg"]["all15"] - val["fp32"]["deterministic"]["mpjae_deg"]["all15"]
-        ok = d <= INT8_TOLERANCE_DEG
+        f32, i8 = val["fp32"]["deterministic"], val["int8"]["deterministic"]
+        d = i8["mpjae_deg"]["all15"] - f32["mpjae_deg"]["all15"]
+        dc = i8["sigma"]["within_1sigma"] - f32["sigma"]["within_1sigma"]
+        ok = d <= INT8_TOLERANCE_DEG and abs(dc) <= INT8_TOLERANCE_COVERAGE
         extra["int8"] = {
             "file": q.name if ok else None,
             "bytes": q.stat().st_size,
             "mpjae_all15_increase_deg": d,
+            "within_1sigma_change": dc,
             "tolerance_deg": INT8_TOLERANCE_DEG,
+            "tolerance_coverage": INT8_TOLERANCE_COVERAGE,
             "shipped": ok,
         }
         if not ok:
             q.unlink()
+    invocations = []
+    if (run / "log.jsonl").exists():
+        for line in (run / "log.jsonl").read_text().splitlines():
+            rec = json.loads(line)
+            if rec.get("event") == "start":
+                invocations.append({"command": rec.get("command"), "from_step": rec.get("state_step")})
     extra |= {
         "training": {
             "command": summary.get("command"),
+            "invocations": invocations,
             "config": config,
             "phases": summary.get("phases"),
             "params": summary.get("params"),
@@ -153,28 +167,35 @@ def model_card(out: str | Path, test: dict | None = None) -> Path:
         for mode in ("deterministic", "mc8"):
             if mode in ev:
                 rows.append(
-                    f"| val ({ev['data']['minutes']} min), augmented inputs, {prec}, {mode} " + _fmt_metrics(ev[mode])
+                    f"| val ({ev['data']['minutes']} min), {ev['inputs']} inputs, {prec.split('_')[0]}, {mode} "
+                    + _fmt_metrics(ev[mode])
                 )
-    if test:
+    for ev in (test or {}).values():
         for mode in ("deterministic", "mc8"):
-            if mode in test:
+            if mode in ev:
                 rows.append(
-                    f"| **test** HDM05 mm+tr ({test['data']['minutes']} min), augmented, fp32, {mode} "
-                    + _fmt_metrics(test[mode])
+                    f"| **test** HDM05 mm+tr ({ev['data']['minutes']} min), {ev['inputs']} inputs, fp32, {mode} "
+                    + _fmt_metrics(ev[mode])
                 )
     phases = "\n".join(
         f"- {p['name']} on {p['inputs']} inputs: {p['steps_run']} steps ({p['minutes']:.1f} min), stop: {p['stop']}, "
         f"best val {p.get('select', 'nll')} {p['best_val']:.3f} at step {p['best_step']}"
         for p in tr["phases"]
     )
+    inv = tr.get("invocations") or [{"command": tr["command"], "from_step": 0}]
+    commands = "\n".join(f"{i['command']}    # from step {i['from_step']}" for i in inv)
+    notes = "\n".join(f"- {n}" for n in tr.get("notes", []))
     src = ", ".join(f"{k} {v}" for k, v in tr["data"]["train"]["minutes_by_source"].items())
     int8 = meta.get("int8")
     int8_line = (
         "not measured"
         if not int8
         else (
-            f"`model.int8.onnx` ({int8['bytes']} B), mean MPJAE +{int8['mpjae_all15_increase_deg']:.3f}° on val "
-            f"(tolerance {int8['tolerance_deg']}°): {'shipped' if int8['shipped'] else 'not shipped'}"
+            f"`quantize_dynamic` QInt8 per channel ({int8['bytes']:,} B): on val mean MPJAE "
+            f"{int8['mpjae_all15_increase_deg']:+.2f}°, within-1σ "
+            f"{100 * int8.get('within_1sigma_change', 0):+.1f} points "
+            f"(tolerances {int8['tolerance_deg']}°, {100 * int8.get('tolerance_coverage', 0):.0f} points): "
+            f"{'shipped as model.int8.onnx' if int8['shipped'] else 'not shipped'}"
         )
     )
     text = f"""# {meta["model_id"]}: BiRAE, 6-parameter input
@@ -199,9 +220,10 @@ per-component aleatoric σ from the five end segments' orientations relative to 
 
 ```
 imocap data build --out data_build/full
-{tr["command"]}
+{commands}
 imocap train export --run runs/birae-6param --out models/birae-6param --int8
 ```
+{notes}
 
 Recipe §7.5.5: random {cfg["window"]}-frame windows, batch {cfg["batch"]}, Adam, lr ×{cfg["lr_decay"]["rate"]} every
 {cfg["lr_decay"]["every"]} steps (the thesis' 0.9 per 5000 of ~20k steps, scaled to this shorter run), gradient
