@@ -66,16 +66,20 @@ def export_cmd(
     run: Path = typer.Option(..., "--run", help="A training run folder (holds model.pt and summary.json)."),
     out: Path = typer.Option(..., "--out", "-o", help="Model folder to write model.onnx and model.json into."),
     int8: bool = typer.Option(False, "--int8", help="Ship the int8-quantized model (if it holds accuracy on val)."),
+    golden: Path = typer.Option(
+        None, "--golden", help="Also write golden ONNX I/O there (tests/golden/pose_model_io.npz)."
+    ),
 ) -> None:
     """Export a trained run to ONNX (inputs x, mask; outputs mu, logsig) with its JSON sidecar.
 
     Example: imocap train export --run runs/birae-6param --out models/birae-6param
+    --golden tests/golden/pose_model_io.npz
     """
     _need_torch()
     from imocap.train.ship import ship
 
     try:
-        meta = ship(run, out, int8=int8)
+        meta = ship(run, out, int8=int8, golden=golden)
     except FileNotFoundError as e:
         raise CliError(str(e)) from e
     typer.echo(

@@ -68,8 +68,10 @@ def write_golden(onnx_path: str | Path, hidden: int, p: float, path: Path = GOLD
     return path
 
 
-def ship(run: str | Path, out: str | Path, int8: bool = False, golden: bool = True) -> dict:
-    """Export ``run``/model.pt to ``out``/model.onnx (+ model.json, optional model.int8.onnx)."""
+def ship(run: str | Path, out: str | Path, int8: bool = False, golden: str | Path | None = None) -> dict:
+    """Export ``run``/model.pt to ``out``/model.onnx (+ model.json, optional model.int8.onnx).
+
+    golden: also write the golden ONNX I/O file there (the 6-parameter model's is ``GOLDEN``)."""
     from imocap.train.train import load_trained
 
     run, out = Path(run), Path(out)
@@ -130,14 +132,14 @@ def ship(run: str | Path, out: str | Path, int8: bool = False, golden: bool = Tr
         extra=extra,
     )
     if golden:
-        write_golden(onnx_path, *hp)
+        write_golden(onnx_path, *hp, path=Path(golden))
     return meta
 
 
 def main() -> None:  # pragma: no cover - used by hand: python -m imocap.train.ship RUN OUT [--int8]
     import sys
 
-    meta = ship(sys.argv[1], sys.argv[2], int8="--int8" in sys.argv)
+    meta = ship(sys.argv[1], sys.argv[2], int8="--int8" in sys.argv, golden=GOLDEN if "--golden" in sys.argv else None)
     print(json.dumps({k: meta[k] for k in ("file", "bytes", "export_check")}, indent=2))
 
 
@@ -154,7 +156,7 @@ def _fmt_metrics(m: dict) -> str:
     )
 
 
-def model_card(out: str | Path, test: dict | None = None) -> Path:
+def model_card(out: str | Path, test: dict | None = None, reading: str = "") -> Path:
     """Write ``out``/MODEL_CARD.md from ``out``/model.json and the one test-split evaluation, if given
     (``{"aug": evaluate_onnx(...), "clean": ...}``)."""
     out = Path(out)
@@ -198,7 +200,9 @@ def model_card(out: str | Path, test: dict | None = None) -> Path:
             f"{'shipped as model.int8.onnx' if int8['shipped'] else 'not shipped'}"
         )
     )
-    text = f"""# {meta["model_id"]}: BiRAE, 6-parameter input
+    kind_name = {"6param": "6-parameter", "3param_rate": "3-parameter + angular-rate", "6d": "6D"}[meta["input_kind"]]
+    golden = " --golden tests/golden/pose_model_io.npz" if meta["input_kind"] == "6param" else ""
+    text = f"""# {meta["model_id"]}: BiRAE, {kind_name} input
 
 Full-body pose (15 SMPL joints' exp-maps, the other 9 identity, root from the pelvis segment) with
 per-component aleatoric σ from the five end segments' orientations relative to the pelvis
@@ -221,7 +225,7 @@ per-component aleatoric σ from the five end segments' orientations relative to 
 ```
 imocap data build --out data_build/full
 {commands}
-imocap train export --run runs/birae-6param --out models/birae-6param --int8
+imocap train export --run runs/{meta["model_id"]} --out models/{meta["model_id"]} --int8{golden}
 ```
 {notes}
 
@@ -266,5 +270,5 @@ or its ideal ones (`clean`). The test split was evaluated once, after training, 
 Thesis synthetic-test reference (H=512, AMASS): distal 11.5°, tracking 6.1°, other 8.2°.
 """
     path = out / "MODEL_CARD.md"
-    path.write_text(text)
+    path.write_text(text + (f"\n{reading.strip()}\n" if reading else ""))
     return path

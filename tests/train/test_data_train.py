@@ -84,7 +84,8 @@ def test_ship_exports_sidecar_and_card(fake_build, tmp_path):
     cfg = _cfg(fake_build)
     cfg["phases"] = [{"name": "pretrain", "inputs": "clean", "steps": 2, "lr": 1e-3}]
     train(cfg, tmp_path / "run", progress=False, command="imocap train pose --config X")
-    meta = ship(tmp_path / "run", tmp_path / "m", int8=True, golden=False)
+    meta = ship(tmp_path / "run", tmp_path / "m", int8=True, golden=tmp_path / "g.npz")
+    assert (tmp_path / "g.npz").exists()
     assert meta["trained"] is True and meta["export_check"]["max_abs_diff"] < 1e-5
     assert meta["training"]["command"] == "imocap train pose --config X"
     assert "mc8" in meta["val_metrics"]["onnx"]["fp32"]
