@@ -16,7 +16,10 @@ from services.ingest.config import DEFAULT_SENSORS as SENSORS
 
 pytestmark = pytest.mark.integration
 
-SECONDS = 12.0
+#: Hub time streamed. A stops after 4 s and B after 8 s of it; the 12 s after that are C's margin: C can only show
+#: that it re-initialises while the hub still streams new samples (what B published already is not fused again),
+#: and on a busy machine B's resume (replaying the raw cache) took until after 12 s.
+SECONDS = 20.0
 
 
 #: How long a replica may take to reach each sensor: it first replays the raw publishers' recovery caches
