@@ -3,7 +3,7 @@
 ``x [B, T, 30] → relu(Linear(30 → H)) · mask → L-layer Bi-LSTM(H) → linear heads mu, logsig [B, T, 45]``.
 
 Dropout is a multiplication by a mask (``[B, T, H]``, already scaled by ``1/(1-p)``), so that the
-exported ONNX graph takes the MC-dropout mask as an input (``../shared/docs/onnx-notes.md`` §3:
+exported ONNX graph takes the MC-dropout mask as an input (``docs/pose-runtime-notes.md`` §2:
 onnxruntime's optimizer silently removes a ``Dropout`` node). ``logsig`` is log σ (rad) of each
 exp-map component.
 

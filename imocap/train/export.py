@@ -1,8 +1,8 @@
 """ONNX export of a BiRAE: inputs ``x`` [B, T, 30] and ``mask`` [B, T, H], outputs ``mu``, ``logsig``.
 
 TorchScript exporter (``dynamo=False``, opset 17), dynamic B and T, as measured in
-``../shared/docs/onnx-notes.md``. The MC-dropout mask is an explicit input (float32, already scaled
-by 1/(1-p); all ones = the deterministic eval model). A JSON sidecar ``<model>.json`` beside the
+``docs/pose-runtime-notes.md`` (§1 export, §3 int8). The MC-dropout mask is an explicit input (float32,
+already scaled by 1/(1-p); all ones = the deterministic eval model). A JSON sidecar ``<model>.json`` beside the
 ``.onnx`` says what the model expects (see :func:`sidecar`).
 """
 

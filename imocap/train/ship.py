@@ -213,7 +213,7 @@ per-component aleatoric σ from the five end segments' orientations relative to 
 - BiRAE (§7.5.1): Linear(30→{meta["hidden"]}) + ReLU, dropout p={meta["dropout_p"]} as a multiplicative
   mask input, {meta["layers"]}-layer Bi-LSTM({meta["hidden"]}), linear heads `mu` and `logsig` (log σ, rad).
   {tr["params"]:,} parameters. The thesis uses H=512; H={meta["hidden"]} fits this project's budget (one
-  training run ≤ 75 min on 2 shared CPU cores) and serving (onnx-notes: cost ∝ H²).
+  training run ≤ 75 min on 2 shared CPU cores) and serving (docs/pose-runtime-notes.md §4: cost grows with H²).
 - `model.onnx`: {meta["bytes"]:,} B, fp32, opset {meta["opset"]}, inputs `x` [B,T,30] and `mask`
   [B,T,{meta["hidden"]}] (all ones = deterministic; MC dropout: `(U[0,1) >= p) / (1-p)` per element),
   outputs `mu`, `logsig` [B,T,45]; dynamic B and T. `model.json`: interface, provenance, metrics.
