@@ -35,7 +35,7 @@ from imocap.core import rotations as rot
 from imocap.core.anatomy.calibration import AnatomyCalibration
 from imocap.core.anatomy.drift import DriftParams, DriftState
 from imocap.core.anatomy.drift_bank import DriftBankState, drift_update_bank
-from imocap.core.anatomy.timeline import SegmentBlock, interpolate, sigma_from_cov
+from imocap.core.anatomy.timeline import SegmentBlock, checked_samples, interpolate, sigma_from_cov
 
 _MIN = np.iinfo(np.int64).min
 _MAX = np.iinfo(np.int64).max
@@ -184,19 +184,11 @@ class SegmentTrackerBank:
         q_world_from_sensor [N, 4], cov [N, 3, 3] rad² or None, acc [N, 3] m/s² or None). Returns how
         many were kept; they are processed at the next :meth:`pull`."""
         i = self._slot_of(key)
-        t = np.asarray(t_ns, dtype=np.int64)
-        if t.ndim == 0:
-            t = t.reshape(1)
-        q = np.asarray(q_world_from_sensor, dtype=float)
-        N = t.shape[0]
-        if N == 0 and q.size == 0:
+        checked = checked_samples(sensor, t_ns, q_world_from_sensor, cov, acc)
+        if checked is None:
             return 0
-        if q.shape != (N, 4):
-            raise ValueError(f"anatomy: {sensor}: q has shape {np.shape(q_world_from_sensor)}, expected ({N}, 4)")
-        if cov is not None and np.shape(cov) != (N, 3, 3):
-            raise ValueError(f"anatomy: {sensor}: cov has shape {np.shape(cov)}, expected ({N}, 3, 3)")
-        if acc is not None and np.shape(acc) != (N, 3):
-            raise ValueError(f"anatomy: {sensor}: acc has shape {np.shape(acc)}, expected ({N}, 3)")
+        t, q = checked
+        N = t.shape[0]
         s = self._sensor_index.get(sensor)
         if s is None:
             self.ignored[(key, sensor)] += N

@@ -187,6 +187,23 @@ def interpolate(gg, J, N, T_lo, T_hi, Q_lo, Q_hi, SIG_lo, SIG_hi, ACC_lo, ACC_hi
     return q, sig, acc, stale
 
 
+def checked_samples(sensor: str, t_ns, q_world_from_sensor, cov, acc) -> tuple[np.ndarray, np.ndarray] | None:
+    """(t_ns [N] int64, q [N, 4]) of one sensor's pushed samples, None for an empty push; ValueError naming the
+    array when a shape is wrong (a programming error, not data): q [N, 4], cov [N, 3, 3] or None, acc [N, 3] or None."""
+    t = np.atleast_1d(np.asarray(t_ns, dtype=np.int64))
+    q = np.asarray(q_world_from_sensor, dtype=float)
+    N = t.shape[0]
+    if N == 0 and q.size == 0:
+        return None
+    if q.shape != (N, 4):
+        raise ValueError(f"anatomy: {sensor}: q has shape {np.shape(q_world_from_sensor)}, expected ({N}, 4)")
+    if cov is not None and np.shape(cov) != (N, 3, 3):
+        raise ValueError(f"anatomy: {sensor}: cov has shape {np.shape(cov)}, expected ({N}, 3, 3)")
+    if acc is not None and np.shape(acc) != (N, 3):
+        raise ValueError(f"anatomy: {sensor}: acc has shape {np.shape(acc)}, expected ({N}, 3)")
+    return t, q
+
+
 class SegmentTracker:
     """Streaming resampler + calibration + drift correction for one subject (see module docstring).
 
@@ -238,17 +255,11 @@ class SegmentTracker:
     ) -> int:
         """Add N samples of one sensor: t_ns [N] int64 hub time, q_world_from_sensor [N, 4] (its earth
         frame), cov [N, 3, 3] rad² or None, acc [N, 3] m/s² or None. Returns how many were kept."""
-        t = np.atleast_1d(np.asarray(t_ns, dtype=np.int64))
-        q = np.asarray(q_world_from_sensor, dtype=float)
-        N = t.shape[0]
-        if N == 0 and q.size == 0:
+        checked = checked_samples(sensor, t_ns, q_world_from_sensor, cov, acc)
+        if checked is None:
             return 0
-        if q.shape != (N, 4):
-            raise ValueError(f"anatomy: {sensor}: q has shape {np.shape(q_world_from_sensor)}, expected ({N}, 4)")
-        if cov is not None and np.shape(cov) != (N, 3, 3):
-            raise ValueError(f"anatomy: {sensor}: cov has shape {np.shape(cov)}, expected ({N}, 3, 3)")
-        if acc is not None and np.shape(acc) != (N, 3):
-            raise ValueError(f"anatomy: {sensor}: acc has shape {np.shape(acc)}, expected ({N}, 3)")
+        t, q = checked
+        N = t.shape[0]
         if sensor not in self._buf:
             self.ignored[sensor] += N
             return 0
