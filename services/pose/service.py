@@ -76,6 +76,7 @@ class PoseService:
         self._first_pending: float | None = None
         self._pubs: dict[str, object] = {}
         self._last_t: dict[str, int] = {}
+        self._arrived: dict[str, float] = {}  # monotonic time of each subject's last segments message
         self._first_t: dict[str, np.ndarray] = {}  # first 30 frame times of each subject stream (rate check)
         self._latency_ns: deque[int] = deque(maxlen=20_000)
         self._call_ms: deque[float] = deque(maxlen=2000)
@@ -146,8 +147,15 @@ class PoseService:
             if time.monotonic() >= next_idle:
                 next_idle = time.monotonic() + 0.25
                 for subject in self.scheduler.subjects:
-                    if self.scheduler.idle_s(subject) > self.cfg.idle_s:
+                    if self._idle_s(subject) > self.cfg.idle_s:
                         self._flush(subject, f"no segments for {self.cfg.idle_s:g} s")
+
+    def _idle_s(self, subject: str) -> float:
+        """Seconds since ``subject``'s last segments message arrived (in the subscriber thread, so that a long
+        model call or a backlog here never makes a subject that still sends look gone)."""
+        with self._cond:
+            arrived = self._arrived.get(subject)
+        return self.scheduler.idle_s(subject) if arrived is None else time.monotonic() - arrived
 
     # --- receiving (subscriber thread)
 
@@ -172,6 +180,7 @@ class PoseService:
             svc.counters.inc("messages_empty")
             return
         with self._cond:
+            self._arrived[p.subject] = time.monotonic()
             self._pending.append(Pending(p.subject, seg, recv))
             if self._first_pending is None:
                 self._first_pending = time.monotonic()
