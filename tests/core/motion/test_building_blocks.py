@@ -40,7 +40,7 @@ def test_keyframes_hold_and_pass_through_keys():
 def test_repetitions_stay_in_unit_range_and_switch_only_at_rest(seconds, period, seed):
     t = np.arange(int(seconds * 60)) / 60
     prof, idx = repetition_profile(t, seconds, period, np.random.default_rng(seed), return_index=True)
-    assert prof.min() >= 0 and prof.max() <= 1 + 1e-12
+    assert prof.min() >= -1e-12 and prof.max() <= 1 + 1e-12  # round-off only (hypothesis found -4.4e-16)
     assert abs(prof[0]) < 1e-12 and abs(prof[-1]) < 1e-9
     switch = np.nonzero(np.diff(idx))[0]
     assert np.all(prof[switch] < 1e-9) and np.all(prof[switch + 1] < 1e-9)
