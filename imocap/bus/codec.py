@@ -179,6 +179,7 @@ class Segments:
     sensors: list[str] = field(default_factory=list)
     rx_ns: np.ndarray | None = None  # [T] int64 ns, receive time of the newest raw sample in each frame
     calibration: str = ""  # id of the anatomical calibration applied
+    mag_disturbed: np.ndarray | None = None  # [T, K] bool, fusion flagged the sensor's magnetometer disturbed
 
     def __len__(self) -> int:
         return int(np.shape(self.t_ns)[0])
@@ -196,6 +197,7 @@ def encode_segments(s: Segments) -> bytes:
         stale=_flat(s.stale, bool, (T, K), "SegmentFrames.stale"),
         rx_ns=_flat(s.rx_ns, np.int64, (T,), "SegmentFrames.rx_ns"),
         calibration=s.calibration,
+        mag_disturbed=_flat(s.mag_disturbed, bool, (T, K), "SegmentFrames.mag_disturbed"),
     ).SerializeToString()
 
 
@@ -212,6 +214,9 @@ def decode_segments(payload: bytes) -> Segments:
         stale=_arr(m.stale, bool, (T, K), "SegmentFrames.stale") if len(m.stale) else np.zeros((T, K), bool),
         rx_ns=_arr(m.rx_ns, np.int64, (T,), "SegmentFrames.rx_ns") if len(m.rx_ns) else None,
         calibration=m.calibration,
+        mag_disturbed=_arr(m.mag_disturbed, bool, (T, K), "SegmentFrames.mag_disturbed")
+        if len(m.mag_disturbed)
+        else None,
     )
 
 

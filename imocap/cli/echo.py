@@ -58,6 +58,8 @@ def summary(key: str, payload: bytes) -> str:
         extra = ""
         if len(m) and m.sigma is not None:
             extra = f" σ={np.degrees(np.mean(m.sigma)):.1f}° stale={int(np.sum(m.stale))}"
+        if len(m) and m.mag_disturbed is not None:
+            extra += f" mag_disturbed={int(np.sum(m.mag_disturbed))}"
         return f"{key}  SegmentFrames T={len(m)} segments={','.join(m.segments)}{extra}"
     if isinstance(m, codec.Joints):
         return f"{key}  JointAngles T={len(m)} joints={','.join(m.joints)}"

@@ -61,6 +61,10 @@ def test_orientation_segments_joints_pose_round_trip():
     )
     b = codec.decode(keys.segments("a/b"), codec.encode(s))
     assert np.array_equal(b.q_world_from_segment, s.q_world_from_segment) and np.array_equal(b.stale, s.stale)
+    assert b.mag_disturbed is None  # an older producer's frames: no bits
+    s.mag_disturbed = np.array([[True, False], [False, False], [False, True], [True, True]])
+    b = codec.decode(keys.segments("a/b"), codec.encode(s))
+    assert np.array_equal(b.mag_disturbed, s.mag_disturbed)
     j = codec.Joints("a/b", ["left_knee"], ["ZXY"], np.arange(T), rng.normal(size=(T, 1, 3)))
     b = codec.decode(keys.joints("a/b"), codec.encode(j))
     assert np.array_equal(b.angles, j.angles) and b.sigma is None

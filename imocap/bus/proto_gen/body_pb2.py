@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x11imocap/body.proto\x12\timocap.v1\"\xb1\x01\n\rSegmentFrames\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x10\n\x08segments\x18\x02 \x03(\t\x12\x0f\n\x07sensors\x18\x03 \x03(\t\x12\x0c\n\x04t_ns\x18\n \x03(\x03\x12\x1c\n\x14q_world_from_segment\x18\x0b \x03(\x01\x12\r\n\x05sigma\x18\x0c \x03(\x01\x12\r\n\x05stale\x18\r \x03(\x08\x12\r\n\x05rx_ns\x18\x0e \x03(\x03\x12\x13\n\x0b\x63\x61libration\x18\x0f \x01(\t\"\x82\x01\n\x0bJointAngles\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x0e\n\x06joints\x18\x02 \x03(\t\x12\x11\n\tsequences\x18\x03 \x03(\t\x12\x12\n\nconvention\x18\x04 \x01(\t\x12\x0c\n\x04t_ns\x18\n \x03(\x03\x12\x0e\n\x06\x61ngles\x18\x0b \x03(\x01\x12\r\n\x05sigma\x18\x0c \x03(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x11imocap/body.proto\x12\timocap.v1\"\xc8\x01\n\rSegmentFrames\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x10\n\x08segments\x18\x02 \x03(\t\x12\x0f\n\x07sensors\x18\x03 \x03(\t\x12\x0c\n\x04t_ns\x18\n \x03(\x03\x12\x1c\n\x14q_world_from_segment\x18\x0b \x03(\x01\x12\r\n\x05sigma\x18\x0c \x03(\x01\x12\r\n\x05stale\x18\r \x03(\x08\x12\r\n\x05rx_ns\x18\x0e \x03(\x03\x12\x13\n\x0b\x63\x61libration\x18\x0f \x01(\t\x12\x15\n\rmag_disturbed\x18\x10 \x03(\x08\"\x82\x01\n\x0bJointAngles\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x0e\n\x06joints\x18\x02 \x03(\t\x12\x11\n\tsequences\x18\x03 \x03(\t\x12\x12\n\nconvention\x18\x04 \x01(\t\x12\x0c\n\x04t_ns\x18\n \x03(\x03\x12\x0e\n\x06\x61ngles\x18\x0b \x03(\x01\x12\r\n\x05sigma\x18\x0c \x03(\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -32,7 +32,7 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'imocap.body_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_SEGMENTFRAMES']._serialized_start=33
-  _globals['_SEGMENTFRAMES']._serialized_end=210
-  _globals['_JOINTANGLES']._serialized_start=213
-  _globals['_JOINTANGLES']._serialized_end=343
+  _globals['_SEGMENTFRAMES']._serialized_end=233
+  _globals['_JOINTANGLES']._serialized_start=236
+  _globals['_JOINTANGLES']._serialized_end=366
 # @@protoc_insertion_point(module_scope)

@@ -7,7 +7,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class SegmentFrames(_message.Message):
-    __slots__ = ("subject", "segments", "sensors", "t_ns", "q_world_from_segment", "sigma", "stale", "rx_ns", "calibration")
+    __slots__ = ("subject", "segments", "sensors", "t_ns", "q_world_from_segment", "sigma", "stale", "rx_ns", "calibration", "mag_disturbed")
     SUBJECT_FIELD_NUMBER: _ClassVar[int]
     SEGMENTS_FIELD_NUMBER: _ClassVar[int]
     SENSORS_FIELD_NUMBER: _ClassVar[int]
@@ -17,6 +17,7 @@ class SegmentFrames(_message.Message):
     STALE_FIELD_NUMBER: _ClassVar[int]
     RX_NS_FIELD_NUMBER: _ClassVar[int]
     CALIBRATION_FIELD_NUMBER: _ClassVar[int]
+    MAG_DISTURBED_FIELD_NUMBER: _ClassVar[int]
     subject: str
     segments: _containers.RepeatedScalarFieldContainer[str]
     sensors: _containers.RepeatedScalarFieldContainer[str]
@@ -26,7 +27,8 @@ class SegmentFrames(_message.Message):
     stale: _containers.RepeatedScalarFieldContainer[bool]
     rx_ns: _containers.RepeatedScalarFieldContainer[int]
     calibration: str
-    def __init__(self, subject: _Optional[str] = ..., segments: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., t_ns: _Optional[_Iterable[int]] = ..., q_world_from_segment: _Optional[_Iterable[float]] = ..., sigma: _Optional[_Iterable[float]] = ..., stale: _Optional[_Iterable[bool]] = ..., rx_ns: _Optional[_Iterable[int]] = ..., calibration: _Optional[str] = ...) -> None: ...
+    mag_disturbed: _containers.RepeatedScalarFieldContainer[bool]
+    def __init__(self, subject: _Optional[str] = ..., segments: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., t_ns: _Optional[_Iterable[int]] = ..., q_world_from_segment: _Optional[_Iterable[float]] = ..., sigma: _Optional[_Iterable[float]] = ..., stale: _Optional[_Iterable[bool]] = ..., rx_ns: _Optional[_Iterable[int]] = ..., calibration: _Optional[str] = ..., mag_disturbed: _Optional[_Iterable[bool]] = ...) -> None: ...
 
 class JointAngles(_message.Message):
     __slots__ = ("subject", "joints", "sequences", "convention", "t_ns", "angles", "sigma")
