@@ -29,6 +29,7 @@ from imocap.bus.service import Service, undeclare_all
 from imocap.core.anatomy.bank import SegmentTrackerBank
 from imocap.core.anatomy.calibration import AnatomyCalibration, calibrate_static
 from imocap.core.anatomy.capture import CaptureParams, StillWindow
+from imocap.core.anatomy.mag_flags import MagFlagHold
 from imocap.core.body.sites import SENSOR_NAMES
 from services.anatomy.calibration_store import CalibrationStore
 from services.anatomy.config import AnatomyConfig
@@ -51,6 +52,7 @@ class Subject:
         self.heard: set[str] = set()
         self.rx_newest = 0
         self.pub = None
+        self.mag: MagFlagHold | None = None  # fusion's MAG_DISTURBED bits, from calibration on
 
     def _calibrate(self, w: StillWindow) -> AnatomyCalibration:
         return calibrate_static(w.q_world_from_sensor, self.sensors, t_ns=w.t_ns, subject_id=self.name)
@@ -58,6 +60,7 @@ class Subject:
     def use(self, cal: AnatomyCalibration, bank: SegmentTrackerBank) -> None:
         self.calibration = cal
         bank.add(self.name, cal)  # a recalibrated subject starts afresh
+        self.mag = MagFlagHold(cal.sensors)
 
     @property
     def missing(self) -> tuple[str, ...]:
@@ -188,6 +191,7 @@ class Anatomy:
         if s.calibration is not None:
             try:
                 self.bank.push(s.name, o.sensor, o.t_ns, o.q_world_from_sensor, o.cov)
+                s.mag.push(o.sensor, o.t_ns, o.flags)
             except ValueError as e:
                 self.svc.counters.inc("samples_refused", len(o))
                 self.svc.error(f"anatomy: {o.subject}/{o.sensor}: {e}; samples skipped")
@@ -229,10 +233,12 @@ class Anatomy:
             stale=block.stale,
             rx_ns=np.full(T, s.rx_newest, np.int64),
             calibration=s.calibration_id,
+            mag_disturbed=s.mag.on_grid(block.t_ns),
         )
         s.pub.put(encode_segments(msg))
         self.svc.counters.inc("frames_published", T)
         self.svc.counters.inc("frames_stale", int(np.any(block.stale, axis=1).sum()))
+        self.svc.counters.inc("frames_mag_disturbed", int(np.any(msg.mag_disturbed, axis=1).sum()))
         for ev in block.events:
             self._drift_event(s, ev)
 

@@ -19,7 +19,9 @@ from imocap.bus import keys
 from imocap.bus.codec import Orientations, encode_orientation
 from imocap.bus.lossless import declare_lossless_publisher
 from imocap.core import rotations as rot
+from imocap.core.anatomy.mag_flags import mag_disturbed_on_grid
 from imocap.core.body.sites import DEFAULT_SITES
+from imocap.core.fusion.flags import Flag
 
 pytestmark = pytest.mark.integration
 
@@ -27,6 +29,8 @@ SUBJECT = "clinic/p07"
 RATE = 100.0
 SECONDS = 14.0
 BATCH = 10  # samples per message, as fusion sends them
+#: s after the start during which fusion "flags" the head's magnetometer disturbed (after the I-pose)
+HEAD_DISTURBED_S = (5.5, 6.5)
 
 
 def mounted_recording(seed: int = 3):
@@ -48,8 +52,17 @@ def mounted_recording(seed: int = 3):
     return synthesize_recording("clinic_session", SECONDS, RATE, seed=seed, errors=False, sites=tuple(sites))
 
 
+def fusion_flags(rec) -> np.ndarray:
+    """[T, S] uint32: MAG_DISTURBED on the head's samples in HEAD_DISTURBED_S, nothing else."""
+    flags = np.zeros(rec.t_ns.shape + (len(rec.sensors),), np.uint32)
+    s = (rec.t_ns - rec.t_ns[0]) * 1e-9
+    flags[(s >= HEAD_DISTURBED_S[0]) & (s < HEAD_DISTURBED_S[1]), list(rec.sensors).index("head")] = Flag.MAG_DISTURBED
+    return flags
+
+
 def publish(session, rec, start: int, stop: int) -> None:
     pubs = {s: declare_lossless_publisher(session, keys.imu_orientation(SUBJECT, s)) for s in rec.sensors}
+    flags = fusion_flags(rec)
     time.sleep(0.5)  # let the publishers be matched
     for i in range(start, stop, BATCH):
         j = min(i + BATCH, stop)
@@ -60,7 +73,7 @@ def publish(session, rec, start: int, stop: int) -> None:
                 t_ns=rec.t_ns[i:j],
                 q_world_from_sensor=rec.q_world_from_sensor[i:j, k],
                 cov=np.tile(np.eye(3) * 1e-4, (j - i, 1, 1)),
-                flags=np.zeros(j - i, np.uint32),
+                flags=flags[i:j, k],
                 rx_ns=np.full(j - i, time.time_ns()),
             )
             pubs[s].put(encode_orientation(o))
@@ -105,8 +118,13 @@ def test_service_calibrates_from_the_i_pose_and_tracks_segments_across_a_restart
     stored = list((tmp_path / "state").glob("*.json"))
     assert [p.name for p in stored] == ["clinic__p07.json"]
 
-    t, q, stale = frames(seg.snapshot()[keys.segments(SUBJECT)])
+    msgs = seg.snapshot()[keys.segments(SUBJECT)]
+    t, q, stale = frames(msgs)
     assert set(np.diff(t).tolist()) == {round(1e9 / 60)}  # one frame per grid step, none twice, none left out
+    # fusion's MAG_DISTURBED reaches the segments: the head's frames in the window, sample and hold
+    disturbed = np.concatenate([m.mag_disturbed for m in msgs])
+    assert np.array_equal(disturbed, mag_disturbed_on_grid(rec.t_ns, fusion_flags(rec), t))
+    assert 50 <= disturbed.sum() <= 70 and disturbed.sum() == disturbed[:, list(msgs[0].sensors).index("head")].sum()
     err = np.degrees(rot.angle_between(q, truth_at(rec, t)))
     moving = t > rec.t_ns[0] + 6e9
     assert np.median(err[moving]) < 2.0, np.median(err[moving], axis=0)
