@@ -34,101 +34,7 @@ import numpy as np
 
 from imocap.core.fusion.flags import STATE, Flag
 from imocap.core.fusion.params import DEFAULT, Ekf2Params, param_index, params_array
-from imocap.core.fusion.state import OFFSETS, Ekf2State
-
-# --- row offsets of the packed state (compile-time constants) --------------------------------
-_Q = OFFSETS["q"]
-_P = OFFSETS["P"]
-_GPREV = OFFSETS["gyr_prev"]
-_HAS_GPREV = OFFSETS["has_gyr_prev"]
-_HAS_T = OFFSETS["has_t_prev"]
-_CONV = OFFSETS["converged"]
-_CONV_ZA = OFFSETS["conv_za"]
-_CONV_ZM = OFFSETS["conv_zm"]
-_CONV_AGE = OFFSETS["conv_age"]
-_MAG_SEEN = OFFSETS["mag_seen"]
-_MAG_ABS = OFFSETS["mag_absent"]
-_DT_NOM = OFFSETS["dt_nom"]
-_GREF = OFFSETS["g_ref"]
-_ALP = OFFSETS["acc_lp"]
-_ALP_OK = OFFSETS["acc_lp_ok"]
-_AE = OFFSETS["acc_e_lp"]
-_ML_LAG = OFFSETS["ml_lag"]
-_ML_NUM = OFFSETS["ml_num"]
-_ML_DEN = OFFSETS["ml_den"]
-_ML_AM = OFFSETS["ml_anchor_m"]
-_ML_AW = OFFSETS["ml_anchor_w"]
-_ML_AQ = OFFSETS["ml_anchor_q"]
-_ML_AT = OFFSETS["ml_anchor_t"]
-_ML_OK = OFFSETS["ml_ok"]
-_QS_GM = OFFSETS["qs_gyr_mean"]
-_QS_AM = OFFSETS["qs_acc_mean"]
-_QS_GD = OFFSETS["qs_gyr_dev2"]
-_QS_AD = OFFSETS["qs_acc_dev2"]
-_QS_ST = OFFSETS["qs_steady"]
-_QS_ON = OFFSETS["qs_started"]
-_BG = OFFSETS["bg"]
-_BG_P = OFFSETS["bg_P"]
-_BG_ACT = OFFSETS["bg_active"]
-_BG_T = OFFSETS["bg_T"]
-_BG_SINCE = OFFSETS["bg_since"]
-_BG_INT = OFFSETS["bg_int"]
-_BG_B0 = OFFSETS["bg_b0"]
-_BG_P0 = OFFSETS["bg_P0"]
-_BG_GLP = OFFSETS["bg_g_lp"]
-_BG_MLP = OFFSETS["bg_m_lp"]
-_BG_MN = OFFSETS["bg_m_norm_lp"]
-_BG_LPON = OFFSETS["bg_lp_started"]
-_BG_MOK = OFFSETS["bg_m_ok"]
-_BG_G0 = OFFSETS["bg_g0"]
-_BG_M0 = OFFSETS["bg_m0"]
-_BG_MN0 = OFFSETS["bg_m_norm0"]
-_BG_DEV = OFFSETS["bg_dev2"]
-_BG_PREV = OFFSETS["bg_prev"]
-_BG_PPREV = OFFSETS["bg_P_prev"]
-_BG_SSOLVE = OFFSETS["bg_since_solve"]
-_BA = OFFSETS["ba"]
-_BA_A = OFFSETS["ba_A"]
-_BA_T = OFFSETS["ba_qs_time"]
-_BM_EST = OFFSETS["bm_est"]
-_BM_A = OFFSETS["bm_A"]
-_BM = OFFSETS["bm"]
-_BM_ENG = OFFSETS["bm_engaged"]
-_BM_OUT = OFFSETS["bm_outliers"]
-_BM_AM = OFFSETS["bm_anchor_m"]
-_BM_AQ = OFFSETS["bm_anchor_q"]
-_BM_AT = OFFSETS["bm_anchor_time"]
-_BM_HAS = OFFSETS["bm_has_anchor"]
-_MR_READY = OFFSETS["mr_ready"]
-_MR_IT = OFFSETS["mr_init_time"]
-_MR_INS = OFFSETS["mr_init_norm_sum"]
-_MR_IDS = OFFSETS["mr_init_dip_sum"]
-_MR_IC = OFFSETS["mr_init_count"]
-_MR_NREF = OFFSETS["mr_n_ref"]
-_MR_DREF = OFFSETS["mr_dip_ref"]
-_MR_PSI = OFFSETS["mr_psi_ref"]
-_MR_SOK = OFFSETS["mr_smooth_ok"]
-_MR_MF = OFFSETS["mr_m_fast"]
-_MR_MS = OFFSETS["mr_m_slow"]
-_MR_NF = OFFSETS["mr_n_fast"]
-_MR_IS = OFFSETS["mr_incl_slow"]
-_MR_REJ = OFFSETS["mr_reject_time"]
-_MR_CN = OFFSETS["mr_cand_norm"]
-_MR_CD = OFFSETS["mr_cand_dip"]
-_MR_CT = OFFSETS["mr_cand_time"]
-_MR_CONF = OFFSETS["mr_confirm_time"]
-_WIN_K = OFFSETS["win_k"]
-_WIN_N = OFFSETS["win_n"]
-_WIN_DT = OFFSETS["win_dt"]
-_WIN_DQ = OFFSETS["win_dq"]
-_WIN_G = OFFSETS["win_g_int"]
-_WIN_W = OFFSETS["win_w_int"]
-_WIN_A = OFFSETS["win_acc"]
-_WIN_AN = OFFSETS["win_acc_n"]
-_WIN_M = OFFSETS["win_mag"]
-_WIN_MN = OFFSETS["win_mag_n"]
-_WIN_QV = OFFSETS["win_qvar"]
-_WIN_FL = OFFSETS["win_flags"]
+from imocap.core.fusion.state import ROW, Ekf2State
 
 _PI = namedtuple("ParamIndex", list(param_index()))(**param_index())  # field positions in the params vector
 
@@ -252,14 +158,18 @@ def _solve_interval(
     Hᵀ r = T (r × v).
     """
     gn2 = pv_gyro_noise**2 / T
-    p00, p01, p02 = X[s, _BG_P0] + gn2, X[s, _BG_P0 + 1], X[s, _BG_P0 + 2]
-    p11, p12, p22 = X[s, _BG_P0 + 4] + gn2, X[s, _BG_P0 + 5], X[s, _BG_P0 + 8] + gn2
+    p00, p01, p02 = X[s, ROW.bg_P0] + gn2, X[s, ROW.bg_P0 + 1], X[s, ROW.bg_P0 + 2]
+    p11, p12, p22 = X[s, ROW.bg_P0 + 4] + gn2, X[s, ROW.bg_P0 + 5], X[s, ROW.bg_P0 + 8] + gn2
     j00, j01, j02, j11, j12, j22 = _inv3_sym(p00, p01, p02, p11, p12, p22)  # prior information
-    o0 = X[s, _BG_INT] / T - X[s, _BG_B0]
-    o1 = X[s, _BG_INT + 1] / T - X[s, _BG_B0 + 1]
-    o2 = X[s, _BG_INT + 2] / T - X[s, _BG_B0 + 2]
+    o0 = X[s, ROW.bg_int] / T - X[s, ROW.bg_b0]
+    o1 = X[s, ROW.bg_int + 1] / T - X[s, ROW.bg_b0 + 1]
+    o2 = X[s, ROW.bg_int + 2] / T - X[s, ROW.bg_b0 + 2]
     n_vec = 1
-    if X[s, _BG_MOK] > 0.5 and X[s, _BG_MN0] > 0.0 and abs(X[s, _BG_MN] / X[s, _BG_MN0] - 1.0) < pv_norm_tol:
+    if (
+        X[s, ROW.bg_m_ok] > 0.5
+        and X[s, ROW.bg_m_norm0] > 0.0
+        and abs(X[s, ROW.bg_m_norm_lp] / X[s, ROW.bg_m_norm0] - 1.0) < pv_norm_tol
+    ):
         n_vec = 2
     w0, w1, w2 = o0, o1, o2
     q00, q01, q02, q11, q12, q22 = p00, p01, p02, p11, p12, p22
@@ -269,9 +179,13 @@ def _solve_interval(
         qw, qx, qy, qz = _expmap(w0 * T, w1 * T, w2 * T)
         for k in range(n_vec):
             if k == 0:
-                a0, a1, sig = _BG_G0, _BG_GLP, (pv_acc_noise / pv_gravity) / math.sqrt(2.0 * pv_vec_tau)
+                a0, a1, sig = ROW.bg_g0, ROW.bg_g_lp, (pv_acc_noise / pv_gravity) / math.sqrt(2.0 * pv_vec_tau)
             else:
-                a0, a1, sig = _BG_M0, _BG_MLP, (pv_mag_noise / X[s, _BG_MN0]) / math.sqrt(2.0 * pv_vec_tau)
+                a0, a1, sig = (
+                    ROW.bg_m0,
+                    ROW.bg_m_lp,
+                    (pv_mag_noise / X[s, ROW.bg_m_norm0]) / math.sqrt(2.0 * pv_vec_tau),
+                )
             vx, vy, vz = _rotate(qw, -qx, -qy, -qz, X[s, a0], X[s, a0 + 1], X[s, a0 + 2])
             w = 1.0 / (2.0 * sig * sig)
             rx, ry, rz = X[s, a1] - vx, X[s, a1 + 1] - vy, X[s, a1 + 2] - vz
@@ -298,21 +212,21 @@ def _solve_interval(
         q00, q01, q02, q11, q12, q22 = _inv3_sym(i00, i01, i02, i11, i12, i22)
         d0, d1, d2 = _sym_mul(q00, q01, q02, q11, q12, q22, g0, g1, g2)
         w0, w1, w2 = w0 + d0, w1 + d1, w2 + d2
-    X[s, _BG] = X[s, _BG_B0] + (o0 - w0)
-    X[s, _BG + 1] = X[s, _BG_B0 + 1] + (o1 - w1)
-    X[s, _BG + 2] = X[s, _BG_B0 + 2] + (o2 - w2)
-    X[s, _BG_P], X[s, _BG_P + 1], X[s, _BG_P + 2] = q00, q01, q02
-    X[s, _BG_P + 3], X[s, _BG_P + 4], X[s, _BG_P + 5] = q01, q11, q12
-    X[s, _BG_P + 6], X[s, _BG_P + 7], X[s, _BG_P + 8] = q02, q12, q22
+    X[s, ROW.bg] = X[s, ROW.bg_b0] + (o0 - w0)
+    X[s, ROW.bg + 1] = X[s, ROW.bg_b0 + 1] + (o1 - w1)
+    X[s, ROW.bg + 2] = X[s, ROW.bg_b0 + 2] + (o2 - w2)
+    X[s, ROW.bg_P], X[s, ROW.bg_P + 1], X[s, ROW.bg_P + 2] = q00, q01, q02
+    X[s, ROW.bg_P + 3], X[s, ROW.bg_P + 4], X[s, ROW.bg_P + 5] = q01, q11, q12
+    X[s, ROW.bg_P + 6], X[s, ROW.bg_P + 7], X[s, ROW.bg_P + 8] = q02, q12, q22
 
 
 @nb.njit(**_JIT)
 def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
     """online_calibration.AccBiasEstimator Gauss–Newton step for sensor s (eq. 4.18)."""
     g_pred = np.array([gx, gy, gz])
-    b = np.array([X[s, _BA], X[s, _BA + 1], X[s, _BA + 2]])
-    a_lp = np.array([X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2]])
-    grav = X[s, _GREF]
+    b = np.array([X[s, ROW.ba], X[s, ROW.ba + 1], X[s, ROW.ba + 2]])
+    a_lp = np.array([X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2]])
+    grav = X[s, ROW.g_ref]
     y = (a_lp - b) - grav * g_pred
     var_along = pv[_PI.acc_noise] ** 2 / (2.0 * pv[_PI.qs_tau])
     var_across = grav**2 * (tilt_var + pv[_PI.acc_variance] / (2.0 * pv[_PI.qs_tau]))
@@ -323,13 +237,13 @@ def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
     A = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
-            A[i, j] = X[s, _BA_A + 3 * i + j]
+            A[i, j] = X[s, ROW.ba_A + 3 * i + j]
     A = f * (A - A0) + A0 + W
     b = b + np.linalg.solve(A, W @ y)
     for i in range(3):
-        X[s, _BA + i] = b[i]
+        X[s, ROW.ba + i] = b[i]
         for j in range(3):
-            X[s, _BA_A + 3 * i + j] = A[i, j]
+            X[s, ROW.ba_A + 3 * i + j] = A[i, j]
 
 
 @nb.njit(**_JIT)
@@ -338,7 +252,12 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
 
     Scalar code: with R = R(q_anchor_from_now) and J = Rᵀ − I, JᵀJ = 2I − R − Rᵀ and Jᵀy = R y − y.
     """
-    aw, ax, ay, az = X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3]
+    aw, ax, ay, az = (
+        X[s, ROW.bm_anchor_q],
+        X[s, ROW.bm_anchor_q + 1],
+        X[s, ROW.bm_anchor_q + 2],
+        X[s, ROW.bm_anchor_q + 3],
+    )
     r00 = 1 - 2 * (ay * ay + az * az)
     r01 = 2 * (ax * ay - aw * az)
     r02 = 2 * (ax * az + aw * ay)
@@ -348,14 +267,14 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     r20 = 2 * (ax * az - aw * ay)
     r21 = 2 * (ay * az + aw * ax)
     r22 = 1 - 2 * (ax * ax + ay * ay)
-    b0, b1, b2 = X[s, _BM_EST], X[s, _BM_EST + 1], X[s, _BM_EST + 2]
-    c0, c1, c2 = X[s, _BM_AM] - b0, X[s, _BM_AM + 1] - b1, X[s, _BM_AM + 2] - b2
+    b0, b1, b2 = X[s, ROW.bm_est], X[s, ROW.bm_est + 1], X[s, ROW.bm_est + 2]
+    c0, c1, c2 = X[s, ROW.bm_anchor_m] - b0, X[s, ROW.bm_anchor_m + 1] - b1, X[s, ROW.bm_anchor_m + 2] - b2
     # y = (m − b) − Rᵀ (anchor − b)
     y0 = (mx - b0) - (r00 * c0 + r10 * c1 + r20 * c2)
     y1 = (my - b1) - (r01 * c0 + r11 * c1 + r21 * c2)
     y2 = (mz - b2) - (r02 * c0 + r12 * c1 + r22 * c2)
     n2 = c0 * c0 + c1 * c1 + c2 * c2
-    t_anchor = X[s, _BM_AT]
+    t_anchor = X[s, ROW.bm_anchor_time]
     gyro_var = pv[_PI.q_variance] * t_anchor + pv[_PI.q_scale] * turn
     var = 2.0 * pv[_PI.mag_noise] ** 2 / dt + n2 * gyro_var + pv[_PI.mag_bias_field_var]
     e = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2) / math.sqrt(var)
@@ -363,16 +282,16 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     w = 1.0 if e <= k_h else k_h / e
     a0 = 1.0 / pv[_PI.mag_bias_sigma] ** 2
     f = math.exp(-t_anchor / pv[_PI.mag_bias_forget_s])
-    A00, A01, A02 = X[s, _BM_A], X[s, _BM_A + 1], X[s, _BM_A + 2]
-    A11, A12, A22 = X[s, _BM_A + 4], X[s, _BM_A + 5], X[s, _BM_A + 8]
+    A00, A01, A02 = X[s, ROW.bm_A], X[s, ROW.bm_A + 1], X[s, ROW.bm_A + 2]
+    A11, A12, A22 = X[s, ROW.bm_A + 4], X[s, ROW.bm_A + 5], X[s, ROW.bm_A + 8]
     if e > k_h:  # a run of outliers means the offset itself changed (magnet attached or removed)
-        X[s, _BM_OUT] += 1.0
-        if X[s, _BM_OUT] >= pv[_PI.mag_bias_reset_count]:
+        X[s, ROW.bm_outliers] += 1.0
+        if X[s, ROW.bm_outliers] >= pv[_PI.mag_bias_reset_count]:
             A00, A01, A02, A11, A12, A22 = a0, 0.0, 0.0, a0, 0.0, a0
             w = 1.0
-            X[s, _BM_OUT] = 0.0
+            X[s, ROW.bm_outliers] = 0.0
     else:
-        X[s, _BM_OUT] = 0.0
+        X[s, ROW.bm_outliers] = 0.0
     wv = w / var
     A00 = f * (A00 - a0) + a0 + wv * (2.0 - 2.0 * r00)
     A11 = f * (A11 - a0) + a0 + wv * (2.0 - 2.0 * r11)
@@ -399,31 +318,31 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     m22 = 1.0 + c02 * c02 + c12 * c12 + c22 * c22
     w00, w01, w02, w11, w12, w22 = _inv3_sym(m00, m01, m02, m11, m12, m22)
     n0, n1, n2 = _sym_mul(w00, w01, w02, w11, w12, w22, b0, b1, b2)
-    d0, d1, d2 = n0 - X[s, _BM], n1 - X[s, _BM + 1], n2 - X[s, _BM + 2]
+    d0, d1, d2 = n0 - X[s, ROW.bm], n1 - X[s, ROW.bm + 1], n2 - X[s, ROW.bm + 2]
     ad0, ad1, ad2 = _sym_mul(A00, A01, A02, A11, A12, A22, d0, d1, d2)
     significant = (d0 * ad0 + d1 * ad1 + d2 * ad2) > pv[_PI.mag_bias_apply_sigmas] ** 2 and math.sqrt(
         d0 * d0 + d1 * d1 + d2 * d2
     ) > pv[_PI.mag_bias_min_change]
-    if X[s, _BM_ENG] > 0.5 or significant:
-        X[s, _BM_ENG] = 1.0
-        X[s, _BM], X[s, _BM + 1], X[s, _BM + 2] = n0, n1, n2
+    if X[s, ROW.bm_engaged] > 0.5 or significant:
+        X[s, ROW.bm_engaged] = 1.0
+        X[s, ROW.bm], X[s, ROW.bm + 1], X[s, ROW.bm + 2] = n0, n1, n2
         changed = True
-    X[s, _BM_EST], X[s, _BM_EST + 1], X[s, _BM_EST + 2] = b0, b1, b2
-    X[s, _BM_A], X[s, _BM_A + 1], X[s, _BM_A + 2] = A00, A01, A02
-    X[s, _BM_A + 3], X[s, _BM_A + 4], X[s, _BM_A + 5] = A01, A11, A12
-    X[s, _BM_A + 6], X[s, _BM_A + 7], X[s, _BM_A + 8] = A02, A12, A22
+    X[s, ROW.bm_est], X[s, ROW.bm_est + 1], X[s, ROW.bm_est + 2] = b0, b1, b2
+    X[s, ROW.bm_A], X[s, ROW.bm_A + 1], X[s, ROW.bm_A + 2] = A00, A01, A02
+    X[s, ROW.bm_A + 3], X[s, ROW.bm_A + 4], X[s, ROW.bm_A + 5] = A01, A11, A12
+    X[s, ROW.bm_A + 6], X[s, ROW.bm_A + 7], X[s, ROW.bm_A + 8] = A02, A12, A22
     return changed
 
 
 @nb.njit(inline="always", **_JIT)
 def _end_bias_interval(X, s, guard):
     """gyro_bias.GyroBiasEstimator.end_interval: undo a re-solve less than guard s before the end."""
-    if X[s, _BG_ACT] > 0.5 and X[s, _BG_SSOLVE] < guard:
+    if X[s, ROW.bg_active] > 0.5 and X[s, ROW.bg_since_solve] < guard:
         for i in range(3):
-            X[s, _BG + i] = X[s, _BG_PREV + i]
+            X[s, ROW.bg + i] = X[s, ROW.bg_prev + i]
         for i in range(9):
-            X[s, _BG_P + i] = X[s, _BG_PPREV + i]
-    X[s, _BG_ACT] = 0.0
+            X[s, ROW.bg_P + i] = X[s, ROW.bg_P_prev + i]
+    X[s, ROW.bg_active] = 0.0
 
 
 @nb.njit(inline="always", **_JIT)
@@ -457,37 +376,39 @@ def _process_var(dt, omega_norm, pq):
 def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pq):
     """Strapdown step of one sample into sensor s's open window: raw rate g and integrated rate w
     (rad/s), acc m/s², field µT (used where *_ok); pq = (q_variance, q_scale, q_threshold)."""
-    ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
+    ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
     on = math.sqrt(ox * ox + oy * oy + oz * oz)
     dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
-    cw, cx, cy, cz = _qmul(X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3], dw, dx, dy, dz)
-    X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3] = cw, cx, cy, cz
-    X[s, _WIN_G] += gx * dt
-    X[s, _WIN_G + 1] += gy * dt
-    X[s, _WIN_G + 2] += gz * dt
-    X[s, _WIN_W] += on * dt
-    X[s, _WIN_QV] += _process_var(dt, on, pq) + qvar_extra
+    cw, cx, cy, cz = _qmul(
+        X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3], dw, dx, dy, dz
+    )
+    X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3] = cw, cx, cy, cz
+    X[s, ROW.win_g_int] += gx * dt
+    X[s, ROW.win_g_int + 1] += gy * dt
+    X[s, ROW.win_g_int + 2] += gz * dt
+    X[s, ROW.win_w_int] += on * dt
+    X[s, ROW.win_qvar] += _process_var(dt, on, pq) + qvar_extra
     if acc_ok:
-        _add_turned(X, s, _WIN_A, _WIN_AN, _BA, cw, cx, cy, cz, ax, ay, az)
+        _add_turned(X, s, ROW.win_acc, ROW.win_acc_n, ROW.ba, cw, cx, cy, cz, ax, ay, az)
     if mag_ok:
-        _add_turned(X, s, _WIN_M, _WIN_MN, _BM, cw, cx, cy, cz, mx, my, mz)
-    X[s, _WIN_N] += 1.0
-    X[s, _WIN_DT] += dt
+        _add_turned(X, s, ROW.win_mag, ROW.win_mag_n, ROW.bm, cw, cx, cy, cz, mx, my, mz)
+    X[s, ROW.win_n] += 1.0
+    X[s, ROW.win_dt] += dt
 
 
 @nb.njit(inline="always", **_JIT)
 def _window_output(X, s, t, out_q, out_P, out_b):
     """Outputs of a sample inside a window: the last correction carried by the window's rotation."""
     qw, qx, qy, qz = _qmul(
-        X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3],
-        X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3],
+        X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3],
+        X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3],
     )  # fmt: skip
     out_q[t, s, 0], out_q[t, s, 1], out_q[t, s, 2], out_q[t, s, 3] = qw, qx, qy, qz  # unit to ~k·1e-16
     for i in range(9):
-        out_P[t, s, i] = X[s, _P + i]
+        out_P[t, s, i] = X[s, ROW.P + i]
     for i in (0, 4, 8):
-        out_P[t, s, i] += X[s, _WIN_QV]
-    out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
+        out_P[t, s, i] += X[s, ROW.win_qvar]
+    out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
 
 
 @nb.njit(inline="always", **_JIT)
@@ -495,20 +416,22 @@ def _window_close(X, s, dt_c):
     """The window as one sample for the correction, and a new window. Returns (dt, mean raw rate [3],
     acc [3] or NaN, field [3] or NaN in the window's last frame with their offsets added back, rotation
     over it [4], mean |ω − b|, process variance); dt snaps to the nominal period dt_c within 1e-6."""
-    n_dt = X[s, _WIN_DT]
+    n_dt = X[s, ROW.win_dt]
     dt = dt_c if abs(n_dt / dt_c - 1.0) < 1e-6 else n_dt
-    dw, dx, dy, dz = _normalize4(X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3])
-    gx, gy, gz = X[s, _WIN_G] / n_dt, X[s, _WIN_G + 1] / n_dt, X[s, _WIN_G + 2] / n_dt
-    ax, ay, az = _mean_turned_back(X, s, _WIN_A, _WIN_AN, _BA, dw, dx, dy, dz)
-    mx, my, mz = _mean_turned_back(X, s, _WIN_M, _WIN_MN, _BM, dw, dx, dy, dz)
-    omega_norm = X[s, _WIN_W] / n_dt
-    qvar = X[s, _WIN_QV]
-    X[s, _WIN_DQ], X[s, _WIN_DQ + 1], X[s, _WIN_DQ + 2], X[s, _WIN_DQ + 3] = 1.0, 0.0, 0.0, 0.0
+    dw, dx, dy, dz = _normalize4(X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3])
+    gx, gy, gz = X[s, ROW.win_g_int] / n_dt, X[s, ROW.win_g_int + 1] / n_dt, X[s, ROW.win_g_int + 2] / n_dt
+    ax, ay, az = _mean_turned_back(X, s, ROW.win_acc, ROW.win_acc_n, ROW.ba, dw, dx, dy, dz)
+    mx, my, mz = _mean_turned_back(X, s, ROW.win_mag, ROW.win_mag_n, ROW.bm, dw, dx, dy, dz)
+    omega_norm = X[s, ROW.win_w_int] / n_dt
+    qvar = X[s, ROW.win_qvar]
+    X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3] = 1.0, 0.0, 0.0, 0.0
     for i in range(3):
-        X[s, _WIN_G + i] = 0.0
-        X[s, _WIN_A + i] = 0.0
-        X[s, _WIN_M + i] = 0.0
-    X[s, _WIN_N] = X[s, _WIN_DT] = X[s, _WIN_W] = X[s, _WIN_QV] = X[s, _WIN_AN] = X[s, _WIN_MN] = 0.0
+        X[s, ROW.win_g_int + i] = 0.0
+        X[s, ROW.win_acc + i] = 0.0
+        X[s, ROW.win_mag + i] = 0.0
+    X[s, ROW.win_n] = X[s, ROW.win_dt] = X[s, ROW.win_w_int] = X[s, ROW.win_qvar] = X[s, ROW.win_acc_n] = X[
+        s, ROW.win_mag_n
+    ] = 0.0
     return dt, gx, gy, gz, ax, ay, az, mx, my, mz, dw, dx, dy, dz, omega_norm, qvar
 
 
@@ -604,8 +527,8 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     taus = (qs_tau, gravity_tau, vec_tau, max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
     for s in range(S):
         for i in range(_N_AL):
-            al_nom[s, i] = 1.0 - math.exp(-X[s, _DT_NOM] * X[s, _WIN_K] / taus[i])
-            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, _DT_NOM] * X[s, _WIN_K] / taus[i])
+            al_nom[s, i] = 1.0 - math.exp(-X[s, ROW.dt_nom] * X[s, ROW.win_k] / taus[i])
+            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, ROW.dt_nom] * X[s, ROW.win_k] / taus[i])
     sin_innov_thr = math.sin(mag_innov_thr)
     tan_half = math.tan(0.5 * mb_angle)
     tan_quarter = math.tan(0.25 * mb_angle)
@@ -613,23 +536,23 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     for t in range(T):
         for s in range(S):
             flags = 0
-            dt_nom = X[s, _DT_NOM]
+            dt_nom = X[s, ROW.dt_nom]
             # ---- 1. time
             dt = dt_nom
             if has_time:
-                if X[s, _HAS_T] > 0.5:
+                if X[s, ROW.has_t_prev] > 0.5:
                     dt = (t_ns[t, s] - t_prev[s]) * 1e-9
                     if dt <= 0.0:
                         for i in range(4):
-                            out_q[t, s, i] = X[s, _Q + i]
+                            out_q[t, s, i] = X[s, ROW.q + i]
                         for i in range(9):
-                            out_P[t, s, i] = X[s, _P + i]
+                            out_P[t, s, i] = X[s, ROW.P + i]
                         for i in range(3):
-                            out_b[t, s, i] = X[s, _BG + i]
+                            out_b[t, s, i] = X[s, ROW.bg + i]
                         out_flags[t, s] = _F_BACK
                         continue
                 t_prev[s] = t_ns[t, s]
-                X[s, _HAS_T] = 1.0
+                X[s, ROW.has_t_prev] = 1.0
             gap = dt > gap_factor * dt_nom
             if gap:
                 flags |= _F_GAP
@@ -642,245 +565,286 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             gyr_ok = _valid3(gx, gy, gz, gyr_range, 0.0)
             acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
             mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
-            has_prev = X[s, _HAS_GPREV] > 0.5
+            has_prev = X[s, ROW.has_gyr_prev] > 0.5
             extra_q = 0.0
             if not gyr_ok:
                 flags |= _F_GYR_INV
                 if has_prev:
-                    gx, gy, gz = X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2]
+                    gx, gy, gz = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
                 else:
                     gx, gy, gz = 0.0, 0.0, 0.0
                 extra_q += (gap_sigma * dt) ** 2
             if has_prev:
-                px_, py_, pz_ = X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2]
+                px_, py_, pz_ = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
             else:
                 px_, py_, pz_ = gx, gy, gz
             if gap:
                 extra_q += (gap_sigma * (dt - dt_nom)) ** 2
-                X[s, _QS_ON] = 0.0
-                X[s, _QS_ST] = 0.0
-                X[s, _QS_GD] = 1.0
-                X[s, _QS_AD] = 1.0
+                X[s, ROW.qs_started] = 0.0
+                X[s, ROW.qs_steady] = 0.0
+                X[s, ROW.qs_gyr_dev2] = 1.0
+                X[s, ROW.qs_acc_dev2] = 1.0
                 _end_bias_interval(X, s, end_guard)
-                X[s, _BM_HAS] = 0.0
-                X[s, _MR_SOK] = 0.0
-                X[s, _ALP_OK] = 0.0
-                X[s, _ML_OK] = 0.0
+                X[s, ROW.bm_has_anchor] = 0.0
+                X[s, ROW.mr_smooth_ok] = 0.0
+                X[s, ROW.acc_lp_ok] = 0.0
+                X[s, ROW.ml_ok] = 0.0
             # ---- 1b. strapdown window: correct once per win_k samples, integrate the gyro at every one
             if rate_average:  # the rate integrated (eq. 4.8)
                 wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
             else:
                 wx, wy, wz = gx, gy, gz
             if gyr_ok:
-                X[s, _GPREV], X[s, _GPREV + 1], X[s, _GPREV + 2] = gx, gy, gz
-                X[s, _HAS_GPREV] = 1.0
-            windowed = X[s, _WIN_K] > 1.5
+                X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2] = gx, gy, gz
+                X[s, ROW.has_gyr_prev] = 1.0
+            windowed = X[s, ROW.win_k] > 1.5
             sample_flags = flags
             if windowed:
                 _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pq)
                 sample_flags |= (0 if acc_ok else _F_ACC_INV) | (0 if mag_ok else _F_MAG_INV)
-                if X[s, _WIN_N] < X[s, _WIN_K]:
+                if X[s, ROW.win_n] < X[s, ROW.win_k]:
                     _window_output(X, s, t, out_q, out_P, out_b)
-                    out_flags[t, s] = sample_flags | int(X[s, _WIN_FL])
+                    out_flags[t, s] = sample_flags | int(X[s, ROW.win_flags])
                     continue
                 w_dt, gx, gy, gz, ax, ay, az, mx, my, mz, dw, dx, dy, dz, omega_norm, qvar = _window_close(
-                    X, s, dt_nom * X[s, _WIN_K]
+                    X, s, dt_nom * X[s, ROW.win_k]
                 )
-                dt, dt_nom = w_dt, dt_nom * X[s, _WIN_K]
+                dt, dt_nom = w_dt, dt_nom * X[s, ROW.win_k]
                 gyr_ok = True  # held samples are in qvar
                 acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
                 mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
                 flags = 0
             # s this field sample stands for: since the previous one (a slower magnetometer), not dt
-            dt_m = dt + X[s, _MAG_ABS] if X[s, _MAG_ABS] <= mag_absent_s else dt
-            X[s, _MAG_ABS] = 0.0 if mag_ok else X[s, _MAG_ABS] + dt
-            long_absent = X[s, _MAG_ABS] > mag_absent_s
+            dt_m = dt + X[s, ROW.mag_absent] if X[s, ROW.mag_absent] <= mag_absent_s else dt
+            X[s, ROW.mag_absent] = 0.0 if mag_ok else X[s, ROW.mag_absent] + dt
+            long_absent = X[s, ROW.mag_absent] > mag_absent_s
             # ---- 2. quasi-static detector
-            bgx, bgy, bgz = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
+            bgx, bgy, bgz = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
             quasi_static = False
             if gyr_ok and acc_ok:
-                if X[s, _QS_ON] < 0.5:
-                    X[s, _QS_GM], X[s, _QS_GM + 1], X[s, _QS_GM + 2] = gx, gy, gz
-                    X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = ax, ay, az
-                    X[s, _QS_GD] = 4.0 * qs_gyr_dev2
-                    X[s, _QS_AD] = 4.0 * qs_acc_dev2
-                    X[s, _QS_ON] = 1.0
+                if X[s, ROW.qs_started] < 0.5:
+                    X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = gx, gy, gz
+                    X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = ax, ay, az
+                    X[s, ROW.qs_gyr_dev2] = 4.0 * qs_gyr_dev2
+                    X[s, ROW.qs_acc_dev2] = 4.0 * qs_acc_dev2
+                    X[s, ROW.qs_started] = 1.0
                 al = _alpha(dt, dt_nom, qs_tau, al_nom, s, 0)
-                m0 = X[s, _QS_GM] + al * (gx - X[s, _QS_GM])
-                m1 = X[s, _QS_GM + 1] + al * (gy - X[s, _QS_GM + 1])
-                m2 = X[s, _QS_GM + 2] + al * (gz - X[s, _QS_GM + 2])
-                X[s, _QS_GM], X[s, _QS_GM + 1], X[s, _QS_GM + 2] = m0, m1, m2
-                n0 = X[s, _QS_AM] + al * (ax - X[s, _QS_AM])
-                n1 = X[s, _QS_AM + 1] + al * (ay - X[s, _QS_AM + 1])
-                n2 = X[s, _QS_AM + 2] + al * (az - X[s, _QS_AM + 2])
-                X[s, _QS_AM], X[s, _QS_AM + 1], X[s, _QS_AM + 2] = n0, n1, n2
+                m0 = X[s, ROW.qs_gyr_mean] + al * (gx - X[s, ROW.qs_gyr_mean])
+                m1 = X[s, ROW.qs_gyr_mean + 1] + al * (gy - X[s, ROW.qs_gyr_mean + 1])
+                m2 = X[s, ROW.qs_gyr_mean + 2] + al * (gz - X[s, ROW.qs_gyr_mean + 2])
+                X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = m0, m1, m2
+                n0 = X[s, ROW.qs_acc_mean] + al * (ax - X[s, ROW.qs_acc_mean])
+                n1 = X[s, ROW.qs_acc_mean + 1] + al * (ay - X[s, ROW.qs_acc_mean + 1])
+                n2 = X[s, ROW.qs_acc_mean + 2] + al * (az - X[s, ROW.qs_acc_mean + 2])
+                X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = n0, n1, n2
                 dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
                 da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
-                X[s, _QS_GD] += al * (dg - X[s, _QS_GD])
-                X[s, _QS_AD] += al * (da - X[s, _QS_AD])
+                X[s, ROW.qs_gyr_dev2] += al * (dg - X[s, ROW.qs_gyr_dev2])
+                X[s, ROW.qs_acc_dev2] += al * (da - X[s, ROW.qs_acc_dev2])
                 rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
-                steady = X[s, _QS_GD] < qs_gyr_dev2 and X[s, _QS_AD] < qs_acc_dev2 and rate < qs_rate
-                X[s, _QS_ST] = X[s, _QS_ST] + dt if steady else 0.0
-                quasi_static = X[s, _QS_ST] >= qs_min_s
+                steady = X[s, ROW.qs_gyr_dev2] < qs_gyr_dev2 and X[s, ROW.qs_acc_dev2] < qs_acc_dev2 and rate < qs_rate
+                X[s, ROW.qs_steady] = X[s, ROW.qs_steady] + dt if steady else 0.0
+                quasi_static = X[s, ROW.qs_steady] >= qs_min_s
             else:
-                X[s, _QS_ON] = 0.0
-                X[s, _QS_ST] = 0.0
-                X[s, _QS_GD] = 1.0
-                X[s, _QS_AD] = 1.0
+                X[s, ROW.qs_started] = 0.0
+                X[s, ROW.qs_steady] = 0.0
+                X[s, ROW.qs_gyr_dev2] = 1.0
+                X[s, ROW.qs_acc_dev2] = 1.0
             if quasi_static:
                 flags |= _F_QS
                 # gravity magnitude as this accelerometer reads it (thesis' g_avg)
                 gn = math.sqrt(
-                    (X[s, _QS_AM] - X[s, _BA]) ** 2
-                    + (X[s, _QS_AM + 1] - X[s, _BA + 1]) ** 2
-                    + (X[s, _QS_AM + 2] - X[s, _BA + 2]) ** 2
+                    (X[s, ROW.qs_acc_mean] - X[s, ROW.ba]) ** 2
+                    + (X[s, ROW.qs_acc_mean + 1] - X[s, ROW.ba + 1]) ** 2
+                    + (X[s, ROW.qs_acc_mean + 2] - X[s, ROW.ba + 2]) ** 2
                 )
-                X[s, _GREF] += _alpha(dt, dt_nom, gravity_tau, al_nom, s, 1) * (gn - X[s, _GREF])
-            gravity = X[s, _GREF]
+                X[s, ROW.g_ref] += _alpha(dt, dt_nom, gravity_tau, al_nom, s, 1) * (gn - X[s, ROW.g_ref])
+            gravity = X[s, ROW.g_ref]
             # ---- 2. gyro bias (eq. 4.5–4.7)
             rw = bias_rw * bias_rw * dt
-            X[s, _BG_P] += rw
-            X[s, _BG_P + 4] += rw
-            X[s, _BG_P + 8] += rw
+            X[s, ROW.bg_P] += rw
+            X[s, ROW.bg_P + 4] += rw
+            X[s, ROW.bg_P + 8] += rw
             if not acc_ok:
                 _end_bias_interval(X, s, end_guard)
             else:
                 alv = _alpha(dt, dt_nom, vec_tau, al_nom, s, 2)
                 an = math.sqrt(ax * ax + ay * ay + az * az)
                 ux, uy, uz = ax / an, ay / an, az / an
-                if X[s, _BG_LPON] < 0.5:
-                    X[s, _BG_GLP], X[s, _BG_GLP + 1], X[s, _BG_GLP + 2] = ux, uy, uz
-                    X[s, _BG_LPON] = 1.0
-                    X[s, _BG_MOK] = 1.0 if mag_ok else 0.0
+                if X[s, ROW.bg_lp_started] < 0.5:
+                    X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = ux, uy, uz
+                    X[s, ROW.bg_lp_started] = 1.0
+                    X[s, ROW.bg_m_ok] = 1.0 if mag_ok else 0.0
                     if mag_ok:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[s, _BG_MN] = mn
-                        X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = mx / mn, my / mn, mz / mn
+                        X[s, ROW.bg_m_norm_lp] = mn
+                        X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
                 else:
-                    v0 = X[s, _BG_GLP] + alv * (ux - X[s, _BG_GLP])
-                    v1 = X[s, _BG_GLP + 1] + alv * (uy - X[s, _BG_GLP + 1])
-                    v2 = X[s, _BG_GLP + 2] + alv * (uz - X[s, _BG_GLP + 2])
+                    v0 = X[s, ROW.bg_g_lp] + alv * (ux - X[s, ROW.bg_g_lp])
+                    v1 = X[s, ROW.bg_g_lp + 1] + alv * (uy - X[s, ROW.bg_g_lp + 1])
+                    v2 = X[s, ROW.bg_g_lp + 2] + alv * (uz - X[s, ROW.bg_g_lp + 2])
                     vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                    X[s, _BG_GLP], X[s, _BG_GLP + 1], X[s, _BG_GLP + 2] = v0 / vn, v1 / vn, v2 / vn
+                    X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = v0 / vn, v1 / vn, v2 / vn
                     if not mag_ok:
                         if long_absent:
-                            X[s, _BG_MOK] = 0.0
-                    elif X[s, _BG_MOK] < 0.5:
+                            X[s, ROW.bg_m_ok] = 0.0
+                    elif X[s, ROW.bg_m_ok] < 0.5:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[s, _BG_MN] = mn
-                        X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = mx / mn, my / mn, mz / mn
-                        X[s, _BG_MOK] = 1.0
+                        X[s, ROW.bg_m_norm_lp] = mn
+                        X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
+                        X[s, ROW.bg_m_ok] = 1.0
                     else:
                         mn = math.sqrt(mx * mx + my * my + mz * mz)
                         alm = _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
-                        X[s, _BG_MN] += alm * (mn - X[s, _BG_MN])
-                        v0 = X[s, _BG_MLP] + alm * (mx / mn - X[s, _BG_MLP])
-                        v1 = X[s, _BG_MLP + 1] + alm * (my / mn - X[s, _BG_MLP + 1])
-                        v2 = X[s, _BG_MLP + 2] + alm * (mz / mn - X[s, _BG_MLP + 2])
+                        X[s, ROW.bg_m_norm_lp] += alm * (mn - X[s, ROW.bg_m_norm_lp])
+                        v0 = X[s, ROW.bg_m_lp] + alm * (mx / mn - X[s, ROW.bg_m_lp])
+                        v1 = X[s, ROW.bg_m_lp + 1] + alm * (my / mn - X[s, ROW.bg_m_lp + 1])
+                        v2 = X[s, ROW.bg_m_lp + 2] + alm * (mz / mn - X[s, ROW.bg_m_lp + 2])
                         vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                        X[s, _BG_MLP], X[s, _BG_MLP + 1], X[s, _BG_MLP + 2] = v0 / vn, v1 / vn, v2 / vn
+                        X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = v0 / vn, v1 / vn, v2 / vn
                 if not quasi_static:
                     _end_bias_interval(X, s, end_guard)
-                elif X[s, _BG_ACT] < 0.5:
-                    X[s, _BG_ACT] = 1.0
-                    X[s, _BG_T] = 0.0
-                    X[s, _BG_SINCE] = 0.0
+                elif X[s, ROW.bg_active] < 0.5:
+                    X[s, ROW.bg_active] = 1.0
+                    X[s, ROW.bg_T] = 0.0
+                    X[s, ROW.bg_since] = 0.0
                     for i in range(3):
-                        X[s, _BG_INT + i] = 0.0
-                        X[s, _BG_B0 + i] = X[s, _BG + i]
-                        X[s, _BG_G0 + i] = X[s, _BG_GLP + i]
-                        X[s, _BG_M0 + i] = X[s, _BG_MLP + i]
+                        X[s, ROW.bg_int + i] = 0.0
+                        X[s, ROW.bg_b0 + i] = X[s, ROW.bg + i]
+                        X[s, ROW.bg_g0 + i] = X[s, ROW.bg_g_lp + i]
+                        X[s, ROW.bg_m0 + i] = X[s, ROW.bg_m_lp + i]
                     for i in range(9):
-                        X[s, _BG_P0 + i] = X[s, _BG_P + i]
-                    X[s, _BG_MN0] = X[s, _BG_MN] if X[s, _BG_MOK] > 0.5 else 0.0
-                    X[s, _BG_DEV] = X[s, _QS_GD]
-                    X[s, _BG_SSOLVE] = 1e9
+                        X[s, ROW.bg_P0 + i] = X[s, ROW.bg_P + i]
+                    X[s, ROW.bg_m_norm0] = X[s, ROW.bg_m_norm_lp] if X[s, ROW.bg_m_ok] > 0.5 else 0.0
+                    X[s, ROW.bg_dev2] = X[s, ROW.qs_gyr_dev2]
+                    X[s, ROW.bg_since_solve] = 1e9
                 else:
-                    X[s, _BG_T] += dt
-                    X[s, _BG_SINCE] += dt
-                    X[s, _BG_SSOLVE] += dt
-                    X[s, _BG_DEV] = max(X[s, _BG_DEV], X[s, _QS_GD])
-                    X[s, _BG_INT] += gx * dt
-                    X[s, _BG_INT + 1] += gy * dt
-                    X[s, _BG_INT + 2] += gz * dt
-                    if X[s, _BG_SINCE] >= bias_update_s:
-                        X[s, _BG_SINCE] = 0.0
+                    X[s, ROW.bg_T] += dt
+                    X[s, ROW.bg_since] += dt
+                    X[s, ROW.bg_since_solve] += dt
+                    X[s, ROW.bg_dev2] = max(X[s, ROW.bg_dev2], X[s, ROW.qs_gyr_dev2])
+                    X[s, ROW.bg_int] += gx * dt
+                    X[s, ROW.bg_int + 1] += gy * dt
+                    X[s, ROW.bg_int + 2] += gz * dt
+                    if X[s, ROW.bg_since] >= bias_update_s:
+                        X[s, ROW.bg_since] = 0.0
                         for i in range(3):  # kept in case motion follows closely (_end_bias_interval)
-                            X[s, _BG_PREV + i] = X[s, _BG + i]
+                            X[s, ROW.bg_prev + i] = X[s, ROW.bg + i]
                         for i in range(9):
-                            X[s, _BG_PPREV + i] = X[s, _BG_P + i]
-                        X[s, _BG_SSOLVE] = 0.0
-                        Ti = X[s, _BG_T]
-                        sway = max(X[s, _BG_DEV] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
+                            X[s, ROW.bg_P_prev + i] = X[s, ROW.bg_P + i]
+                        X[s, ROW.bg_since_solve] = 0.0
+                        Ti = X[s, ROW.bg_T]
+                        sway = max(X[s, ROW.bg_dev2] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
                         _solve_interval(
                             X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
                         )
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
             # ---- 3. prediction (eq. 4.8–4.10)
             if not windowed:  # (windowed: the window's rotation, mean rate and variance)
-                ox, oy, oz = wx - X[s, _BG], wy - X[s, _BG + 1], wz - X[s, _BG + 2]
+                ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
                 omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
                 dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
                 qvar = _process_var(dt, omega_norm, pq) + extra_q
-            qw, qx, qy, qz = _qmul(X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3], dw, dx, dy, dz)
+            qw, qx, qy, qz = _qmul(X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3], dw, dx, dy, dz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            p00 = X[s, _P] + qvar
-            p01 = X[s, _P + 1]
-            p02 = X[s, _P + 2]
-            p11 = X[s, _P + 4] + qvar
-            p12 = X[s, _P + 5]
-            p22 = X[s, _P + 8] + qvar
-            converged = X[s, _CONV] > 0.5
+            p00 = X[s, ROW.P] + qvar
+            p01 = X[s, ROW.P + 1]
+            p02 = X[s, ROW.P + 2]
+            p11 = X[s, ROW.P + 4] + qvar
+            p12 = X[s, ROW.P + 5]
+            p22 = X[s, ROW.P + 8] + qvar
+            converged = X[s, ROW.converged] > 0.5
             has_za, has_zm = False, False  # residuals seen while converging
             cza0, cza1, czm = 0.0, 0.0, 0.0
             if not converged:  # high gain while converging: the prediction is not trusted
                 p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
             # ---- magnetometer lag (mag_latency.MagLatency), then turn the reading forward over it
-            wcx, wcy, wcz = gx - X[s, _BG], gy - X[s, _BG + 1], gz - X[s, _BG + 2]
+            wcx, wcy, wcz = gx - X[s, ROW.bg], gy - X[s, ROW.bg + 1], gz - X[s, ROW.bg + 2]
             lag = mag_delay
             if ml_estimate:
                 if not mag_ok:
                     if long_absent:
-                        X[s, _ML_OK] = 0.0
-                    elif X[s, _ML_OK] > 0.5:  # a short absence: keep turning the anchor
+                        X[s, ROW.ml_ok] = 0.0
+                    elif X[s, ROW.ml_ok] > 0.5:  # a short absence: keep turning the anchor
                         cw, cx, cy, cz = _qmul(
-                            X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3], dw, dx, dy, dz
+                            X[s, ROW.ml_anchor_q],
+                            X[s, ROW.ml_anchor_q + 1],
+                            X[s, ROW.ml_anchor_q + 2],
+                            X[s, ROW.ml_anchor_q + 3],
+                            dw,
+                            dx,
+                            dy,
+                            dz,
                         )
                         cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3] = cw, cx, cy, cz
-                        X[s, _ML_AT] += dt
+                        (
+                            X[s, ROW.ml_anchor_q],
+                            X[s, ROW.ml_anchor_q + 1],
+                            X[s, ROW.ml_anchor_q + 2],
+                            X[s, ROW.ml_anchor_q + 3],
+                        ) = cw, cx, cy, cz
+                        X[s, ROW.ml_anchor_t] += dt
                 else:
-                    ux_, uy_, uz_ = mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2]
+                    ux_, uy_, uz_ = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
                     anchor = True
-                    if X[s, _ML_OK] > 0.5:
+                    if X[s, ROW.ml_ok] > 0.5:
                         cw, cx, cy, cz = _qmul(
-                            X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3], dw, dx, dy, dz
+                            X[s, ROW.ml_anchor_q],
+                            X[s, ROW.ml_anchor_q + 1],
+                            X[s, ROW.ml_anchor_q + 2],
+                            X[s, ROW.ml_anchor_q + 3],
+                            dw,
+                            dx,
+                            dy,
+                            dz,
                         )
                         cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3] = cw, cx, cy, cz
-                        X[s, _ML_AT] += dt
-                        if X[s, _ML_AT] < ml_span:
+                        (
+                            X[s, ROW.ml_anchor_q],
+                            X[s, ROW.ml_anchor_q + 1],
+                            X[s, ROW.ml_anchor_q + 2],
+                            X[s, ROW.ml_anchor_q + 3],
+                        ) = cw, cx, cy, cz
+                        X[s, ROW.ml_anchor_t] += dt
+                        if X[s, ROW.ml_anchor_t] < ml_span:
                             anchor = False
                         else:
-                            px, py, pz = _rotate(cw, -cx, -cy, -cz, X[s, _ML_AM], X[s, _ML_AM + 1], X[s, _ML_AM + 2])
+                            px, py, pz = _rotate(
+                                cw,
+                                -cx,
+                                -cy,
+                                -cz,
+                                X[s, ROW.ml_anchor_m],
+                                X[s, ROW.ml_anchor_m + 1],
+                                X[s, ROW.ml_anchor_m + 2],
+                            )
                             ex, ey, ez = ux_ - px, uy_ - py, uz_ - pz
-                            dwx, dwy, dwz = wcx - X[s, _ML_AW], wcy - X[s, _ML_AW + 1], wcz - X[s, _ML_AW + 2]
+                            dwx, dwy, dwz = (
+                                wcx - X[s, ROW.ml_anchor_w],
+                                wcy - X[s, ROW.ml_anchor_w + 1],
+                                wcz - X[s, ROW.ml_anchor_w + 2],
+                            )
                             vx_ = dwy * uz_ - dwz * uy_
                             vy_ = dwz * ux_ - dwx * uz_
                             vz_ = dwx * uy_ - dwy * ux_
-                            f_ml = math.exp(-X[s, _ML_AT] / ml_tau)
-                            X[s, _ML_NUM] = f_ml * X[s, _ML_NUM] + (ex * vx_ + ey * vy_ + ez * vz_)
-                            X[s, _ML_DEN] = f_ml * X[s, _ML_DEN] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
+                            f_ml = math.exp(-X[s, ROW.ml_anchor_t] / ml_tau)
+                            X[s, ROW.ml_num] = f_ml * X[s, ROW.ml_num] + (ex * vx_ + ey * vy_ + ez * vz_)
+                            X[s, ROW.ml_den] = f_ml * X[s, ROW.ml_den] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
                             den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
-                            est = (X[s, _ML_NUM] + mag_delay * den0) / (X[s, _ML_DEN] + den0)
-                            X[s, _ML_LAG] = min(max(est, 0.0), ml_max)
+                            est = (X[s, ROW.ml_num] + mag_delay * den0) / (X[s, ROW.ml_den] + den0)
+                            X[s, ROW.ml_lag] = min(max(est, 0.0), ml_max)
                     if anchor:
-                        X[s, _ML_AM], X[s, _ML_AM + 1], X[s, _ML_AM + 2] = ux_, uy_, uz_
-                        X[s, _ML_AW], X[s, _ML_AW + 1], X[s, _ML_AW + 2] = wcx, wcy, wcz
-                        X[s, _ML_AQ], X[s, _ML_AQ + 1], X[s, _ML_AQ + 2], X[s, _ML_AQ + 3] = 1.0, 0.0, 0.0, 0.0
-                        X[s, _ML_AT] = 0.0
-                        X[s, _ML_OK] = 1.0
-                lag = X[s, _ML_LAG]
+                        X[s, ROW.ml_anchor_m], X[s, ROW.ml_anchor_m + 1], X[s, ROW.ml_anchor_m + 2] = ux_, uy_, uz_
+                        X[s, ROW.ml_anchor_w], X[s, ROW.ml_anchor_w + 1], X[s, ROW.ml_anchor_w + 2] = wcx, wcy, wcz
+                        (
+                            X[s, ROW.ml_anchor_q],
+                            X[s, ROW.ml_anchor_q + 1],
+                            X[s, ROW.ml_anchor_q + 2],
+                            X[s, ROW.ml_anchor_q + 3],
+                        ) = 1.0, 0.0, 0.0, 0.0
+                        X[s, ROW.ml_anchor_t] = 0.0
+                        X[s, ROW.ml_ok] = 1.0
+                lag = X[s, ROW.ml_lag]
             if mag_ok and lag > 0.0:
                 lw, lx, ly, lz = _expmap(wcx * lag, wcy * lag, wcz * lag)
                 mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
@@ -894,26 +858,26 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             acc_disturbed = False
             aux, auy, auz = 0.0, 0.0, 0.0
             if acc_ok:
-                cax, cay, caz = ax - X[s, _BA], ay - X[s, _BA + 1], az - X[s, _BA + 2]
+                cax, cay, caz = ax - X[s, ROW.ba], ay - X[s, ROW.ba + 1], az - X[s, ROW.ba + 2]
                 a_norm = math.sqrt(cax * cax + cay * cay + caz * caz)
                 aux, auy, auz = cax / a_norm, cay / a_norm, caz / a_norm
                 # gyro-carried low-pass of the specific force (carry by q_Δ, blend in the sample)
-                if X[s, _ALP_OK] < 0.5:
-                    X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = cax, cay, caz
-                    X[s, _ALP_OK] = 1.0
-                lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2])
+                if X[s, ROW.acc_lp_ok] < 0.5:
+                    X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = cax, cay, caz
+                    X[s, ROW.acc_lp_ok] = 1.0
+                lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2])
                 al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom, s, 3) if acc_pre_tau > 0.0 else 1.0
                 # eq. 4.13 evidence: innovation of the raw sample, low-passed like the measurement
                 wax, way, waz = _rotate(qw, qx, qy, qz, cax, cay, caz)
                 e_a = math.sqrt(way * way + wax * wax) / gravity
-                X[s, _AE] += al_pre * (e_a - X[s, _AE])
+                X[s, ROW.acc_e_lp] += al_pre * (e_a - X[s, ROW.acc_e_lp])
                 if converged:
                     thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
-                    dens = acc_variance + acc_scale * max(X[s, _AE] - thr, 0.0)
+                    dens = acc_variance + acc_scale * max(X[s, ROW.acc_e_lp] - thr, 0.0)
                 else:
                     dens = acc_variance
                 lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
-                X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = lpx, lpy, lpz
+                X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
                 if converged and not ekf1:  # residual of the low-passed specific force
                     wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
                     if acc_linear:
@@ -967,9 +931,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 a12 = 0.5 * (a12 + a21)
             else:
                 flags |= _F_ACC_INV
-                if X[s, _ALP_OK] > 0.5:
-                    lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2])
-                    X[s, _ALP], X[s, _ALP + 1], X[s, _ALP + 2] = lpx, lpy, lpz
+                if X[s, ROW.acc_lp_ok] > 0.5:
+                    lpx, lpy, lpz = _rotate(
+                        dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2]
+                    )
+                    X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
             if acc_disturbed:
                 flags |= _F_ACC_D
             # ---- 5. magnetometer
@@ -977,17 +943,19 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             m_use = False
             cmx, cmy, cmz = 0.0, 0.0, 0.0
             if mag_ok:
-                cmx, cmy, cmz = mx - X[s, _BM], my - X[s, _BM + 1], mz - X[s, _BM + 2]
+                cmx, cmy, cmz = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
                 m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= mag_min_norm
             if m_use and ekf1:
                 # EKF#1: full 3-D update against the reference reset from the previous field (thesis)
-                X[s, _MAG_SEEN] = 1.0
+                X[s, ROW.mag_seen] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[s, _MR_SOK] < 0.5:
-                    X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = mux, muy, muz
-                    X[s, _MR_SOK] = 1.0
-                vx, vy, vz = _rotate(qw, qx, qy, qz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
+                if X[s, ROW.mr_smooth_ok] < 0.5:
+                    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
+                    X[s, ROW.mr_smooth_ok] = 1.0
+                vx, vy, vz = _rotate(
+                    qw, qx, qy, qz, X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2]
+                )
                 rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
                 uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
                 has_zm, czm = True, math.atan2(uxw, uyw)
@@ -1015,29 +983,33 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
                     b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
                     a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
-                X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = mux, muy, muz
+                X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
                 heading_from_mag = True
             elif m_use:
-                X[s, _MAG_SEEN] = 1.0
+                X[s, ROW.mag_seen] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[s, _MR_SOK] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
+                if X[s, ROW.mr_smooth_ok] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
                     bx, by, bz = _rotate(dw, dx, dy, dz, mux, muy, muz)
-                    X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = bx, by, bz
-                    X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = bx, by, bz
-                    X[s, _MR_NF] = n
-                    X[s, _MR_IS] = _angle_vec(upx, upy, upz, mux, muy, muz)
-                    X[s, _MR_SOK] = 1.0
+                    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = bx, by, bz
+                    X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = bx, by, bz
+                    X[s, ROW.mr_n_fast] = n
+                    X[s, ROW.mr_incl_slow] = _angle_vec(upx, upy, upz, mux, muy, muz)
+                    X[s, ROW.mr_smooth_ok] = 1.0
                 a_fast = _alpha(dt_m, dt_nom, mag_fast_tau, al_nom, s, 4)
                 a_slow = _alpha(dt_m, dt_nom, mag_slow_tau, al_nom, s, 5)
                 # fast: carry by eq. 4.19 then blend the sample
-                fx, fy, fz = _rotate(dw, -dx, -dy, -dz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
+                fx, fy, fz = _rotate(
+                    dw, -dx, -dy, -dz, X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2]
+                )
                 fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
                 fn = math.sqrt(fx * fx + fy * fy + fz * fz)
                 fx, fy, fz = fx / fn, fy / fn, fz / fn
-                X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2] = fx, fy, fz
+                X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = fx, fy, fz
                 # slow: prediction of the previous field (eq. 4.19) and its residual
-                sx, sy, sz = _rotate(dw, -dx, -dy, -dz, X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2])
+                sx, sy, sz = _rotate(
+                    dw, -dx, -dy, -dz, X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2]
+                )
                 sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
                 # 4.19 residual angle; below its threshold only comparisons use it, so the
                 # sine (|a × b|, same order) stands in and the atan2 is skipped
@@ -1053,77 +1025,82 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                     residual = math.atan2(rsin, rcos)
                 sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
                 sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
-                X[s, _MR_MS], X[s, _MR_MS + 1], X[s, _MR_MS + 2] = sx / sn_, sy / sn_, sz / sn_
-                X[s, _MR_NF] += a_fast * (n - X[s, _MR_NF])
+                X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = sx / sn_, sy / sn_, sz / sn_
+                X[s, ROW.mr_n_fast] += a_fast * (n - X[s, ROW.mr_n_fast])
                 incl = _angle_vec(upx, upy, upz, fx, fy, fz)
-                incl_change = abs(incl - X[s, _MR_IS])
-                X[s, _MR_IS] += a_slow * (incl - X[s, _MR_IS])
+                incl_change = abs(incl - X[s, ROW.mr_incl_slow])
+                X[s, ROW.mr_incl_slow] += a_slow * (incl - X[s, ROW.mr_incl_slow])
                 dip = 0.5 * math.pi - incl
                 use = True
                 ref_reset = False
-                if X[s, _MR_READY] < 0.5:
+                if X[s, ROW.mr_ready] < 0.5:
                     if acc_ok:
                         dotp = aux * mux + auy * muy + auz * muz
                     else:
                         dotp = upx * mux + upy * muy + upz * muz
-                    X[s, _MR_INS] += n
-                    X[s, _MR_IDS] += math.asin(min(max(dotp, -1.0), 1.0))
-                    X[s, _MR_IC] += 1.0
-                    X[s, _MR_IT] += dt_m
-                    if X[s, _MR_IT] >= mag_init_s:
-                        X[s, _MR_NREF] = X[s, _MR_INS] / X[s, _MR_IC]
-                        X[s, _MR_DREF] = X[s, _MR_IDS] / X[s, _MR_IC]
-                        X[s, _MR_READY] = 1.0
+                    X[s, ROW.mr_init_norm_sum] += n
+                    X[s, ROW.mr_init_dip_sum] += math.asin(min(max(dotp, -1.0), 1.0))
+                    X[s, ROW.mr_init_count] += 1.0
+                    X[s, ROW.mr_init_time] += dt_m
+                    if X[s, ROW.mr_init_time] >= mag_init_s:
+                        X[s, ROW.mr_n_ref] = X[s, ROW.mr_init_norm_sum] / X[s, ROW.mr_init_count]
+                        X[s, ROW.mr_dip_ref] = X[s, ROW.mr_init_dip_sum] / X[s, ROW.mr_init_count]
+                        X[s, ROW.mr_ready] = 1.0
                     mdens = mag_variance
                 else:
                     if omega_norm <= mag_mu:
                         mdens = mag_variance + mag_innov_scale * max(residual - mag_innov_thr, 0.0)
                     else:
                         mdens = mag_variance + mag_incl_scale * max(incl_change - mag_incl_thr, 0.0)
-                    gated = abs(X[s, _MR_NF] / X[s, _MR_NREF] - 1.0) > norm_gate or abs(dip - X[s, _MR_DREF]) > dip_gate
+                    gated = (
+                        abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_n_ref] - 1.0) > norm_gate
+                        or abs(dip - X[s, ROW.mr_dip_ref]) > dip_gate
+                    )
                     if not gated:
-                        X[s, _MR_REJ] = 0.0
-                        X[s, _MR_CT] = 0.0
+                        X[s, ROW.mr_reject_time] = 0.0
+                        X[s, ROW.mr_cand_time] = 0.0
                         if converged:  # accepted against an unconverged up says nothing of the reference
-                            X[s, _MR_CONF] += dt_m
+                            X[s, ROW.mr_confirm_time] += dt_m
                         if mdens <= 2.0 * mag_variance:
                             a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom, s, 6)
-                            X[s, _MR_NREF] += a_ref * (X[s, _MR_NF] - X[s, _MR_NREF])
-                            X[s, _MR_DREF] += a_ref * (dip - X[s, _MR_DREF])
+                            X[s, ROW.mr_n_ref] += a_ref * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_n_ref])
+                            X[s, ROW.mr_dip_ref] += a_ref * (dip - X[s, ROW.mr_dip_ref])
                         if mdens > 2.0 * mag_variance:
                             flags |= _F_MAG_D
                     else:
                         flags |= _F_MAG_D
-                        X[s, _MR_REJ] += dt_m
+                        X[s, ROW.mr_reject_time] += dt_m
                         stable = (
-                            X[s, _MR_CT] > 0.0
-                            and abs(X[s, _MR_NF] / X[s, _MR_CN] - 1.0) < 0.5 * norm_gate
-                            and abs(dip - X[s, _MR_CD]) < 0.5 * dip_gate
+                            X[s, ROW.mr_cand_time] > 0.0
+                            and abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_cand_norm] - 1.0) < 0.5 * norm_gate
+                            and abs(dip - X[s, ROW.mr_cand_dip]) < 0.5 * dip_gate
                             and residual < mag_innov_thr
                         )
                         if stable:
-                            X[s, _MR_CN] += a_slow * (X[s, _MR_NF] - X[s, _MR_CN])
-                            X[s, _MR_CD] += a_slow * (dip - X[s, _MR_CD])
-                            X[s, _MR_CT] += dt_m
+                            X[s, ROW.mr_cand_norm] += a_slow * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_cand_norm])
+                            X[s, ROW.mr_cand_dip] += a_slow * (dip - X[s, ROW.mr_cand_dip])
+                            X[s, ROW.mr_cand_time] += dt_m
                         else:
-                            X[s, _MR_CN] = X[s, _MR_NF]
-                            X[s, _MR_CD] = dip
-                            X[s, _MR_CT] = dt_m
-                        new_field = X[s, _MR_REJ] >= max_reject and X[s, _MR_CT] >= new_field_s
+                            X[s, ROW.mr_cand_norm] = X[s, ROW.mr_n_fast]
+                            X[s, ROW.mr_cand_dip] = dip
+                            X[s, ROW.mr_cand_time] = dt_m
+                        new_field = X[s, ROW.mr_reject_time] >= max_reject and X[s, ROW.mr_cand_time] >= new_field_s
                         # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
-                        reseat = converged and X[s, _MR_CONF] < confirm_s and X[s, _MR_CT] >= reseat_s
+                        reseat = (
+                            converged and X[s, ROW.mr_confirm_time] < confirm_s and X[s, ROW.mr_cand_time] >= reseat_s
+                        )
                         if new_field or reseat:
-                            X[s, _MR_NREF] = X[s, _MR_CN]
-                            X[s, _MR_DREF] = X[s, _MR_CD]
-                            X[s, _MR_REJ] = 0.0
-                            X[s, _MR_CT] = 0.0
+                            X[s, ROW.mr_n_ref] = X[s, ROW.mr_cand_norm]
+                            X[s, ROW.mr_dip_ref] = X[s, ROW.mr_cand_dip]
+                            X[s, ROW.mr_reject_time] = 0.0
+                            X[s, ROW.mr_cand_time] = 0.0
                             ref_reset = new_field
                         else:
                             use = False
                 if use:
                     uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
                     h2 = uxw * uxw + uyw * uyw
-                    psi = X[s, _MR_PSI]
+                    psi = X[s, ROW.mr_psi_ref]
                     if psi == 0.0:
                         zm = math.atan2(uxw, uyw)
                     else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
@@ -1135,8 +1112,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         hx = -uzw * uxw / h2
                         hy = -uzw * uyw / h2
                     if ref_reset:  # the smoothed field's current heading becomes the reference
-                        fwx, fwy, _ = _rotate(qw, qx, qy, qz, X[s, _MR_MF], X[s, _MR_MF + 1], X[s, _MR_MF + 2])
-                        X[s, _MR_PSI] = math.atan2(fwx, fwy)
+                        fwx, fwy, _ = _rotate(
+                            qw, qx, qy, qz, X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2]
+                        )
+                        X[s, ROW.mr_psi_ref] = math.atan2(fwx, fwy)
                         zm = 0.0
                         flags |= _F_RESET
                     has_zm, czm = True, zm
@@ -1164,10 +1143,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                         heading_from_mag = True
             else:
                 flags |= _F_MAG_INV
-                if long_absent or X[s, _MR_SOK] < 0.5:
-                    X[s, _MR_SOK] = 0.0
+                if long_absent or X[s, ROW.mr_smooth_ok] < 0.5:
+                    X[s, ROW.mr_smooth_ok] = 0.0
                 else:  # a short absence: carry the smoothed fields by the gyroscope (eq. 4.19)
-                    for o in (_MR_MF, _MR_MS):
+                    for o in (ROW.mr_m_fast, ROW.mr_m_slow):
                         vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[s, o], X[s, o + 1], X[s, o + 2])
                         vn = math.sqrt(vx * vx + vy * vy + vz * vz)
                         X[s, o], X[s, o + 1], X[s, o + 2] = vx / vn, vy / vn, vz / vn
@@ -1177,84 +1156,119 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             ew, ex, ey, ez = _expmap(d0, d1, d2)
             qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
             qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            X[s, _Q], X[s, _Q + 1], X[s, _Q + 2], X[s, _Q + 3] = qw, qx, qy, qz
-            X[s, _P], X[s, _P + 1], X[s, _P + 2] = a00, a01, a02
-            X[s, _P + 3], X[s, _P + 4], X[s, _P + 5] = a01, a11, a12
-            X[s, _P + 6], X[s, _P + 7], X[s, _P + 8] = a02, a12, a22
+            X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3] = qw, qx, qy, qz
+            X[s, ROW.P], X[s, ROW.P + 1], X[s, ROW.P + 2] = a00, a01, a02
+            X[s, ROW.P + 3], X[s, ROW.P + 4], X[s, ROW.P + 5] = a01, a11, a12
+            X[s, ROW.P + 6], X[s, ROW.P + 7], X[s, ROW.P + 8] = a02, a12, a22
             tilt_sigma = math.sqrt(max(a00, a11))
             if not converged:  # converged once the low-passed residuals are small
                 a_c = _alpha(dt, dt_nom, conv_s, al_nom, s, 7)
-                first = X[s, _CONV_AGE] == 0.0
+                first = X[s, ROW.conv_age] == 0.0
                 if has_za:
                     if first:
-                        X[s, _CONV_ZA], X[s, _CONV_ZA + 1] = cza0, cza1
+                        X[s, ROW.conv_za], X[s, ROW.conv_za + 1] = cza0, cza1
                     else:
-                        X[s, _CONV_ZA] += a_c * (cza0 - X[s, _CONV_ZA])
-                        X[s, _CONV_ZA + 1] += a_c * (cza1 - X[s, _CONV_ZA + 1])
+                        X[s, ROW.conv_za] += a_c * (cza0 - X[s, ROW.conv_za])
+                        X[s, ROW.conv_za + 1] += a_c * (cza1 - X[s, ROW.conv_za + 1])
                 if has_zm:  # heading residuals come once per field sample (dt_m apart)
                     a_m = _alpha(dt_m, dt_nom, conv_s, al_nom, s, 7)
-                    X[s, _CONV_ZM] = czm if first else X[s, _CONV_ZM] + a_m * (czm - X[s, _CONV_ZM])
-                X[s, _CONV_AGE] += dt
+                    X[s, ROW.conv_zm] = czm if first else X[s, ROW.conv_zm] + a_m * (czm - X[s, ROW.conv_zm])
+                X[s, ROW.conv_age] += dt
                 small = (
-                    max(abs(X[s, _CONV_ZA]), abs(X[s, _CONV_ZA + 1])) < conv_sigma and abs(X[s, _CONV_ZM]) < conv_sigma
+                    max(abs(X[s, ROW.conv_za]), abs(X[s, ROW.conv_za + 1])) < conv_sigma
+                    and abs(X[s, ROW.conv_zm]) < conv_sigma
                 )
-                if (small and X[s, _CONV_AGE] >= 2.0 * conv_s) or X[s, _CONV_AGE] >= conv_max_s:
-                    X[s, _CONV] = 1.0
+                if (small and X[s, ROW.conv_age] >= 2.0 * conv_s) or X[s, ROW.conv_age] >= conv_max_s:
+                    X[s, ROW.converged] = 1.0
             elif tilt_sigma > 3.0 * conv_sigma:  # lost (e.g. a long gap): converge again
-                X[s, _CONV] = 0.0
-                X[s, _CONV_AGE] = 0.0
-            if X[s, _CONV] < 0.5:
+                X[s, ROW.converged] = 0.0
+                X[s, ROW.conv_age] = 0.0
+            if X[s, ROW.converged] < 0.5:
                 flags |= _F_CONV
             # ---- 7. online calibration (eq. 4.18)
             if acc_calib and quasi_static and not acc_disturbed:
-                X[s, _BA_T] += dt
-                if X[s, _BA_T] >= acc_cal_int:
-                    step_time = X[s, _BA_T]
-                    X[s, _BA_T] = 0.0
+                X[s, ROW.ba_qs_time] += dt
+                if X[s, ROW.ba_qs_time] >= acc_cal_int:
+                    step_time = X[s, ROW.ba_qs_time]
+                    X[s, ROW.ba_qs_time] = 0.0
                     gx2, gy2, gz2 = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
                     _acc_calib_step(X, s, step_time, gx2, gy2, gz2, tilt_var, pv)
             else:
-                X[s, _BA_T] = 0.0
+                X[s, ROW.ba_qs_time] = 0.0
             if mag_calib:
                 if not mag_ok:
                     if long_absent:
-                        X[s, _BM_HAS] = 0.0
-                    elif X[s, _BM_HAS] > 0.5:  # keep turning the anchor until the next field sample
+                        X[s, ROW.bm_has_anchor] = 0.0
+                    elif X[s, ROW.bm_has_anchor] > 0.5:  # keep turning the anchor until the next field sample
                         cw, cx, cy, cz = _qmul(
-                            X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3], dw, dx, dy, dz
+                            X[s, ROW.bm_anchor_q],
+                            X[s, ROW.bm_anchor_q + 1],
+                            X[s, ROW.bm_anchor_q + 2],
+                            X[s, ROW.bm_anchor_q + 3],
+                            dw,
+                            dx,
+                            dy,
+                            dz,
                         )
                         cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = cw, cx, cy, cz
-                        X[s, _BM_AT] += dt
-                elif X[s, _BM_HAS] < 0.5:
-                    X[s, _BM_AM], X[s, _BM_AM + 1], X[s, _BM_AM + 2] = mx, my, mz
-                    X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = 1.0, 0.0, 0.0, 0.0
-                    X[s, _BM_AT] = 0.0
-                    X[s, _BM_HAS] = 1.0
+                        (
+                            X[s, ROW.bm_anchor_q],
+                            X[s, ROW.bm_anchor_q + 1],
+                            X[s, ROW.bm_anchor_q + 2],
+                            X[s, ROW.bm_anchor_q + 3],
+                        ) = cw, cx, cy, cz
+                        X[s, ROW.bm_anchor_time] += dt
+                elif X[s, ROW.bm_has_anchor] < 0.5:
+                    X[s, ROW.bm_anchor_m], X[s, ROW.bm_anchor_m + 1], X[s, ROW.bm_anchor_m + 2] = mx, my, mz
+                    (
+                        X[s, ROW.bm_anchor_q],
+                        X[s, ROW.bm_anchor_q + 1],
+                        X[s, ROW.bm_anchor_q + 2],
+                        X[s, ROW.bm_anchor_q + 3],
+                    ) = 1.0, 0.0, 0.0, 0.0
+                    X[s, ROW.bm_anchor_time] = 0.0
+                    X[s, ROW.bm_has_anchor] = 1.0
                 else:
                     cw, cx, cy, cz = _qmul(
-                        X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3], dw, dx, dy, dz
+                        X[s, ROW.bm_anchor_q],
+                        X[s, ROW.bm_anchor_q + 1],
+                        X[s, ROW.bm_anchor_q + 2],
+                        X[s, ROW.bm_anchor_q + 3],
+                        dw,
+                        dx,
+                        dy,
+                        dz,
                     )
                     cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                    X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = cw, cx, cy, cz
-                    X[s, _BM_AT] += dt
+                    (
+                        X[s, ROW.bm_anchor_q],
+                        X[s, ROW.bm_anchor_q + 1],
+                        X[s, ROW.bm_anchor_q + 2],
+                        X[s, ROW.bm_anchor_q + 3],
+                    ) = cw, cx, cy, cz
+                    X[s, ROW.bm_anchor_time] += dt
                     vn = math.sqrt(cx * cx + cy * cy + cz * cz)
                     # turn ≥ θ  ⇔  |v| ≥ tan(θ/2)·|w|  (no atan2 per sample)
-                    if vn >= tan_half * abs(cw) or X[s, _BM_AT] >= mb_max_s:
+                    if vn >= tan_half * abs(cw) or X[s, ROW.bm_anchor_time] >= mb_max_s:
                         turn = 2.0 * math.atan2(vn, abs(cw))
                         if vn >= tan_quarter * abs(cw):
                             if _mag_calib_step(X, s, mx, my, mz, turn, dt_m, pv):
-                                X[s, _MR_SOK] = 0.0
-                        X[s, _BM_AM], X[s, _BM_AM + 1], X[s, _BM_AM + 2] = mx, my, mz
-                        X[s, _BM_AQ], X[s, _BM_AQ + 1], X[s, _BM_AQ + 2], X[s, _BM_AQ + 3] = 1.0, 0.0, 0.0, 0.0
-                        X[s, _BM_AT] = 0.0
+                                X[s, ROW.mr_smooth_ok] = 0.0
+                        X[s, ROW.bm_anchor_m], X[s, ROW.bm_anchor_m + 1], X[s, ROW.bm_anchor_m + 2] = mx, my, mz
+                        (
+                            X[s, ROW.bm_anchor_q],
+                            X[s, ROW.bm_anchor_q + 1],
+                            X[s, ROW.bm_anchor_q + 2],
+                            X[s, ROW.bm_anchor_q + 3],
+                        ) = 1.0, 0.0, 0.0, 0.0
+                        X[s, ROW.bm_anchor_time] = 0.0
             # ---- outputs
             out_q[t, s, 0], out_q[t, s, 1], out_q[t, s, 2], out_q[t, s, 3] = qw, qx, qy, qz
             for i in range(9):
-                out_P[t, s, i] = X[s, _P + i]
-            out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, _BG], X[s, _BG + 1], X[s, _BG + 2]
+                out_P[t, s, i] = X[s, ROW.P + i]
+            out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
             if windowed:
-                X[s, _WIN_FL] = flags & _F_STATE
+                X[s, ROW.win_flags] = flags & _F_STATE
                 flags = sample_flags | (flags & (_F_STATE | _F_RESET))
             out_flags[t, s] = flags
 

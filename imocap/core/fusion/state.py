@@ -14,6 +14,7 @@ reference (mag_reference.py), with the same names there.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -129,6 +130,8 @@ def _layout() -> tuple[dict[str, int], int]:
 
 OFFSETS, N_ROWS = _layout()
 SHAPES = {name: shape for name, shape, _ in FIELDS}
+#: the same offsets as a named tuple, ``X[s, ROW.bg + 1]`` (what the compiled filter reads: constants to numba)
+ROW = namedtuple("StateRow", list(OFFSETS))(**OFFSETS)
 
 
 def window_samples(rate_hz: float | np.ndarray, params: Ekf2Params = DEFAULT) -> np.ndarray:
