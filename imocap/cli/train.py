@@ -23,23 +23,57 @@ def _need_torch() -> None:
 @train_app.command("pose")
 def pose_cmd(
     config: Path = typer.Option(
-        ..., "--config", "-c", help="Training config (JSON5), e.g. imocap/train/configs/birae-6param.json5."
+        None,
+        "--config",
+        "-c",
+        help="Training config (JSON5), e.g. imocap/train/configs/birae-6param.json5; "
+        "with --finetune default imocap/train/configs/finetune.json5.",
     ),
     out: Path = typer.Option(
         None, "--out", "-o", help="Run folder (checkpoints, logs, model.pt); default runs/<model_id>."
     ),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint."),
-    data: Path = typer.Option(None, "--data", help="Builder output folder (overrides the config's 'data')."),
+    data: Path = typer.Option(
+        None,
+        "--data",
+        help="Builder output folder (overrides the config's 'data'); with --finetune the exercise set: "
+        "a folder of mocap files (.amc with its .asf, .bvh; .xz too).",
+    ),
     threads: int = typer.Option(None, "--threads", help="torch threads (overrides the config's 'threads', default 2)."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar (for logs)."),
+    finetune: Path = typer.Option(
+        None, "--finetune", help="Adapt this model folder (model.onnx + model.json, e.g. models/birae-6param) to --data."
+    ),
+    steps: int = typer.Option(None, "--steps", help="--finetune: fine-tuning steps (config: 400)."),
+    lr: float = typer.Option(None, "--lr", help="--finetune: learning rate (config: 1e-4, a tenth of training's)."),
+    include: list[str] = typer.Option(
+        None, "--include", help="--finetune: only files matching this glob, e.g. '*squat*' (repeatable)."
+    ),
+    mapping: Path = typer.Option(None, "--mapping", help="--finetune: joint-mapping JSON for --data."),
+    holdout_every: int = typer.Option(3, "--holdout-every", help="--finetune: hold out every k-th clip per activity."),
+    model_out: Path = typer.Option(None, "--model-out", help="--finetune: model folder to write; default <out>/model."),
+    model_id: str = typer.Option(None, "--model-id", help="--finetune: id of the new model; default <base>-ft-<DIR>."),
 ) -> None:
     """Train a BiRAE pose model: pre-train on clean, fine-tune on augmented sensor orientations (thesis 7.5.5).
 
     Example: imocap train pose --config imocap/train/configs/birae-6param.json5 --out runs/birae-6param
+
+    With --finetune MODEL --data DIR: adapt a shipped model to an exercise set captured optically (thesis
+    7.6.8). DIR's clips are split by clip into fine-tuning, validation and held-out parts (every k-th
+    clip of each activity held out, deterministic; imocap/train/finetune.py), the model is fine-tuned
+    with this trainer, exported to --model-out (model card: "fine-tuned from <model_id> on <DIR>"), and
+    scored before/after on the held-out part. Example:
+    imocap train pose --finetune models/birae-6param --data ../shared/data/mocap/hdm05/dg --include '*squat*'
     """
     _need_torch()
+    if finetune is not None:
+        _finetune(finetune, data, config, out, resume, threads, not no_progress, steps, lr, include, mapping,
+                  holdout_every, model_out, model_id)  # fmt: skip
+        return
     from imocap.train.train import command_line, load_config, train
 
+    if config is None:
+        raise CliError("give --config FILE (a training config) or --finetune MODEL --data DIR")
     if not config.exists():
         raise CliError(f"config {config} not found")
     cfg = load_config(config)
@@ -59,6 +93,29 @@ def pose_cmd(
         + f"; within 1 sigma {m['sigma']['within_1sigma']:.3f}"
     )
     typer.echo(f"model: {out / 'model.pt'}")
+
+
+def _finetune(model, data, config, out, resume, threads, progress, steps, lr, include, mapping, holdout, model_out,
+              model_id) -> None:  # fmt: skip
+    from imocap.train.finetune import DEFAULT_CONFIG, FinetuneError, finetune
+    from imocap.train.train import command_line
+
+    if data is None:
+        raise CliError("--finetune needs --data DIR: the exercise set (a folder of .amc/.bvh files)")
+    if config is not None and not config.exists():
+        raise CliError(f"config {config} not found")
+    try:
+        r = finetune(
+            model, data, out, model_out=model_out, config_path=config or DEFAULT_CONFIG, steps=steps, lr=lr,
+            threads=threads, include=include or None, mapping=mapping, holdout_every=holdout, model_id=model_id,
+            resume=resume, progress=progress, command=command_line(),
+        )  # fmt: skip
+    except (FinetuneError, FileExistsError, FileNotFoundError) as e:
+        raise CliError(str(e)) from e
+    from imocap.bench.pose_finetune import markdown
+
+    typer.echo(markdown(r))
+    typer.echo(f"model: {r['model_dir']}")
 
 
 @train_app.command("export")
@@ -85,6 +142,35 @@ def export_cmd(
     typer.echo(
         f"{out / meta['file']}: {meta['bytes']} bytes, "
         f"torch vs onnxruntime max |diff| {meta['export_check']['max_abs_diff']:.2e}"
+    )
+
+
+@train_app.command("export-stream")
+def export_stream_cmd(
+    run: Path = typer.Option(..., "--run", help="The training run of the model (holds model.pt)."),
+    model: Path = typer.Option(..., "--model", "-m", help="The model folder exported from that run (model.json)."),
+) -> None:
+    """Add the streaming graph (stream.onnx: forward LSTM state carried between calls) to an exported model.
+
+    `imocap train export` writes it already; this adds it to a folder exported before it existed, after
+    checking that the run is the folder's model. Example:
+    imocap train export-stream --run runs/birae-6param --model models/birae-6param
+    """
+    _need_torch()
+    from imocap.train.stream import add_stream
+    from imocap.train.train import load_trained
+
+    if not (run / "model.pt").is_file():
+        raise CliError(f"{run / 'model.pt'} not found: give the run folder the model was exported from")
+    if not (model / "model.json").is_file():
+        raise CliError(f"{model / 'model.json'} not found: give a model folder (imocap train export --out)")
+    try:
+        entry = add_stream(load_trained(run / "model.pt")[0], model)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    typer.echo(
+        f"{model / entry['file']}: {entry['bytes']} bytes, "
+        f"vs model.onnx max |diff| {entry['check']['max_abs_diff']:.2e}"
     )
 
 

@@ -50,6 +50,8 @@ class ModelCard:
     trained: bool = True
     file: str = "model.onnx"
     sha256: str | None = None
+    stream_file: str | None = None  # the streaming graph (imocap/train/stream.py), if the folder has one
+    stream_sha256: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict, where: str) -> ModelCard:
@@ -65,6 +67,7 @@ class ModelCard:
                 "dropout_p, rate_hz, mask_input)"
             )
 
+        stream = d.get("stream") if isinstance(d.get("stream"), dict) else {}
         mask = d.get("mask_input", "mask")
         mask_name = mask.get("name", "mask") if isinstance(mask, dict) else str(mask)
         try:
@@ -78,6 +81,8 @@ class ModelCard:
                 trained=bool(d.get("trained", True)),
                 file=str(d.get("file", "model.onnx")),
                 sha256=d.get("sha256"),
+                stream_file=stream.get("file"),
+                stream_sha256=stream.get("sha256"),
             )
         except (TypeError, ValueError) as e:
             if isinstance(e, ModelError):
@@ -122,13 +127,44 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _checked_file(folder: Path, name: str, sha256: str | None) -> Path:
+    """``folder``/``name``, which must exist and (when ``sha256`` is given) have that digest."""
+    path = folder / name
+    if not path.is_file():
+        raise ModelError(f"pose model {folder}: no {name} (model.json names it)")
+    if sha256 and _sha256(path) != sha256:
+        raise ModelError(
+            f"{path}: its sha256 differs from model.json's; the file is damaged or belongs to another card"
+        )
+    return path
+
+
+def _session(path: Path, threads: int):
+    """An onnxruntime CPU session of ``path`` with ``threads`` intra-op threads (inter-op 1)."""
+    import onnxruntime as ort
+
+    if not path.is_file():
+        raise ModelError(f"{path} does not exist")
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = int(threads)
+    so.inter_op_num_threads = 1
+    so.log_severity_level = 3
+    try:
+        return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    except Exception as e:  # noqa: BLE001 - onnxruntime raises its own Fail/InvalidGraph/... types
+        raise ModelError(f"{path} is not a loadable ONNX model ({type(e).__name__}: {e})") from None
+
+
 class PoseModel:
     """An onnxruntime session of a pose model, its card, and a seeded mask generator."""
 
-    def __init__(self, session, card: ModelCard, *, seed: int = 0, path: Path | None = None) -> None:
+    def __init__(
+        self, session, card: ModelCard, *, seed: int = 0, path: Path | None = None, stream_session=None
+    ) -> None:
         self.session = session
         self.card = card
         self.path = path
+        self.stream_session = stream_session
         self.rng = np.random.default_rng(seed)
         self._check_interface()
 
@@ -141,15 +177,15 @@ class PoseModel:
         seed: int = 0,
         onnx_file: str | Path | None = None,
         verify_sha256: bool = True,
+        stream: bool = True,
     ) -> PoseModel:
         """Load ``path`` (a model folder, or its model.json / .onnx).
 
         threads: onnxruntime intra-op threads (default 1: one model call per core; inter-op is 1);
         seed: of the MC-dropout masks; onnx_file: run this ONNX file with the folder's card instead
-        of the card's own file (e.g. an int8 copy; the sha256 check is then skipped).
+        of the card's own file (e.g. an int8 copy; the sha256 check and the streaming graph are then
+        skipped); stream: also load the folder's streaming graph when its card names one.
         """
-        import onnxruntime as ort
-
         card_path, folder = _resolve(path)
         if not card_path.is_file():
             raise ModelError(f"pose model {folder}: no model.json (the model card) there")
@@ -158,24 +194,17 @@ class PoseModel:
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise ModelError(f"{card_path} is not valid JSON ({e})") from None
         card = ModelCard.from_dict(doc, str(card_path))
-        onnx_path = Path(onnx_file) if onnx_file is not None else folder / card.file
-        if not onnx_path.is_file():
-            raise ModelError(f"pose model {folder}: no {onnx_path.name} (model.json names '{card.file}')")
-        if onnx_file is None and verify_sha256 and card.sha256 and _sha256(onnx_path) != card.sha256:
-            raise ModelError(
-                f"{onnx_path}: its sha256 differs from model.json's; the file is damaged or belongs to another card"
-            )
         if threads < 1:
             raise ModelError(f"threads must be ≥ 1 (got {threads})")
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = int(threads)
-        so.inter_op_num_threads = 1
-        so.log_severity_level = 3
-        try:
-            sess = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
-        except Exception as e:  # noqa: BLE001 - onnxruntime raises its own Fail/InvalidGraph/... types
-            raise ModelError(f"{onnx_path} is not a loadable ONNX model ({type(e).__name__}: {e})") from None
-        return cls(sess, card, seed=seed, path=onnx_path)
+        if onnx_file is not None:
+            return cls(_session(Path(onnx_file), threads), card, seed=seed, path=Path(onnx_file))
+        check = card.sha256 if verify_sha256 else None
+        onnx_path = _checked_file(folder, card.file, check)
+        stream_session = None
+        if stream and card.stream_file:
+            check = card.stream_sha256 if verify_sha256 else None
+            stream_session = _session(_checked_file(folder, card.stream_file, check), threads)
+        return cls(_session(onnx_path, threads), card, seed=seed, path=onnx_path, stream_session=stream_session)
 
     # --- interface
 
@@ -204,6 +233,13 @@ class PoseModel:
     @property
     def hidden(self) -> int:
         return self.card.hidden
+
+    @property
+    def layers(self) -> int:
+        """L, stacked LSTM layers (from the streaming graph's state input; 0 without one)."""
+        if self.stream_session is None:
+            return 0
+        return int(self.stream_session.get_inputs()[4].shape[0])
 
     # --- running
 
@@ -234,6 +270,40 @@ class PoseModel:
         that imocap.core.pose.uncertainty.mc_dropout and the online scheduler take."""
         x = np.asarray(x, dtype=np.float32)
         return self.run(x, self.mask(x.shape[0], x.shape[1]) if mask else None)
+
+    def run_stream(self, x_now, mask_now, x_ahead, mask_ahead, h0, c0):
+        """The streaming graph (imocap/train/stream.py): x [B, h|F, 30], masks [B, h|F, H], h0, c0 [L, B, H]
+        → (mu, logsig [B, h, 45], h1, c1 [L, B, H]). Raises ModelError if the model has none."""
+        if self.stream_session is None:
+            raise ModelError(f"pose model {self.model_id} has no streaming graph (imocap train export-stream adds one)")
+        feed = {
+            "x_now": np.ascontiguousarray(x_now, np.float32),
+            "mask_now": np.ascontiguousarray(mask_now, np.float32),
+            "x_ahead": np.ascontiguousarray(x_ahead, np.float32),
+            "mask_ahead": np.ascontiguousarray(mask_ahead, np.float32),
+            "h0": np.ascontiguousarray(h0, np.float32),
+            "c0": np.ascontiguousarray(c0, np.float32),
+        }
+        return tuple(self.stream_session.run(["mu", "logsig", "h1", "c1"], feed))
+
+    def mc_stream(self, x_now, x_ahead, h0, c0, mask: bool = True):
+        """run_stream() with a fresh MC-dropout mask per row and frame (``mask=False``: deterministic);
+        the callable that imocap.core.pose.uncertainty.McStream takes."""
+        B, h = np.shape(x_now)[:2]
+        F = np.shape(x_ahead)[1]
+        if mask:
+            m_now, m_ahead = self.mask(B, h), self.mask(B, F)
+        else:
+            m_now, m_ahead = np.ones((B, h, self.hidden), np.float32), np.ones((B, F, self.hidden), np.float32)
+        return self.run_stream(x_now, m_now, x_ahead, m_ahead, h0, c0)
+
+    def streamer(self, samples: int):
+        """McStream of this model with M = ``samples`` passes, or None if it has no streaming graph."""
+        from imocap.core.pose.uncertainty import McStream
+
+        if self.stream_session is None:
+            return None
+        return McStream(self.mc_stream, samples, self.layers, self.hidden)
 
 
 def quantize_int8(src: str | Path, dst: str | Path) -> Path:

@@ -16,6 +16,7 @@ import numpy as np
 from imocap.train.data import fixed_windows, load_split
 from imocap.train.export import agreement, export_onnx, ort_session, quantize_int8, run_ort, sidecar
 from imocap.train.metrics import pose_metrics
+from imocap.train.stream import add_stream
 
 INT8_TOLERANCE_DEG = 0.25
 #: int8 must also keep the σ coverage (fraction within 1σ) within this of fp32.
@@ -131,6 +132,7 @@ def ship(run: str | Path, out: str | Path, int8: bool = False, golden: str | Pat
         trained=True,
         extra=extra,
     )
+    meta["stream"] = add_stream(model, out)
     if golden:
         write_golden(onnx_path, *hp, path=Path(golden))
     return meta

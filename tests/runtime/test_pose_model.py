@@ -115,6 +115,7 @@ def test_a_damaged_or_mismatched_model_file_is_refused(tmp_path, model):
     card = json.loads((DEFAULT_MODEL_DIR / "model.json").read_text())
     card["hidden"] = card.get("hidden", model.hidden) + 1
     card.pop("sha256", None)
+    card.pop("stream", None)
     (tmp_path / "model.json").write_text(json.dumps(card))
     shutil.copy(DEFAULT_MODEL_DIR / "model.onnx", tmp_path / "model.onnx")
     declared = {i.name: i.shape for i in model.session.get_inputs()}[model.card.mask_input]
@@ -152,3 +153,39 @@ def test_the_scheduler_on_the_model_batches_subjects_like_one_at_a_time(model):
         alone = serve({k: q})[k]
         assert alone.index.tolist() == together[k].index.tolist() == list(range(70))
         assert np.abs(alone.mu - together[k].mu).max() < 1e-5  # batch size changes only float rounding
+
+
+@needs_model
+def test_the_streaming_graph_in_one_call_equals_the_offline_graph(model):
+    """One streaming call over a whole sequence from zero state (h = T - F) is the offline model on those frames."""
+    assert model.stream_session is not None, "the shipped model folder has a streaming graph (stream.onnx)"
+    rng = np.random.default_rng(3)
+    B, T, F, H, L = 2, 90, 30, model.hidden, model.layers
+    x = rng.normal(size=(B, T, 30)).astype(np.float32)
+    mask = model.mask(B, T)
+    mu, logsig = model.run(x, mask)
+    z = np.zeros((L, B, H), np.float32)
+    mu_s, logsig_s, h1, c1 = model.run_stream(x[:, : T - F], mask[:, : T - F], x[:, T - F :], mask[:, T - F :], z, z)
+    np.testing.assert_allclose(mu_s, mu[:, : T - F], atol=1e-5)
+    np.testing.assert_allclose(logsig_s, logsig[:, : T - F], atol=1e-5)
+    assert h1.shape == c1.shape == (L, B, H)
+    # the carried state continues the sequence: two calls give the first call's frames unchanged and new ones
+    mu_a, _, h, c = model.run_stream(x[:, :30], mask[:, :30], x[:, 30:60], mask[:, 30:60], z, z)
+    mu_b, _, _, _ = model.run_stream(x[:, 30:60], mask[:, 30:60], x[:, 60:], mask[:, 60:], h, c)
+    mu_b0, _, _, _ = model.run_stream(x[:, 30:60], mask[:, 30:60], x[:, 60:], mask[:, 60:], z, z)
+    assert np.abs(mu_b - mu_b0).max() > 1e-3, "the carried state must change the second call's output"
+
+
+@needs_model
+def test_a_damaged_streaming_graph_is_refused(tmp_path):
+    for f in ("model.json", "model.onnx", "stream.onnx"):
+        shutil.copy(DEFAULT_MODEL_DIR / f, tmp_path / f)
+    data = bytearray((tmp_path / "stream.onnx").read_bytes())
+    data[-1] ^= 0xFF
+    (tmp_path / "stream.onnx").write_bytes(bytes(data))
+    with pytest.raises(ModelError, match="stream.onnx: its sha256 differs"):
+        PoseModel.load(tmp_path)
+    assert PoseModel.load(tmp_path, stream=False).stream_session is None
+    (tmp_path / "stream.onnx").unlink()
+    with pytest.raises(ModelError, match="no stream.onnx"):
+        PoseModel.load(tmp_path)

@@ -35,7 +35,7 @@ import numpy as np
 
 from imocap.core.body.sites import DEFAULT_SITES
 from imocap.core.pose import features
-from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD, McEstimate, joint_bits, uncertain_joints
+from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD, McEstimate, McStream, joint_bits, uncertain_joints
 
 #: estimate(x [N, T, 30], keep) → McEstimate of [N, T_keep, 45]: the window positions ``keep`` (a slice)
 Estimator = Callable[[np.ndarray, slice], McEstimate]
@@ -206,18 +206,42 @@ class _Stream:
     n_conv: int = 0  # frames converted to model inputs
     n_final: int = 0  # frames emitted
     last_push: float = field(default_factory=time.monotonic)
+    state: np.ndarray | None = None  # streaming engine: the carried forward-LSTM state (McStream)
+
+
+@dataclass(frozen=True)
+class _Call:
+    """One subject's part of a model call: emit stream frames k0 … k0 + n_emit - 1; the input ends at
+    ``stop`` (exclusive) and, in the window engine, starts at ``start``."""
+
+    subject: str
+    start: int
+    k0: int
+    n_emit: int
+    stop: int
+
+    def shape(self, streaming: bool) -> tuple[int, ...]:
+        """Members of one call must agree on this: (h, F) streaming, (length, offset, h) windowed."""
+        if streaming:
+            return (self.n_emit, self.stop - self.k0 - self.n_emit)
+        return (self.stop - self.start, self.k0 - self.start, self.n_emit)
 
 
 class OnlineScheduler:
     """Sliding-window inference for many subjects; see the module docstring.
 
-    estimate(x [N, T, 30], keep: slice) → McEstimate [N, T_keep, 45] of the window positions ``keep``:
+    estimate: the engine. An :class:`~imocap.core.pose.uncertainty.McStream` (``model.streamer(M)``) runs the
+    streaming graph, carrying each subject's forward state; any other callable is the window engine,
+    estimate(x [N, T, 30], keep: slice) → McEstimate [N, T_keep, 45] of the window positions ``keep``,
     one model call (e.g. ``lambda x, keep: mc_dropout(model.mc_run, x, params.samples, keep)``);
     kind and rate_hz: the model's.
     """
 
-    def __init__(self, estimate: Estimator, params: WindowParams = WindowParams(), *, kind="6param", rate_hz=60.0):
+    def __init__(
+        self, estimate: Estimator | McStream, params: WindowParams = WindowParams(), *, kind="6param", rate_hz=60.0
+    ):
         self.estimate = estimate
+        self.streaming = isinstance(estimate, McStream)
         self.params = params
         self.kind = kind
         self.rate_hz = float(rate_hz)
@@ -327,51 +351,73 @@ class OnlineScheduler:
             s.n_conv = s.n_in
 
     def _run(self, jobs: list[tuple[str, int, int]]) -> dict[str, PoseFrames]:
-        """jobs: (subject, frames to emit, future frames required after them); one call per window shape."""
+        """jobs: (subject, frames to emit, future frames required after them); one call per input shape."""
         p = self.params
         self._convert([k for k, _, _ in jobs])
-        groups: dict[tuple[int, int, int], list[tuple[str, int, int]]] = {}
+        groups: dict[tuple[int, ...], list[_Call]] = {}
         for k, n_emit, fut in jobs:
             s = self._streams[k]
             k0 = s.n_final
-            start = max(0, k0 - (p.past - 1))
-            stop = min(k0 + n_emit + fut, s.n_in)  # exclusive, stream frames
-            groups.setdefault((stop - start, k0 - start, n_emit), []).append((k, start, k0))
+            call = _Call(k, max(0, k0 - (p.past - 1)), k0, n_emit, min(k0 + n_emit + fut, s.n_in))
+            groups.setdefault(call.shape(self.streaming), []).append(call)
         res: dict[str, PoseFrames] = {}
-        for (length, a, n_emit), members in groups.items():
-            xs = []
-            for k, start, _ in members:
-                s = self._streams[k]
-                xs.append(s.x[start - s.base : start - s.base + length])
+        for members in groups.values():
             t0 = time.perf_counter()
-            est = self.estimate(np.stack(xs), slice(a, a + n_emit))
+            est = self._stream_call(members) if self.streaming else self._window_call(members)
             self.model_s += time.perf_counter() - t0
             self.calls += 1
             self.rows += len(members)
-            for i, (k, start, k0) in enumerate(members):
-                s = self._streams[k]
-                r0, r1 = k0 - s.base, k0 - s.base + n_emit  # buffer rows
-                idx = np.arange(k0, k0 + n_emit, dtype=np.int64)
-                flags = np.where(s.missing[r0:r1], np.uint32(PoseFlag.SENSOR_MISSING), np.uint32(0))
-                short = (idx < p.past - 1) | (start + length - 1 - idx < p.future)
-                flags = flags | np.where(short, np.uint32(PoseFlag.WARMING_UP), np.uint32(0))
-                newest = s.rx_ns[start + length - 1 - s.base]
-                res[k] = PoseFrames(
-                    subject=k,
-                    t_ns=s.t_ns[r0:r1].copy(),
-                    mu=est.mu[i],
-                    sigma_aleatoric=est.sigma_aleatoric[i],
-                    sigma_epistemic=est.sigma_epistemic[i],
-                    q_world_from_root=s.q6[r0:r1, 5].copy(),
-                    root_sigma=s.root_sigma[r0:r1].copy(),
-                    flags=flags.astype(np.uint32),
-                    rx_ns=np.full(n_emit, newest, np.int64),
-                    index=idx,
-                    sigma_flag_rad=p.sigma_flag_rad,
-                )
-                s.n_final = k0 + n_emit
-                self._trim(s)
+            for i, c in enumerate(members):
+                res[c.subject] = self._emit(c, est.mu[i], est.sigma_aleatoric[i], est.sigma_epistemic[i])
         return res
+
+    def _window_call(self, members: list[_Call]) -> McEstimate:
+        """Window engine: each member's whole window, recomputed (frames start … stop)."""
+        xs = [self._rows(c.subject, c.start, c.stop) for c in members]
+        a = members[0].k0 - members[0].start
+        return self.estimate(np.stack(xs), slice(a, a + members[0].n_emit))
+
+    def _stream_call(self, members: list[_Call]) -> McEstimate:
+        """Streaming engine: the emitted frames and the look-ahead, from each member's carried state."""
+        x_now = np.stack([self._rows(c.subject, c.k0, c.k0 + c.n_emit) for c in members])
+        x_ahead = np.stack([self._rows(c.subject, c.k0 + c.n_emit, c.stop) for c in members])
+        streams = [self._streams[c.subject] for c in members]
+        states = [s.state if s.state is not None else self.estimate.initial() for s in streams]
+        est, new = self.estimate(x_now, x_ahead, states)
+        for s, st in zip(streams, new, strict=True):
+            s.state = st
+        return est
+
+    def _rows(self, subject: str, a: int, b: int) -> np.ndarray:
+        """Model inputs [b - a, 30] of stream frames a … b - 1 of ``subject``."""
+        s = self._streams[subject]
+        return s.x[a - s.base : b - s.base]
+
+    def _emit(self, c: _Call, mu, sigma_a, sigma_e) -> PoseFrames:
+        """The PoseFrames of call ``c`` (frames k0 … k0 + n_emit - 1), marking them emitted."""
+        p = self.params
+        s = self._streams[c.subject]
+        r0, r1 = c.k0 - s.base, c.k0 - s.base + c.n_emit  # buffer rows
+        idx = np.arange(c.k0, c.k0 + c.n_emit, dtype=np.int64)
+        flags = np.where(s.missing[r0:r1], np.uint32(PoseFlag.SENSOR_MISSING), np.uint32(0))
+        short = (idx < p.past - 1) | (c.stop - 1 - idx < p.future)
+        flags = flags | np.where(short, np.uint32(PoseFlag.WARMING_UP), np.uint32(0))
+        frames = PoseFrames(
+            subject=c.subject,
+            t_ns=s.t_ns[r0:r1].copy(),
+            mu=mu,
+            sigma_aleatoric=sigma_a,
+            sigma_epistemic=sigma_e,
+            q_world_from_root=s.q6[r0:r1, 5].copy(),
+            root_sigma=s.root_sigma[r0:r1].copy(),
+            flags=flags.astype(np.uint32),
+            rx_ns=np.full(c.n_emit, s.rx_ns[c.stop - 1 - s.base], np.int64),
+            index=idx,
+            sigma_flag_rad=p.sigma_flag_rad,
+        )
+        s.n_final = c.k0 + c.n_emit
+        self._trim(s)
+        return frames
 
     def _trim(self, s: _Stream) -> None:
         keep_from = max(0, s.n_final - (self.params.past - 1))

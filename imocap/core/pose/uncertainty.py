@@ -83,6 +83,51 @@ def mc_dropout(
     return combine(mu, logsig, axis=1)
 
 
+#: run(x_now [B, h, 30], x_ahead [B, F, 30], h0, c0 [L, B, H], stochastic) → (mu, logsig [B, h, 45], h1, c1 [L, B, H])
+StreamRun = Callable[
+    [np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+]
+
+
+class McStream:
+    """M-sample MC-dropout over the streaming graph (imocap/train/stream.py): each subject carries the
+    forward-LSTM state of its M passes between calls.
+
+    run: the streaming model (imocap.runtime.pose_model.PoseModel.mc_stream), drawing an independent dropout
+    mask per row when ``stochastic``; samples: M (1: deterministic); layers, hidden: L and H of the model.
+    A subject's state is float32 [2, L, M, H] (h and c of every layer and pass), :meth:`initial` at its start.
+    """
+
+    def __init__(self, run: StreamRun, samples: int, layers: int, hidden: int) -> None:
+        if samples < 1:
+            raise ValueError(f"samples must be ≥ 1 (got {samples})")
+        self.run, self.samples, self.layers, self.hidden = run, samples, layers, hidden
+
+    def initial(self) -> np.ndarray:
+        """float32 [2, L, M, H] zeros: the state of a subject before its first frame."""
+        return np.zeros((2, self.layers, self.samples, self.hidden), np.float32)
+
+    def __call__(
+        self, x_now: np.ndarray, x_ahead: np.ndarray, states: list[np.ndarray]
+    ) -> tuple[McEstimate, list[np.ndarray]]:
+        """One model call for N subjects: x_now [N, h, 30] (frames to emit), x_ahead [N, F, 30] (look-ahead),
+        states: N arrays [2, L, M, H]. Returns the McEstimate [N, h, 45] and the N states after x_now.
+        Rows are subject-major (row n·M + m is pass m of subject n), as :func:`mc_dropout`'s."""
+        M, L, H = self.samples, self.layers, self.hidden
+        N, h = x_now.shape[:2]
+        hc = np.stack(states).transpose(1, 2, 0, 3, 4).reshape(2, L, N * M, H)
+        mu, logsig, h1, c1 = self.run(
+            np.repeat(np.asarray(x_now, np.float32), M, axis=0),
+            np.repeat(np.asarray(x_ahead, np.float32), M, axis=0),
+            np.ascontiguousarray(hc[0]),
+            np.ascontiguousarray(hc[1]),
+            M > 1,
+        )
+        est = combine(np.reshape(mu, (N, M, h, -1)), np.reshape(logsig, (N, M, h, -1)), axis=1)
+        new = np.stack([h1, c1]).reshape(2, L, N, M, H).transpose(2, 0, 1, 3, 4)
+        return est, [np.ascontiguousarray(a) for a in new]
+
+
 def uncertain_joints(sigma_total: np.ndarray, threshold: float = SIGMA_FLAG_RAD) -> np.ndarray:
     """bool [..., J]: joints with any component of total σ [..., J, 3] (rad) above ``threshold`` (rad)."""
     return (np.asarray(sigma_total) > threshold).any(axis=-1)
