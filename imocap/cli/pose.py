@@ -129,6 +129,12 @@ def run(
 def serve(
     router: str = typer.Option(None, "--router", help="Router endpoint (default IMOCAP_ROUTER or tcp/127.0.0.1:7447)."),
     model: str = typer.Option(None, "--model", "-m", help="Model folder (default models/birae-6param)."),
+    mag_model: str = typer.Option(
+        None,
+        "--mag-model",
+        help="Magnetometer-free model for subjects whose magnetometers fusion flags disturbed "
+        "(default models/birae-3param-rate; 'none': off).",
+    ),
     samples: int = typer.Option(None, "--samples", "-M", help="MC-dropout passes per window (default 8)."),
     hop: int = typer.Option(None, "--hop", help="Frames per model call and subject (default 5)."),
     past: int = typer.Option(None, "--past", help="Window frames at or before an output frame (default 130)."),
@@ -172,6 +178,7 @@ def serve(
             threads=threads,
             idle_s=idle,
             source_file=path,
+            mag_model=mag_model,
         )
         PoseService(cfg, bus, instance=instance).run(seconds)
     except (ConfigError, BusError) as e:

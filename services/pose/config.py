@@ -13,10 +13,13 @@
       sigma_flag_rad: 0.30,     // a joint whose total σ exceeds this in a component is flagged uncertain
       idle_s: 2.0,              // a subject that sent nothing for this long is flushed and forgotten
       batch_wait_ms: 2.0,       // after the first message of a tick, wait this long for the other subjects
+      mag_model: "models/birae-3param-rate",  // magnetometer-free model for disturbed subjects ("none": off)
+      mag_enter_ms: 500,        // a subject's magnetometers disturbed this long without a break → mag_model
+      mag_leave_s: 3.0,         // clear this long without a break → back to model
     }
 
 Environment: IMOCAP_POSE_SHARD ("1/3"), IMOCAP_POSE_SUBJECTS ("clinicA/*,demo/s01"), IMOCAP_POSE_MODEL,
-IMOCAP_POSE_SAMPLES, IMOCAP_POSE_HOP.
+IMOCAP_POSE_SAMPLES, IMOCAP_POSE_HOP, IMOCAP_POSE_MAG_MODEL.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from typing import Any
 from imocap.bus import keys
 from imocap.bus.layered import Layered
 from imocap.core.fusion.sharding import owns
+from imocap.core.pose.mode import ModeParams
 from imocap.core.pose.online import WindowParams
 from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD
 from imocap.runtime.pose_model import DEFAULT_MODEL_DIR
@@ -46,10 +50,15 @@ _KNOWN = {
     "sigma_flag_rad",
     "idle_s",
     "batch_wait_ms",
+    "mag_model",
+    "mag_enter_ms",
+    "mag_leave_s",
 }
 
 #: The "sensor" chunk hashed with the subject id to pick a replica (imocap.core.fusion.sharding).
 SHARD_KEY = "pose"
+#: The magnetometer-free model a subject switches to while its magnetometers are disturbed.
+DEFAULT_MAG_MODEL_DIR = DEFAULT_MODEL_DIR.parent / "birae-3param-rate"
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,8 @@ class PoseConfig:
     idle_s: float = 2.0
     batch_wait_ms: float = 2.0
     source_file: str | None = None
+    mag_model: Path | None = DEFAULT_MAG_MODEL_DIR  # None: no magnetometer-robust mode
+    mag_switch: ModeParams = ModeParams()
 
     @property
     def shard_text(self) -> str:
@@ -93,6 +104,7 @@ def load_pose_config(
     idle_s: float | None = None,
     batch_wait_ms: float | None = None,
     source_file: str | None = None,
+    mag_model: str | None = None,
 ) -> PoseConfig:
     """Merge the file's ``pose`` section, the environment and flags; ConfigError saying what to fix."""
     layers = Layered.of("pose", doc, env, known=_KNOWN, source_file=source_file)
@@ -121,4 +133,16 @@ def load_pose_config(
         idle_s=layers.number("idle_s", idle_s, 2.0),
         batch_wait_ms=layers.number("batch_wait_ms", batch_wait_ms, 2.0, allow_zero=True),
         source_file=source_file,
+        **_mag_settings(layers, mag_model),
     )
+
+
+def _mag_settings(layers: Layered, mag_model: str | None) -> dict:
+    """mag_model (a folder, or "none"/"off" for no magnetometer-robust mode) and the switch's hysteresis."""
+    name = str(layers.pick("mag_model", mag_model, "IMOCAP_POSE_MAG_MODEL", str(DEFAULT_MAG_MODEL_DIR)))
+    switch = ModeParams(
+        enter_ms=layers.number("mag_enter_ms", None, 500.0, allow_zero=True),
+        leave_s=layers.number("mag_leave_s", None, 3.0, allow_zero=True),
+    )
+    off = name.strip().lower() in ("none", "off")
+    return {"mag_model": None if off else Path(name).expanduser(), "mag_switch": switch}

@@ -8,6 +8,12 @@ id hashes to this replica's shard (``--shard i/n``), pushes every frame into the
 publishes one PoseFrame per input frame on ``mocap/<site>/<person>/pose`` (lossless publisher) once
 the frame is final. No algorithm lives here: windows, MC dropout and flags are imocap.core.pose.
 
+Magnetometer-robust mode: while a subject's segments carry ``mag_disturbed`` (fusion's MAG_DISTURBED,
+passed on by anatomy) the subject runs on the magnetometer-free ``mag_model`` (3-parameter + rate), with
+hysteresis (:mod:`imocap.core.pose.mode`) and no gap at the switch
+(:class:`imocap.core.pose.switching.ModeSwitchingScheduler`); its PoseFrames say ``mode="mag_free"`` and that
+model's id, and each switch is an Event MODE_SWITCHED.
+
 Robustness: an undecodable or malformed message (wrong shapes, sensors missing) is counted
 (``messages_bad``), logged (the first three, then every 1000th) and skipped; frames whose hub time
 does not increase are dropped (``frames_out_of_order``); a subject appears with its first message
@@ -29,14 +35,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from imocap.bus import keys
-from imocap.bus.codec import Pose, Segments, decode_segments, encode_pose
+from imocap.bus.codec import Event, Pose, Segments, decode_segments, encode_pose
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, StartupError, undeclare_all
 from imocap.core.pose.features import FeatureError
+from imocap.core.pose.mode import FULL, MAG_FREE
 from imocap.core.pose.online import OnlineScheduler, PoseFlag, PoseFrames, sensor_names
-from imocap.core.pose.uncertainty import mc_dropout
-from imocap.runtime.pose_model import ModelError, PoseModel
+from imocap.core.pose.switching import ModeSwitchingScheduler
+from imocap.runtime.pose_model import ModelError, PoseModel, engine
 from services.pose.config import PoseConfig
 
 log = logging.getLogger("imocap.pose")
@@ -63,12 +70,9 @@ class PoseService:
             self.model = PoseModel.load(cfg.model, threads=cfg.threads, seed=cfg.seed)
         except ModelError as e:
             raise StartupError(f"pose: {e}; give another --model folder") from None
-        M = cfg.window.samples
-        self.scheduler = OnlineScheduler(
-            lambda x, keep: mc_dropout(self.model.mc_run, x, M, keep),
-            cfg.window,
-            kind=self.model.card.input_kind,
-            rate_hz=self.model.card.rate_hz,
+        self.models = {FULL: self.model, **self._mag_model()}
+        self.scheduler = ModeSwitchingScheduler(
+            {mode: self._scheduler(model) for mode, model in self.models.items()}, cfg.mag_switch
         )
         self.svc: Service | None = None
         self._cond = threading.Condition()
@@ -81,6 +85,31 @@ class PoseService:
         self._latency_ns: deque[int] = deque(maxlen=20_000)
         self._call_ms: deque[float] = deque(maxlen=2000)
         self._bad_logged = 0
+
+    def _scheduler(self, model: PoseModel) -> OnlineScheduler:
+        M = self.cfg.window.samples
+        return OnlineScheduler(
+            engine(model, M),
+            self.cfg.window,
+            kind=model.card.input_kind,
+            rate_hz=model.card.rate_hz,
+        )
+
+    def _mag_model(self) -> dict[str, PoseModel]:
+        """{MAG_FREE: the magnetometer-free model} (empty when cfg.mag_model is None); StartupError says what to fix."""
+        cfg = self.cfg
+        if cfg.mag_model is None:
+            return {}
+        try:
+            m = PoseModel.load(cfg.mag_model, threads=cfg.threads, seed=cfg.seed)
+        except ModelError as e:
+            raise StartupError(f"pose: mag_model: {e}; give another mag_model folder, or mag_model: none") from None
+        if m.card.input_kind != "3param_rate" or m.card.rate_hz != self.model.card.rate_hz:
+            raise StartupError(
+                f"pose: mag_model {cfg.mag_model} reads {m.card.input_kind} at {m.card.rate_hz:g} Hz; the "
+                f"magnetometer-robust mode needs a 3param_rate model at the main model's {self.model.card.rate_hz:g} Hz"
+            )
+        return {MAG_FREE: m}
 
     # --- lifecycle
 
@@ -99,6 +128,7 @@ class PoseService:
                     "samples": str(w.samples),
                     "hop": str(w.hop),
                     "window": f"{w.past}/{w.future}",
+                    "mag_model": self.models[MAG_FREE].model_id if MAG_FREE in self.models else "none",
                 }
             )
             if cfg.source_file:
@@ -134,7 +164,8 @@ class PoseService:
     def _warm_up(self) -> None:
         """One model call before subscribing, so that the first frames do not wait for onnxruntime's set-up."""
         t0 = time.monotonic()
-        self.model.mc_run(np.zeros((self.cfg.window.samples, 8, 30), np.float32))
+        for model in self.models.values():
+            model.mc_run(np.zeros((self.cfg.window.samples, 8, 30), np.float32))
         log.debug("pose: model ready in %.2f s", time.monotonic() - t0)
 
     def _loop(self, deadline: float | None) -> None:
@@ -257,6 +288,7 @@ class PoseService:
         if not keep.all():
             c.inc("frames_out_of_order", int((~keep).sum()))
         new = subject not in self.scheduler.subjects
+        mode = None if new else self.scheduler.mode(subject)
         try:
             self.scheduler.push(
                 subject,
@@ -266,6 +298,7 @@ class PoseService:
                 stale=None if seg.stale is None else seg.stale[keep],
                 sigma=None if seg.sigma is None else seg.sigma[keep],
                 rx_ns=m.recv_ns if seg.rx_ns is None else seg.rx_ns[keep],
+                mag_disturbed=None if seg.mag_disturbed is None else seg.mag_disturbed[keep],
             )
         except (FeatureError, ValueError, IndexError) as e:
             c.inc("messages_bad")
@@ -277,6 +310,20 @@ class PoseService:
         if new:
             c.inc("subjects_seen")
             log.info("pose: new subject %s", subject)
+        elif self.scheduler.mode(subject) != mode:
+            self._mode_switched(subject, int(t[keep][-1]))
+
+    def _mode_switched(self, subject: str, t_ns: int) -> None:
+        mode = self.scheduler.mode(subject)
+        self.svc.counters.inc("mode_switches")
+        why = "magnetometer disturbed" if mode == MAG_FREE else "magnetometers clear again"
+        self.svc.publish_event(
+            subject,
+            Event.MODE_SWITCHED,
+            f"pose: {subject}: {why}, poses from {self.models[mode].model_id} ({mode})",
+            t_ns=t_ns,
+            labels={"mode": mode, "model_id": self.models[mode].model_id},
+        )
 
     def _check_rate(self, subject: str, t: np.ndarray) -> None:
         """Say once per subject stream when its frame rate is not the model's (±10 %, over its first 30 frames)."""
@@ -319,7 +366,8 @@ class PoseService:
         sa, se = fr.sigmas()
         bits = fr.uncertain()
         flags = fr.all_flags()
-        model_id = self.model.model_id
+        mode = self.scheduler.mode(subject)  # of the model that computed fr (imocap.core.pose.switching)
+        model_id = self.models[mode].model_id
         for i in range(len(fr)):
             f = int(flags[i])
             now = time.time_ns()
@@ -329,7 +377,7 @@ class PoseService:
                 joint_rotvec=rotvec[i],
                 sigma_aleatoric=sa[i],
                 sigma_epistemic=se[i],
-                mode="degraded" if f & PoseFlag.SENSOR_MISSING else "full",
+                mode=mode if mode == MAG_FREE else "degraded" if f & PoseFlag.SENSOR_MISSING else "full",
                 model_id=model_id,
                 latency_ns=max(0, now - int(fr.rx_ns[i])),
                 flags=f,
@@ -344,6 +392,7 @@ class PoseService:
     def _status_hook(self, svc: Service) -> None:
         s = self.scheduler
         svc.counters.update({"model_calls": s.calls, "windows_run": s.rows})
+        svc.info["mag_free_subjects"] = ",".join(k for k in s.subjects if s.mode(k) == MAG_FREE)
         svc.info["active_subjects"] = ",".join(s.subjects)
         svc.rates["subjects"] = float(len(s.subjects))
         svc.rates["model_s_total"] = float(s.model_s)
