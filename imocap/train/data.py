@@ -7,6 +7,10 @@ the 3-parameter+rate input's rates never straddle two sequences) from the clean
 thesis §7.4.1) orientations; targets with :func:`features.targets`. The builder's sensors are mounted
 with identity rotation (``DEFAULT_SITES``), so sensor orientations are segment orientations.
 
+Kind ``dip`` (the DIP-style baseline) also needs sensor accelerations, which the builder does not
+store: they are synthesised from ``joint_rotvec`` (:mod:`imocap.core.dataset.accelerations`), and for
+the augmented inputs seen through the augmented orientations plus noise, seeded by the sequence.
+
 Windows are random subsequences of ``window`` frames; a sequence shorter than that (HDM05's cut clips
 are ~2 s) is zero-padded at the end and its padding carries weight 0 in the loss; sequences shorter
 than ``min_len`` are skipped. Sampling is proportional to a sequence's usable length, and every batch
@@ -15,11 +19,13 @@ is a pure function of (seed, phase, step), so a resumed run sees the same batche
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from imocap.core.dataset import accelerations
 from imocap.core.pose import features
 
 INPUT_KEYS = {"clean": "q_world_from_sensor", "aug": "q_world_from_sensor_aug"}
@@ -29,7 +35,7 @@ INPUT_KEYS = {"clean": "q_world_from_sensor", "aug": "q_world_from_sensor_aug"}
 class SplitData:
     """One split's sequences as model inputs and targets."""
 
-    x: list[np.ndarray]  # per sequence float32 [T, 30]
+    x: list[np.ndarray]  # per sequence float32 [T, n_inputs] (30; 60 for kind 'dip')
     y: list[np.ndarray]  # per sequence float32 [T, 45]
     names: list[str]
     sources: list[str]
@@ -60,14 +66,21 @@ def load_split(path: str | Path, kind: str = "6param", inputs: str = "clean", ra
         raise FileNotFoundError(f"{path} not found: build it with 'imocap data build --out {path.parent}'")
     with np.load(path) as z:
         q = z[INPUT_KEYS[inputs]]
+        q_true = z[INPUT_KEYS["clean"]] if kind == "dip" else None
         jr = z["joint_rotvec"]
         starts, lens = z["seq_start"], z["seq_len"]
         names = [str(s) for s in z["seq_name"]]
         sources = [str(s) for s in z["seq_source"]]
         sensors = [str(s) for s in z["sensors"]]
     xs, ys = [], []
-    for s, n in zip(starts, lens, strict=True):
-        xs.append(features.model_inputs(q[s : s + n], kind, sensors, rate_hz))
+    for s, n, name in zip(starts, lens, names, strict=True):
+        acc = None
+        if kind == "dip":
+            acc = accelerations.sensor_accelerations(jr[s : s + n], rate_hz, sensors)
+            if inputs == "aug":
+                rng = np.random.default_rng([zlib.crc32(name.encode()), int(s)])
+                acc = accelerations.augment_accelerations(acc, q_true[s : s + n], q[s : s + n], rng)
+        xs.append(features.model_inputs(q[s : s + n], kind, sensors, rate_hz, acc_world=acc))
         ys.append(features.targets(jr[s : s + n]))
     return SplitData(xs, ys, names, sources, rate_hz)
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from imocap.core.pose import features
 from imocap.train.birae import BiRAE, gaussian_nll, n_params
 from imocap.train.data import SplitData, WindowSampler, fixed_windows, load_split
 from imocap.train.metrics import pose_metrics
@@ -77,17 +78,27 @@ def _seed_of(*parts: int) -> int:
 
 
 def aux_indices(config: dict) -> list[int]:
-    """Input columns the auxiliary head reconstructs: the rates of the 3-parameter+rate input (§7.5.4)."""
+    """Input columns the auxiliary head reconstructs: the rates of the 3-parameter+rate input (§7.5.4),
+    or the accelerations of the DIP-style input (DIP's auxiliary task)."""
     if config.get("aux_weight", 0.0) <= 0:
         return []
+    if config["kind"] == "dip":
+        return list(range(45, features.N_INPUTS_DIP))  # [5 × 9 matrix entries, 5 × 3 accelerations]
     if config["kind"] != "3param_rate":
-        raise ValueError("aux_weight > 0 needs kind '3param_rate' (the auxiliary task reconstructs the rates)")
+        raise ValueError(
+            "aux_weight > 0 needs kind '3param_rate' or 'dip' (the auxiliary task reconstructs the rates "
+            "or the accelerations)"
+        )
     return [6 * s + 3 + k for s in range(5) for k in range(3)]  # per segment [3 params, 3 rates]
+
+
+def _model_of(config: dict) -> BiRAE:
+    return BiRAE(**config["model"], n_in=features.n_inputs(config["kind"]), aux=len(aux_indices(config)))
 
 
 def build_model(config: dict) -> BiRAE:
     torch.manual_seed(config["seed"])
-    return BiRAE(**config["model"], aux=len(aux_indices(config)))
+    return _model_of(config)
 
 
 def select_score(v: dict, select: str) -> float:
@@ -332,7 +343,7 @@ def train(
 def load_trained(path: str | Path) -> tuple[BiRAE, dict, dict]:
     """The model, config and summary from a run's ``model.pt``."""
     ck = torch.load(path, weights_only=False)
-    model = BiRAE(**ck["config"]["model"], aux=len(aux_indices(ck["config"])))
+    model = _model_of(ck["config"])
     model.load_state_dict(ck["model"])
     return model.eval(), ck["config"], ck.get("summary", {})
 

@@ -92,3 +92,19 @@ def test_ship_exports_sidecar_and_card(fake_build, tmp_path):
     assert "int8" in meta and (tmp_path / "m" / "model.int8.onnx").exists() == meta["int8"]["shipped"]
     card = model_card(tmp_path / "m").read_text()
     assert "CC BY-SA 3.0" in card and "| val" in card
+
+
+def test_dip_baseline_trains_with_acceleration_reconstruction(fake_build, tmp_path):
+    """Kind 'dip': 60 inputs (accelerations synthesised from the targets' motion), DIP's auxiliary
+    head reconstructs the 15 acceleration columns; the augmented inputs differ from the clean ones."""
+    clean = load_split(fake_build / "val.npz", "dip", "clean")
+    aug = load_split(fake_build / "val.npz", "dip", "aug")
+    assert clean.x[0].shape == (70, 60)
+    assert np.array_equal(clean.x[0][:, :45], aug.x[0][:, :45])  # the fake split's aug orientations are clean
+    assert not np.allclose(clean.x[0][:, 45:], aug.x[0][:, 45:])  # acceleration noise
+    cfg = _merge(_cfg(fake_build), {"kind": "dip", "aux_weight": 1.0})
+    cfg["phases"] = [{"name": "pretrain", "inputs": "aug", "steps": 2, "lr": 1e-3}]
+    train(cfg, tmp_path / "d", progress=False)
+    ck = torch.load(tmp_path / "d" / "model.pt", weights_only=False)
+    assert ck["model"]["inp.weight"].shape == (8, 60)  # H = 8
+    assert ck["model"]["rec.weight"].shape == (15, 16)
