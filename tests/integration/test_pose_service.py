@@ -44,7 +44,7 @@ def _serve(processes, router, *extra):
     return p
 
 
-def _publish(session, subject, T, seed, t0=0, per_message=1, stale=None):
+def _publish(session, subject, T, seed, t0=0, per_message=1, stale=None, mag_disturbed=None, pace=False):
     pub = declare_lossless_publisher(session, keys.segments(subject))
     time.sleep(0.3)  # let the service's subscriber see the publisher
     q = _motion(T, seed)
@@ -58,8 +58,11 @@ def _publish(session, subject, T, seed, t0=0, per_message=1, stale=None):
             q_world_from_segment=q[a:b],
             sigma=np.full((b - a, 6), 0.01),
             stale=np.zeros((b - a, 6), bool) if stale is None else stale[a:b],
+            mag_disturbed=None if mag_disturbed is None else mag_disturbed[a:b],
         )
         pub.put(codec.encode(seg))
+        if pace:
+            time.sleep((b - a) / 60.0)  # real time, as anatomy sends
     return pub
 
 
@@ -132,3 +135,37 @@ def test_two_replicas_split_the_subjects_and_serve_each_once(router, processes, 
     for r in reps:
         assert r.terminate() == 0
     del pubs
+
+
+def test_a_subject_with_disturbed_magnetometers_switches_to_the_mag_free_model_and_back_losing_no_frame(
+    router, processes, bus_session, collector, tmp_path
+):
+    conf = tmp_path / "pose.json5"
+    conf.write_text("{pose: {mag_enter_ms: 100, mag_leave_s: 0.5}}")
+    svc = _serve(processes, router, "--config", str(conf))
+    col = collector("mocap/**/pose")
+    events = collector(keys.events("demo/m01"), lossless=False)
+    T = 150
+    bits = np.zeros((T, 6), bool)
+    bits[30:80, SENSOR_NAMES.index("head")] = True  # 0.5–1.33 s, then clear
+    bits[120:123, SENSOR_NAMES.index("left_wrist")] = True  # a 50-ms flicker after the return: no switch
+    pub = _publish(bus_session, "demo/m01", T, seed=4, per_message=3, mag_disturbed=bits, pace=True)
+    assert col.wait(lambda c: len(_poses(c, "demo/m01")) >= T, timeout=30), svc.output
+    time.sleep(0.3)
+    got = _poses(col, "demo/m01")
+    assert [p.t_ns for p in got] == (np.arange(T) * DT).tolist()  # each frame once, in order, across both switches
+    modes = [p.mode for p in got]
+    free = [i for i, m in enumerate(modes) if m == "mag_free"]
+    assert free == list(range(free[0], free[-1] + 1)) and set(modes) - {"mag_free"} == {"full"}
+    # switched once held 100 ms (frame 36), back once clear 0.5 s (frame 110); the frames not yet emitted at a
+    # switch (FUTURE + HOP - 1 and a message's while the service keeps up) go to the new model
+    assert free[0] <= 36 and 80 <= free[-1] + 1 <= 110
+    assert {got[i].model_id for i in free} == {"birae-3param-rate"} and got[0].model_id != "birae-3param-rate"
+    warm = [bool(g.flags & PoseFlag.WARMING_UP) for g in got]
+    assert warm == [i < PAST - 1 or i >= T - FUTURE for i in range(T)]  # the switches add no cold window
+    assert events.wait(lambda c: sum(len(v) for v in c.snapshot().values()) >= 2, timeout=5)
+    ev = [e for ms in events.snapshot().values() for e in ms]
+    assert [e.labels["mode"] for e in ev] == ["mag_free", "full"]
+    assert all(e.kind == codec.Event.MODE_SWITCHED for e in ev)
+    assert svc.terminate() == 0
+    del pub
