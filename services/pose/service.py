@@ -8,7 +8,7 @@ id hashes to this replica's shard (``--shard i/n``), pushes every frame into the
 publishes one PoseFrame per input frame on ``mocap/<site>/<person>/pose`` (lossless publisher) once
 the frame is final. No algorithm lives here: windows, MC dropout and flags are imocap.core.pose.
 
-Magnetometer-robust mode: while a subject's segments carry ``mag_disturbed`` (fusion's MAG_DISTURBED,
+Magnetometer-robust mode: while a subject's segments carry ``mag_disturbed`` (fusion rejected a field,
 passed on by anatomy) the subject runs on the magnetometer-free ``mag_model`` (3-parameter + rate), with
 hysteresis (:mod:`imocap.core.pose.mode`) and no gap at the switch
 (:class:`imocap.core.pose.switching.ModeSwitchingScheduler`); its PoseFrames say ``mode="mag_free"`` and that

@@ -53,10 +53,13 @@ def mounted_recording(seed: int = 3):
 
 
 def fusion_flags(rec) -> np.ndarray:
-    """[T, S] uint32: MAG_DISTURBED on the head's samples in HEAD_DISTURBED_S, nothing else."""
+    """[T, S] uint32: the head's field rejected in HEAD_DISTURBED_S (MAG_DISTURBED | HEADING_GYRO_ONLY), and
+    down-weighted only (MAG_DISTURBED: no disturbance for the pose) on the pelvis throughout."""
     flags = np.zeros(rec.t_ns.shape + (len(rec.sensors),), np.uint32)
     s = (rec.t_ns - rec.t_ns[0]) * 1e-9
-    flags[(s >= HEAD_DISTURBED_S[0]) & (s < HEAD_DISTURBED_S[1]), list(rec.sensors).index("head")] = Flag.MAG_DISTURBED
+    head = list(rec.sensors).index("head")
+    flags[(s >= HEAD_DISTURBED_S[0]) & (s < HEAD_DISTURBED_S[1]), head] = Flag.MAG_DISTURBED | Flag.HEADING_GYRO_ONLY
+    flags[:, list(rec.sensors).index("pelvis")] = Flag.MAG_DISTURBED
     return flags
 
 

@@ -1,7 +1,7 @@
 """When to run a subject on the magnetometer-free model: a per-subject switch with hysteresis.
 
 A subject's frame is *disturbed* when any of the model's six input sensors (the five end segments and the
-pelvis) carries SegmentFrames.mag_disturbed (fusion's MAG_DISTURBED, imocap.core.anatomy.mag_flags). Fusion
+pelvis) carries SegmentFrames.mag_disturbed (fusion rejected its field, imocap.core.anatomy.mag_flags). Fusion
 then runs that sensor's heading on the gyroscope, which drifts; the 6-parameter model reads that yaw, the
 3-parameter model (pitch/roll and angular rate) does not.
 

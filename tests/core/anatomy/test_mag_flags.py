@@ -1,4 +1,5 @@
-"""MAG_DISTURBED on the segment grid: sample and hold, streaming equal to batch, bad input ignored."""
+"""Fusion's "field rejected" verdict on the segment grid: sample and hold over the magnetometer readings,
+streaming equal to batch, bad input ignored."""
 
 from __future__ import annotations
 
@@ -8,21 +9,25 @@ import pytest
 from imocap.core.anatomy.mag_flags import MagFlagHold, mag_disturbed_on_grid
 from imocap.core.fusion.flags import Flag
 
-D, GYRO_ONLY = int(Flag.MAG_DISTURBED), int(Flag.HEADING_GYRO_ONLY)
+DOWN_WEIGHTED, GYRO_ONLY, NO_READING = int(Flag.MAG_DISTURBED), int(Flag.HEADING_GYRO_ONLY), int(Flag.MAG_INVALID)
+D = DOWN_WEIGHTED | GYRO_ONLY  # rejected: the heading ran on the gyroscope
 
 
-def test_a_frame_holds_the_bit_of_its_sensors_latest_sample():
-    t = np.array([0, 10, 20, 30])
-    flags = np.array([[0, D], [D, D | GYRO_ONLY], [D, GYRO_ONLY], [0, 0]])
-    got = mag_disturbed_on_grid(t, flags, np.array([-5, 0, 5, 10, 25, 30, 99]))
-    want = np.array([[0, 0], [0, 1], [0, 1], [1, 1], [1, 0], [0, 0], [0, 0]], bool)
-    assert np.array_equal(got, want)  # HEADING_GYRO_ONLY alone is not a disturbance
+def test_a_frame_holds_the_verdict_of_its_sensors_latest_magnetometer_reading():
+    t = np.array([0, 10, 20, 30, 40])
+    flags = np.array(
+        [[0, D], [D, DOWN_WEIGHTED], [GYRO_ONLY | NO_READING, GYRO_ONLY], [0, GYRO_ONLY | NO_READING], [0, 0]]
+    )
+    got = mag_disturbed_on_grid(t, flags, np.array([-5, 0, 5, 10, 25, 30, 35, 99]))
+    want = np.array([[0, 0], [0, 1], [0, 1], [1, 0], [1, 0], [0, 0], [0, 0], [0, 0]], bool)
+    # down-weighted alone, or gyro-only heading alone, is no disturbance; a sample without a reading holds the last
+    assert np.array_equal(got, want)
 
 
 def test_streaming_in_pieces_gives_the_batch_bits():
     rng = np.random.default_rng(3)
     t = np.cumsum(rng.integers(1, 9, size=200)).astype(np.int64)
-    flags = np.where(rng.random((200, 3)) < 0.3, D, 0)
+    flags = np.where(rng.random((200, 3)) < 0.3, D, 0) | np.where(rng.random((200, 3)) < 0.3, NO_READING, 0)
     grid = np.arange(0, int(t[-1]) + 10, 7, dtype=np.int64)
     want = mag_disturbed_on_grid(t, flags, grid)
     hold = MagFlagHold(["a", "b", "c"])
