@@ -164,6 +164,15 @@ def pose(
         None, "--train-data", help="Built train split for the mean-pose baseline (default data_build/full/train.npz)."
     ),
     no_speed: bool = typer.Option(False, "--no-speed", help="Skip the serving-speed measurement."),
+    magnetic: bool = typer.Option(
+        False,
+        "--magnetic",
+        help="pipeline: Table 7.4 — strong indoor field + magnets near the sensors vs indoor, the 6-param model, "
+        "the 3-param+rate model (--mag-model) and the automatic mode switch on the same clips.",
+    ),
+    mag_model: Path = typer.Option(
+        None, "--mag-model", help="--magnetic: the magnetometer-free model (default models/birae-3param-rate)."
+    ),
 ) -> None:
     """Pose accuracy (MPJAE per thesis group, SIP/angular error, jitter), σ calibration and speed, with baselines.
 
@@ -183,6 +192,8 @@ def pose(
         raise CliError("--samples and --limit must be ≥ 1")
     if mapping is not None and data is None:
         raise CliError("--mapping applies to --data DIR (the default test set needs none)")
+    if magnetic:
+        return _pose_magnetic(mode, data, rate, model, mag_model, limit, win, samples, seed, json_out)
     kwargs = {"train_data": train_data} if train_data is not None else {}
     try:
         bp.main(
@@ -206,3 +217,19 @@ def mvnx(file: Path = typer.Argument(..., help="An MVNX file (3 or 4) with senso
 
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")
+        raise CliError(str(e)) from None
+
+
+def _pose_magnetic(mode, data, rate, model, mag_model, limit, window, samples, seed, json_out) -> None:
+    from imocap.bench import pose as bp
+    from imocap.bench import pose_magnetic as pm
+    from imocap.runtime.pose_model import ModelError
+
+    if mode != "pipeline" or data is not None or rate != 60.0:
+        raise CliError("--magnetic runs with --mode pipeline on the default test clips at 60 Hz")
+    try:
+        pm.main(
+            json_path=json_out, model_dir=model, mag_model_dir=mag_model, limit=limit, window=window,
+            samples=samples, seed=seed,
+        )  # fmt: skip
+    except (bp.BenchError, ModelError) as e:
