@@ -66,7 +66,6 @@ CALIBRATION_WINDOW_S = (1.0, 2.9)
 HAND_JOINTS = (22, 23)
 DEFAULT_TRAIN_DATA = Path(__file__).resolve().parents[2] / "data_build" / "full" / "train.npz"
 NOT_DONE = [
-    "magnetic-perturbation ablation, 6- vs 3-parameter model (Table 7.4): needs the shipped 3-parameter model",
     "BiRAE vs the DIP-style baseline on the same split: no DIP-style model is shipped",
     "functional calibration in mode pipeline (the chain supports it: imocap pipeline run --method functional)",
     "fine-tuning before/after (issue 16 item 6)",
