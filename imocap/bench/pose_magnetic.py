@@ -5,7 +5,7 @@ and the service's automatic mode switch, on the same clips in the same run (issu
 
 Per clip (the bench's pipeline clips: HDM05 test actors, evaluation only; a 3 s I-pose, 0.5 s blend, then
 the clip; six raw MIMU signals at 100 Hz with every sensor error of the simulator; a random heading) two
-recordings are synthesized from the same motion, sensor errors and seed:
+recordings are synthesized from the same motion, sensor errors and seed, giving three conditions:
 
 * ``indoor``: the ``indoor`` environment of the bench's mode pipeline (Table 7.4's "unperturbed" rows);
 * ``perturbed``: a **strong indoor field** — :class:`~imocap.core.sim.magnetic.IndoorField` with
@@ -15,8 +15,13 @@ recordings are synthesized from the same motion, sensor errors and seed:
   cycling over the six sensors, alternately a NdFeB stack with 100–500 µT peak at the sensor and a 5-cm
   steel block at 6–10 cm, as thesis §4.6 experiment 4). The I-pose (calibration window) is left
   undisturbed: a disturbance there corrupts the anatomical calibration of every model alike.
+* ``yaw`` (thesis-style, orientation level, as Table 7.4's "perturbed" rows): the ``indoor`` recording's fused
+  sensor orientations with, at each of the same approach events, a heading error on that sensor rising to
+  ±30–90° (``YAW_PEAK_DEG``; the models' training augmentation had ≤ 30°) over the event's first half and
+  kept afterwards (the drift fusion keeps continuous), its field flagged rejected during the event — what the
+  switch sees when fusion's gate catches an interference that has already turned the heading.
 
-Each recording runs fusion (EKF#2, switch-on calibration) and anatomy once; its segments then go to:
+Each condition runs fusion (EKF#2, switch-on calibration) and anatomy once; its segments then go to:
 
 * ``6param``: the full model (``--model``, default models/birae-6param);
 * ``3param_rate``: the magnetometer-free model (``--mag-model``, default models/birae-3param-rate);
@@ -56,7 +61,9 @@ STRONG_FIELD = {"moment_am2": 36.0, "ferrous_prob": 0.25}
 EVENT_EVERY_S, EVENT_S = 2.0, 1.6
 MAGNET_PEAK_UT = (100.0, 500.0)
 FERROUS_CLOSEST_M = (0.06, 0.10)
-CONDITIONS = ("indoor", "perturbed")
+#: deg, the ``yaw`` condition's heading error per event (the training augmentation's interference: ≤ 30°).
+YAW_PEAK_DEG = (30.0, 90.0)
+CONDITIONS = ("indoor", "perturbed", "yaw")
 MODELS = ("6param", "3param_rate", "auto")
 
 
@@ -121,29 +128,39 @@ def _yaw_err_deg(q_est: np.ndarray, q_true: np.ndarray) -> np.ndarray:
     return np.degrees(np.sqrt(np.nanmean(yaw**2, axis=0)))
 
 
-def run_case(clip, models: dict, samples: int, seed: int, condition: str, window) -> Case:
-    """Synthesize, fuse and calibrate one clip under ``condition``; pose from every model (module docstring)."""
+def run_case(clip, models: dict, samples: int, seed: int, condition: str, window, cache: dict) -> Case:
+    """Synthesize (or take from ``cache``), fuse and calibrate one clip under ``condition``; pose from every
+    model (module docstring). cache: {} per clip; the indoor recording and its fusion are kept there for "yaw"."""
     from imocap.bench import pose as bp
     from imocap.bench.fusion_synthetic import switch_on_calibration
     from imocap.core.anatomy.mag_flags import mag_disturbed_on_grid
     from imocap.core.anatomy.timeline import resample
+    from imocap.core.fusion.run import run_recording
     from imocap.core.pipeline import run_pipeline, truth_on_grid
     from imocap.core.sim.pipeline import synthesize_recording
 
     motion, first = bp.with_i_pose(clip, seed)
     heading = float(np.random.default_rng(seed).uniform(-180, 180))
-    start_s = first / bp.RATE_HZ
-    env = "indoor"
-    if condition == "perturbed":
-        env = perturbed_environment(start_s, motion.n_frames / bp.RATE_HZ, 6, seed)
-    rec = synthesize_recording(motion, None, bp.PIPELINE_RATE_HZ, seed=seed, environment=env, heading_deg=heading)
+    start_s, end_s = first / bp.RATE_HZ, motion.n_frames / bp.RATE_HZ
+    key = "perturbed" if condition == "perturbed" else "indoor"
+    if key not in cache:
+        env = perturbed_environment(start_s, end_s, 6, seed) if key == "perturbed" else "indoor"
+        rec = synthesize_recording(motion, None, bp.PIPELINE_RATE_HZ, seed=seed, environment=env, heading_deg=heading)
+        cache[key] = (rec, run_recording(rec, filter="ekf2", calibration=switch_on_calibration(rec)))
+    rec, fused = cache[key]
+    q, flags = fused.q_world_from_sensor, fused.flags
+    if condition == "yaw":
+        q, flags = yaw_perturbation(rec.t_ns, q, flags, perturbation_events(start_s, end_s, 6, seed), seed)
     full = models["6param"]
     p = replace(bp._params(full, bp.RATE_HZ, window, samples), window_s=bp.CALIBRATION_WINDOW_S)
-    res = run_pipeline(bp.estimator(full, samples), p, recording=rec, fusion_calibration=switch_on_calibration(rec))
+    res = run_pipeline(
+        bp.estimator(full, samples), p, t_ns=rec.t_ns, sensors=list(rec.sensors), q_world_from_sensor=q,
+        cov=fused.cov, acc=rec.acc,
+    )  # fmt: skip
     b = res.anatomy.block
     y = truth_on_grid(rec.t_ns, rec.extras["truth_joint_rotvec"], b.t_ns)
     keep = (b.t_ns >= int(rec.t_ns[0]) + int(start_s * 1e9)) & np.isfinite(y).all(axis=(1, 2))
-    bits = mag_disturbed_on_grid(rec.t_ns, res.fusion.flags, b.t_ns)
+    bits = mag_disturbed_on_grid(rec.t_ns, flags, b.t_ns)
     frames = {"6param": res.pose, "3param_rate": _pose(models["3param_rate"], b, samples, window)}
     frames["auto"], free = _auto(models, b, bits, frames, samples, window)
     by_model = {}
@@ -157,6 +174,27 @@ def run_case(clip, models: dict, samples: int, seed: int, condition: str, window
         auto_free=float(free[keep].mean()),
         yaw_err_deg=_yaw_err_deg(b.q_world_from_segment[keep], truth_seg[keep]),
     )
+
+
+def yaw_perturbation(t_ns, q_world_from_sensor, flags, events, seed: int):
+    """The ``yaw`` condition: per approach event a heading error on its sensor that rises as a raised cosine to
+    ±YAW_PEAK_DEG (uniform, random sign) over the event's first half and then stays (the drifted heading fusion
+    keeps continuous), with the field flagged rejected during the event. (q [T, S, 4], flags [T, S]) → same."""
+    from imocap.core import rotations as rot
+    from imocap.core.fusion.flags import Flag
+
+    rng = np.random.default_rng([seed & 0xFFFFFFFF, 75])
+    s = (np.asarray(t_ns, dtype=np.int64) - int(t_ns[0])) * 1e-9
+    yaw = np.zeros(q_world_from_sensor.shape[:2])
+    flags = np.array(flags, copy=True)
+    for e in events:
+        peak = np.radians(rng.uniform(*YAW_PEAK_DEG)) * rng.choice([-1.0, 1.0])
+        a = e.t_center_s - e.duration_s / 2
+        x = np.clip((s - a) / (e.duration_s / 2), 0.0, 1.0)
+        yaw[:, e.sensor] += peak * 0.5 * (1 - np.cos(np.pi * x))
+        flags[(s >= a) & (s < a + e.duration_s), e.sensor] |= int(Flag.MAG_DISTURBED | Flag.HEADING_GYRO_ONLY)
+    q_yaw = rot.from_rotvec(yaw[..., None] * np.array([0.0, 0.0, 1.0]))
+    return rot.mul(q_yaw, q_world_from_sensor), flags
 
 
 def _any_input(bits: np.ndarray, sensors) -> np.ndarray:
@@ -249,7 +287,8 @@ def run(
     for i, clip in enumerate(clips):
         say(i, len(clips), clip.key)
         try:
-            cases = {c: run_case(clip, models, samples, seed + i, c, window) for c in CONDITIONS}
+            cache: dict = {}
+            cases = {c: run_case(clip, models, samples, seed + i, c, window, cache) for c in CONDITIONS}
         except (RuntimeError, ValueError) as e:  # the simulator or a calibration gave up on this clip
             skipped.append({"clip": clip.key, "reason": f"{type(e).__name__}: {e}"})
             continue
@@ -291,7 +330,8 @@ def run(
             "event_s": EVENT_S,
             "magnet_peak_ut": MAGNET_PEAK_UT,
             "ferrous_closest_m": FERROUS_CLOSEST_M,
-        },  # fmt: skip
+            "yaw_peak_deg": YAW_PEAK_DEG,
+        },
         "conditions": table,
         "eval_seconds": time.perf_counter() - t0,
         "cpu_seconds": time.process_time() - c0,
