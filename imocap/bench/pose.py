@@ -68,7 +68,6 @@ DEFAULT_TRAIN_DATA = Path(__file__).resolve().parents[2] / "data_build" / "full"
 NOT_DONE = [
     "BiRAE vs the DIP-style baseline on the same split: no DIP-style model is shipped",
     "functional calibration in mode pipeline (the chain supports it: imocap pipeline run --method functional)",
-    "fine-tuning before/after (issue 16 item 6)",
 ]
 
 
@@ -96,10 +95,13 @@ def mocap_files(data: Path) -> list[Path]:
     return files
 
 
-def load_clips(data: Path | None = None, mapping: Path | None = None, limit: int | None = None, spread=False):
+def load_clips(
+    data: Path | None = None, mapping: Path | None = None, limit: int | None = None, spread=False, only=None
+):
     """The clips to score: the catalog's test split, or every mocap file under ``data``.
 
-    limit: at most this many (the first ones, or evenly spread over the sorted list with ``spread``)."""
+    limit: at most this many (the first ones, or evenly spread over the sorted list with ``spread``);
+    only: keep just these paths relative to ``data`` (a fine-tuned model's held-out clips)."""
     from imocap.core.mocap import catalog, load_motion
 
     if data is None:
@@ -109,6 +111,12 @@ def load_clips(data: Path | None = None, mapping: Path | None = None, limit: int
             raise BenchError(f"{e}; or give --data DIR with mocap files") from None
     else:
         files = mocap_files(data)
+        if only is not None:
+            missing = sorted(set(only) - {str(p.relative_to(data)) for p in files})
+            if missing:
+                raise BenchError(f"--data {data}: no clip {missing[0]} there ({len(missing)} of {len(only)} missing)")
+            keep = set(only)
+            files = [p for p in files if str(p.relative_to(data)) in keep]
         entries = [(str(p.relative_to(data)), p, "custom", "see the data's own licence") for p in files]
     if limit is not None and limit < len(entries):
         idx = np.linspace(0, len(entries) - 1, limit).round().astype(int) if spread else np.arange(limit)
@@ -235,8 +243,9 @@ def run(
     with_speed: bool = True,
     speed_frames: int = 60,
     progress=None,
+    only: list[str] | None = None,
 ) -> dict:
-    """Run the bench; returns the JSON-able result (module doc)."""
+    """Run the bench; returns the JSON-able result (module doc). only: score just these clips of ``data``."""
     from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel
 
     if mode not in ("segments", "pipeline"):
@@ -252,7 +261,7 @@ def run(
         mocap_files(data)  # fail before loading the model
     model = PoseModel.load(model_dir or DEFAULT_MODEL_DIR, threads=1, seed=seed)
     t0 = time.perf_counter()
-    clips = load_clips(data, mapping, limit, spread=mode == "pipeline")
+    clips = load_clips(data, mapping, limit, spread=mode == "pipeline", only=only)
     say = progress or (lambda i, n, name: None)
     params = _params(model, rate_hz, window, samples)
     est = estimator(model, samples)

@@ -204,19 +204,24 @@ def pose(
         raise CliError(str(e)) from None
 
 
-@bench_app.command("mvnx")
-def mvnx(file: Path = typer.Argument(..., help="An MVNX file (3 or 4) with sensor data and joint angles.")) -> None:
-    """Our calibration + joint angles on an Xsens recording vs MVN's own (RMS per joint; real files you own)."""
-    from imocap.bench import mvnx as bm
+@bench_app.command("pose-finetune")
+def pose_finetune(
+    model: Path = typer.Option(..., "--model", "-m", help="A fine-tuned model folder (imocap train pose --finetune)."),
+    samples: int = typer.Option(8, "--samples", "-M", help="MC-dropout passes."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the MC-dropout masks."),
+    json_out: Path = typer.Option(None, "--json", help="Also write every figure to this JSON file."),
+) -> None:
+    """Base vs fine-tuned model on the held-out clips of the fine-tuning set (MPJAE per group, σ coverage, Spearman).
 
+    The base model, the exercise folder and the held-out clips come from the model's model.json."""
+    from imocap.bench import pose_finetune as pf
+    from imocap.runtime.pose_model import ModelError
+
+    if samples < 1:
+        raise CliError("--samples must be ≥ 1")
     try:
-        bm.main(file)
-    except bm.BenchError as e:
-        raise CliError(str(e)) from None
-
-
-def register(app: typer.Typer) -> None:
-    app.add_typer(bench_app, name="bench")
+        pf.main(model, json_path=json_out, samples=samples, seed=seed)
+    except (pf.BenchError, ModelError) as e:
         raise CliError(str(e)) from None
 
 
@@ -233,3 +238,19 @@ def _pose_magnetic(mode, data, rate, model, mag_model, limit, window, samples, s
             samples=samples, seed=seed,
         )  # fmt: skip
     except (bp.BenchError, ModelError) as e:
+        raise CliError(str(e)) from None
+
+
+@bench_app.command("mvnx")
+def mvnx(file: Path = typer.Argument(..., help="An MVNX file (3 or 4) with sensor data and joint angles.")) -> None:
+    """Our calibration + joint angles on an Xsens recording vs MVN's own (RMS per joint; real files you own)."""
+    from imocap.bench import mvnx as bm
+
+    try:
+        bm.main(file)
+    except bm.BenchError as e:
+        raise CliError(str(e)) from None
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(bench_app, name="bench")

@@ -42,7 +42,9 @@ def pose_cmd(
     threads: int = typer.Option(None, "--threads", help="torch threads (overrides the config's 'threads', default 2)."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar (for logs)."),
     finetune: Path = typer.Option(
-        None, "--finetune", help="Adapt this model folder (model.onnx + model.json, e.g. models/birae-6param) to --data."
+        None,
+        "--finetune",
+        help="Adapt this model folder (model.onnx + model.json, e.g. models/birae-6param) to --data.",
     ),
     steps: int = typer.Option(None, "--steps", help="--finetune: fine-tuning steps (config: 400)."),
     lr: float = typer.Option(None, "--lr", help="--finetune: learning rate (config: 1e-4, a tenth of training's)."),

@@ -149,11 +149,13 @@ def train(
     progress: bool = True,
     command: str = "",
     stop_after: int | None = None,
+    init_state: dict | None = None,
 ) -> dict | None:
     """Run every phase of ``config``; returns the summary (also written to ``out/summary.json``).
 
     stop_after: stop (checkpointed, returns None) after this many steps of this invocation; continue
-    with ``resume=True``.
+    with ``resume=True``. init_state: start from these weights (a state_dict) instead of ``seed``'s
+    random ones (fine-tuning, :mod:`imocap.train.finetune`); a resumed checkpoint's weights win.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -164,6 +166,8 @@ def train(
     data_dir = Path(config["data"])
     aux_idx = aux_indices(config)
     model = build_model(config)
+    if init_state is not None:
+        model.load_state_dict(init_state)
     state = {"phase": 0, "step": 0, "best": math.inf, "best_state": None, "bad": 0, "history": [], "elapsed": 0.0}
     opt_state = None
     if resume and ckpt_path.exists():
