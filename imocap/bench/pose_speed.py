@@ -9,10 +9,11 @@ which runs the due subjects in one onnxruntime call (N·M rows, one thread). Mea
 * compute latency of a frame: the median wall time of a tick that runs the model (a frame waits
   for it on top of the window's ``future`` frames and, for hop h, up to h − 1 frames).
 
-Configs: hop 1, 5, 10, fp32 and int8 (``quantize_dynamic`` QInt8 weights, made on the fly in a
-temp folder). Hop 1 with the default window (130 past + 30 future = 160 frames) is the thesis'
-naive reference: the 160-frame window recomputed every frame, because this first version
-recomputes the window per hop (nothing of the previous call is reused).
+Configs: hop 1, 5, 10; engines fp32 *stream* (the streaming graph: forward LSTM state carried between calls,
+backward over the emitted and look-ahead frames, imocap/train/stream.py), fp32 *window* and int8 *window*
+(``quantize_dynamic`` QInt8 weights, made on the fly in a temp folder), which recompute the whole window per
+call. Window at hop 1 with the default 130 past + 30 future = 160 frames is the thesis' naive reference: the
+160-frame window recomputed every frame.
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ import numpy as np
 from imocap.core import rotations as rot
 from imocap.core.body.sites import SENSOR_NAMES
 from imocap.core.pose.online import OnlineScheduler, WindowParams
-from imocap.core.pose.uncertainty import mc_dropout
-from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel, quantize_int8
+from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel, engine, quantize_int8
 
 RATE_HZ = 60.0
 
@@ -42,13 +42,20 @@ def _motion(T: int, S: int, seed: int) -> np.ndarray:
 
 
 def measure(
-    model: PoseModel, params: WindowParams, subjects: int, ticks: int, seed: int = 0, stagger: bool = False
+    model: PoseModel,
+    params: WindowParams,
+    subjects: int,
+    ticks: int,
+    seed: int = 0,
+    stagger: bool = False,
+    kind: str = "window",
 ) -> dict:
     """Run ``subjects`` for ``ticks`` frames after a one-window warm-up; figures of the ticks.
 
     stagger: subject i runs i mod hop frames ahead, so that about subjects/hop of them are due at each
-    tick (as subjects that start at random times are) instead of all of them every hop-th tick."""
-    est = lambda x, keep: mc_dropout(model.mc_run, x, params.samples, keep)  # noqa: E731
+    tick (as subjects that start at random times are) instead of all of them every hop-th tick;
+    kind: the scheduler's engine (imocap.runtime.pose_model.ENGINES)."""
+    est = engine(model, params.samples, kind)
     sched = OnlineScheduler(est, params, kind=model.card.input_kind, rate_hz=model.card.rate_hz)
     warm = params.past + params.future + params.hop
     names = [f"bench/s{i:03d}" for i in range(subjects)]
@@ -86,6 +93,7 @@ def measure(
         "frames": emitted,
         "rows_per_call": (sched.rows - rows0) * params.samples / max(1, sched.calls - calls0),
         "window": params.window,
+        "frames_per_call": params.future + params.hop if sched.streaming else params.window,
     }
 
 
@@ -101,11 +109,12 @@ def main(
     """Print a markdown table of every config (best of ``repeat`` runs) and return the rows."""
     model_dir = Path(model_dir or DEFAULT_MODEL_DIR)
     fp32 = PoseModel.load(model_dir, threads=1, seed=0)
-    engines = [("fp32", fp32)]
+    engines = [("fp32 stream", fp32, "stream")] if fp32.stream_session is not None else []
+    engines.append(("fp32 window", fp32, "window"))
     tmp = tempfile.TemporaryDirectory()
     if int8:
         q8 = quantize_int8(fp32.path, Path(tmp.name) / "model-int8.onnx")
-        engines.append(("int8", PoseModel.load(model_dir, threads=1, seed=0, onnx_file=q8)))
+        engines.append(("int8 window", PoseModel.load(model_dir, threads=1, seed=0, onnx_file=q8), "window"))
     x = np.random.default_rng(0).normal(0, 0.5, (4, 160, 30)).astype(np.float32)
     ref = fp32.run(x)[0]
     rows = []
@@ -114,29 +123,30 @@ def main(
         f"{subjects} subjects in lock-step, {ticks} frames timed per config, 1 onnxruntime thread, "
         f"load average {os.getloadavg()[0]:.2f}"
     )
-    for name, m in engines:
+    for name, m, kind in engines:
         dmu = float(np.abs(m.run(x)[0] - ref).max())
         for h in hops:
             for stagger in (False, True) if h > 1 else (False,):
                 p = WindowParams(past=130, future=30, hop=h, samples=samples)
                 best = None
                 for r in range(repeat):
-                    res = measure(m, p, subjects, ticks, seed=r, stagger=stagger)
+                    res = measure(m, p, subjects, ticks, seed=r, stagger=stagger, kind=kind)
                     if best is None or res["cpu_ms_per_subject_frame"] < best["cpu_ms_per_subject_frame"]:
                         best = res
                 best.update(engine=name, hop=h, stagger=stagger, max_abs_dmu_vs_fp32=dmu)
                 rows.append(best)
     print()
     print(
-        "| engine | hop | subjects due | window (frames) | rows per call | subjects per core at 60 Hz "
+        "| engine | hop | subjects due | input frames per call | rows per call | subjects per core at 60 Hz "
         "| CPU ms per subject-frame | compute per frame: CPU ms, median | wall ms, median / max |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        tag = " (naive reference: 160-frame window every frame)" if r["hop"] == 1 else ""
+        naive = r["hop"] == 1 and r["engine"].endswith("window")
+        tag = " (naive reference: 160-frame window every frame)" if naive else ""
         due = "staggered" if r["stagger"] else "lock-step"
         print(
-            f"| {r['engine']} | {r['hop']}{tag} | {due} | {r['window']} | {r['rows_per_call']:.0f} | "
+            f"| {r['engine']} | {r['hop']}{tag} | {due} | {r['frames_per_call']} | {r['rows_per_call']:.0f} | "
             f"**{r['subjects_per_core_60hz']:.1f}** | {r['cpu_ms_per_subject_frame']:.2f} | "
             f"{r['latency_cpu_ms_median']:.1f} | {r['latency_ms_median']:.1f} / {r['latency_ms_max']:.1f} |"
         )

@@ -17,6 +17,7 @@ from pathlib import Path
 import typer
 
 from imocap.cli.errors import CliError
+from imocap.cli.pose import ENGINE_HELP, engines
 
 pipeline_app = typer.Typer(
     help="The whole chain offline: raw IMU recording → fusion → anatomy → pose with σ.", no_args_is_help=True
@@ -107,6 +108,7 @@ def run(
     past: int = typer.Option(130, "--past", help="online: window frames at or before each output frame."),
     future: int = typer.Option(30, "--future", help="online: window frames after each output frame."),
     hop: int = typer.Option(5, "--hop", help="online: frames per model call."),
+    engine: str = typer.Option("auto", "--engine", help=ENGINE_HELP),
     no_drift: bool = typer.Option(False, "--no-drift", help="Keep the calibrated offsets (no drift correction)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the MC-dropout masks."),
 ) -> None:
@@ -125,7 +127,6 @@ def run(
     from imocap.core.pose.features import FeatureError
     from imocap.core.pose.online import WindowParams
     from imocap.core.pose.pose_file import save_pose
-    from imocap.core.pose.uncertainty import mc_dropout
     from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, ModelError, PoseModel
 
     if output.suffix != ".npz":
@@ -157,7 +158,7 @@ def run(
         rate_hz=m.card.rate_hz, method=method, window_s=_window(calibration_window), windows_s=win_s,
         drift=not no_drift, mode=mode, window=wp, kind=m.card.input_kind,
     )  # fmt: skip
-    est = lambda x, keep: mc_dropout(m.mc_run, x, samples, keep)  # noqa: E731
+    est, online = engines(m, samples, engine)
     with Progress(SpinnerColumn(), TextColumn("pipeline: {task.description}"), TimeElapsedColumn()) as bar:
         task = bar.add_task("start", total=None)
         try:
@@ -167,6 +168,7 @@ def run(
                 recording=rec,
                 fusion_calibration=sensor_calibration,
                 progress=lambda stage: bar.update(task, description=stage),
+                online=online,
                 **(ori or {}),
             )
         except CalibrationRejected as e:

@@ -70,6 +70,20 @@ def read_segments(path: Path):
     return t.astype(np.int64), sensors, q, extra["sigma"], extra["stale"]
 
 
+ENGINE_HELP = "online: stream (carry the LSTM state between calls), window (recompute it), auto (stream if any)."
+
+
+def engines(model, samples: int, engine: str):
+    """(window engine, online engine) of ``model`` with M = ``samples``; CliError for a bad ``--engine``."""
+    from imocap.runtime.pose_model import ModelError
+    from imocap.runtime.pose_model import engine as make_engine
+
+    try:
+        return make_engine(model, samples, "window"), make_engine(model, samples, engine)
+    except ModelError as e:
+        raise CliError(f"--engine: {e}") from None
+
+
 @pose_app.command("run")
 def run(
     input: Path = typer.Option(..., "--input", "-i", help="Segment file (npz: t_ns, sensors, q_world_from_segment)."),
@@ -80,6 +94,7 @@ def run(
     hop: int = typer.Option(5, "--hop", help="online: frames per model call."),
     past: int = typer.Option(130, "--past", help="online: window frames at or before each output frame."),
     future: int = typer.Option(30, "--future", help="online: window frames after each output frame."),
+    engine: str = typer.Option("auto", "--engine", help=ENGINE_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of the MC-dropout masks."),
     threads: int = typer.Option(1, "--threads", help="onnxruntime threads."),
 ) -> None:
@@ -87,7 +102,6 @@ def run(
 
     from imocap.core.pose.features import FeatureError
     from imocap.core.pose.online import OnlineScheduler, PoseFrames, WindowParams, offline_frames
-    from imocap.core.pose.uncertainty import mc_dropout
     from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, ModelError, PoseModel
 
     if output.suffix != ".npz":
@@ -101,7 +115,7 @@ def run(
         m = PoseModel.load(model or DEFAULT_MODEL_DIR, threads=threads, seed=seed)
     except ModelError as e:
         raise CliError(str(e)) from None
-    est = lambda x, keep: mc_dropout(m.mc_run, x, samples, keep)  # noqa: E731
+    est, online = engines(m, samples, engine)
     try:
         if mode == "offline":
             fr = offline_frames(
@@ -112,7 +126,7 @@ def run(
                 params = WindowParams(past=past, future=future, hop=hop, samples=samples)
             except ValueError as e:
                 raise CliError(str(e)) from None
-            sched = OnlineScheduler(est, params, kind=m.card.input_kind, rate_hz=m.card.rate_hz)
+            sched = OnlineScheduler(online, params, kind=m.card.input_kind, rate_hz=m.card.rate_hz)
             sched.push("file", t, q, sensors, stale=stale, sigma=sigma)
             fr = PoseFrames.concat([p for p in (sched.step().get("file"), sched.flush("file")) if p is not None])
     except FeatureError as e:

@@ -24,6 +24,7 @@ from imocap.core.anatomy.offline import OfflineResult, run_anatomy
 from imocap.core.anatomy.timeline import resample
 from imocap.core.fusion.run import FusionResult, run_recording
 from imocap.core.pose.online import Estimator, OnlineScheduler, PoseFrames, WindowParams, offline_frames
+from imocap.core.pose.uncertainty import McStream
 from imocap.core.recording import Recording
 
 
@@ -77,8 +78,12 @@ def estimate_pose(
     stale: np.ndarray | None = None,
     sigma: np.ndarray | None = None,
     subject: str = "file",
+    online: Estimator | McStream | None = None,
 ) -> PoseFrames:
-    """Pose of every frame of segments q [T, K, 4] of ``sensors`` at ``params.rate_hz``, offline or online."""
+    """Pose of every frame of segments q [T, K, 4] of ``sensors`` at ``params.rate_hz``, offline or online.
+
+    estimate: the window engine (offline mode, and online mode unless ``online`` is given); online: the
+    online scheduler's engine (imocap.runtime.pose_model.engine: the streaming graph or the window)."""
     if params.mode == "offline":
         return offline_frames(
             subject, t_ns, q_world_from_segment, sensors, estimate,
@@ -86,7 +91,7 @@ def estimate_pose(
         )  # fmt: skip
     if params.mode != "online":
         raise ValueError(f"pipeline: mode {params.mode!r} is not 'offline' or 'online'")
-    sched = OnlineScheduler(estimate, params.window, kind=params.kind, rate_hz=params.rate_hz)
+    sched = OnlineScheduler(online or estimate, params.window, kind=params.kind, rate_hz=params.rate_hz)
     sched.push(subject, t_ns, q_world_from_segment, sensors, stale=stale, sigma=sigma)
     parts = [p for p in (sched.step().get(subject), sched.flush(subject)) if p is not None]
     return PoseFrames.concat(parts)
@@ -104,14 +109,16 @@ def run_pipeline(
     acc: np.ndarray | None = None,
     fusion_calibration=None,
     progress: Callable[[str], None] | None = None,
+    online: Estimator | McStream | None = None,
 ) -> PipelineResult:
     """Run fusion (when given a raw ``recording``) → anatomy → pose.
 
     Raw: recording (acc, gyr, mag; its t_ns and sensors); fusion_calibration: the sensor calibration
     (a {sensor: SensorCalibration} or a calibration JSON path; None: the identity, as an uncalibrated
     hub). Orientation level: t_ns [T] int64 ns, sensors [S], q_world_from_sensor [T, S, 4] ENU, optional
-    cov [T, S, 3, 3] rad² and acc [T, S, 3] m/s² (drift detection). Raises CalibrationRejected (no
-    usable I-pose), FeatureError (a sensor the model needs is missing) or ValueError.
+    cov [T, S, 3, 3] rad² and acc [T, S, 3] m/s² (drift detection); online: the online mode's engine (default
+    ``estimate``, see :func:`estimate_pose`). Raises CalibrationRejected (no usable I-pose), FeatureError (a sensor
+    the model needs is missing) or ValueError.
     """
     say = progress or (lambda s: None)
     fused = None
@@ -132,7 +139,9 @@ def run_pipeline(
     )  # fmt: skip
     say("pose")
     b = an.block
-    frames = estimate_pose(b.t_ns, b.q_world_from_segment, list(b.sensors), estimate, params, b.stale, b.sigma)
+    frames = estimate_pose(
+        b.t_ns, b.q_world_from_segment, list(b.sensors), estimate, params, b.stale, b.sigma, online=online
+    )
     return PipelineResult(fused, an, frames, np.asarray(t_ns, dtype=np.int64))
 
 

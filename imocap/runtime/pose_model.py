@@ -286,24 +286,34 @@ class PoseModel:
         }
         return tuple(self.stream_session.run(["mu", "logsig", "h1", "c1"], feed))
 
-    def mc_stream(self, x_now, x_ahead, h0, c0, mask: bool = True):
-        """run_stream() with a fresh MC-dropout mask per row and frame (``mask=False``: deterministic);
-        the callable that imocap.core.pose.uncertainty.McStream takes."""
-        B, h = np.shape(x_now)[:2]
-        F = np.shape(x_ahead)[1]
-        if mask:
-            m_now, m_ahead = self.mask(B, h), self.mask(B, F)
-        else:
-            m_now, m_ahead = np.ones((B, h, self.hidden), np.float32), np.ones((B, F, self.hidden), np.float32)
-        return self.run_stream(x_now, m_now, x_ahead, m_ahead, h0, c0)
-
-    def streamer(self, samples: int):
-        """McStream of this model with M = ``samples`` passes, or None if it has no streaming graph."""
+    def streamer(self, samples: int, masks: str = "frame"):
+        """McStream of this model with M = ``samples`` passes and ``masks`` (uncertainty.MASK_MODES), or None
+        if it has no streaming graph."""
         from imocap.core.pose.uncertainty import McStream
 
         if self.stream_session is None:
             return None
-        return McStream(self.mc_stream, samples, self.layers, self.hidden)
+        return McStream(self.run_stream, self.mask, samples, self.layers, self.hidden, masks)
+
+
+#: The online scheduler's engines: ``stream`` (the streaming graph), ``window`` (the whole window recomputed per
+#: call, the thesis' way), ``auto`` (stream when the model folder has a streaming graph, else window).
+ENGINES = ("auto", "stream", "window")
+
+
+def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "frame"):
+    """The estimator :class:`imocap.core.pose.online.OnlineScheduler` takes for ``model`` with M = ``samples``:
+    a McStream (``stream``, with ``masks``: uncertainty.MASK_MODES) or ``lambda x, keep: mc_dropout(...)``
+    (``window``, fresh masks per call); see ENGINES."""
+    from imocap.core.pose.uncertainty import mc_dropout
+
+    if kind not in ENGINES:
+        raise ModelError(f"engine {kind!r} is not one of {', '.join(ENGINES)}")
+    if kind == "stream" and model.stream_session is None:
+        raise ModelError(f"pose model {model.model_id} has no streaming graph (imocap train export-stream adds one)")
+    if kind != "window" and model.stream_session is not None:
+        return model.streamer(samples, masks)
+    return lambda x, keep: mc_dropout(model.mc_run, x, samples, keep)
 
 
 def quantize_int8(src: str | Path, dst: str | Path) -> Path:

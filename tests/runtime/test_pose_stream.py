@@ -30,10 +30,10 @@ def model():
     return PoseModel.load(DEFAULT_MODEL_DIR, seed=0)
 
 
-def _run(model, streams, chunk, samples=1, seed=0):
+def _run(model, streams, chunk, samples=1, seed=0, masks="frame"):
     """{subject: PoseFrames}: push every subject's frames in messages of ``chunk`` frames, step, flush."""
     model.rng = np.random.default_rng(seed)
-    sched = OnlineScheduler(model.streamer(samples), WindowParams(past=P, future=F, hop=H, samples=samples))
+    sched = OnlineScheduler(model.streamer(samples, masks), WindowParams(past=P, future=F, hop=H, samples=samples))
     got = {k: [] for k in streams}
     T = max(len(q) for q in streams.values())
     for a in range(0, T, chunk):
@@ -91,5 +91,25 @@ def test_mc_passes_give_an_epistemic_sigma_and_a_seed_repeats_them(model):
 
 
 def test_the_state_has_one_slot_per_layer_and_pass(model):
-    st = McStream(model.mc_stream, 3, model.layers, model.hidden)
-    assert st.initial().shape == (2, model.layers, 3, model.hidden)
+    st = McStream(model.run_stream, model.mask, 3, model.layers, model.hidden)
+    assert st.initial().hc.shape == (2, model.layers, 3, model.hidden) and st.initial().mask is None
+    fixed = McStream(model.run_stream, model.mask, 3, model.layers, model.hidden, masks="fixed").initial()
+    assert fixed.mask.shape == (3, model.hidden) and set(np.unique(fixed.mask)) <= {0.0, 1.0 / 0.8}
+    with pytest.raises(ValueError, match="masks"):
+        McStream(model.run_stream, model.mask, 3, model.layers, model.hidden, masks="each")
+
+
+def _jitter(mu):
+    return float(np.abs(np.diff(mu, n=3, axis=0)).mean())
+
+
+def test_fixed_masks_give_smoother_passes_than_fresh_masks_per_frame(model):
+    """With one mask per pass (variational dropout) the mean of the passes no longer wobbles from frame to frame."""
+    streams = {"a/b": segment_motion(120, seed=5)}
+    frame = _run(model, streams, 5, samples=8, seed=2)["a/b"]
+    fixed = _run(model, streams, 5, samples=8, seed=2, masks="fixed")["a/b"]
+    det = _run(model, streams, 5, samples=1)["a/b"]
+    # measured: deterministic 0.0152, fresh masks 0.0179, fixed masks 0.0136 rad per frame³
+    assert _jitter(fixed.mu) < 0.9 * _jitter(frame.mu)
+    assert _jitter(fixed.mu) < 1.1 * _jitter(det.mu)
+    assert np.all(fixed.sigma_epistemic > 0)

@@ -35,7 +35,14 @@ import numpy as np
 
 from imocap.core.body.sites import DEFAULT_SITES
 from imocap.core.pose import features
-from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD, McEstimate, McStream, joint_bits, uncertain_joints
+from imocap.core.pose.uncertainty import (
+    SIGMA_FLAG_RAD,
+    McEstimate,
+    McStream,
+    StreamState,
+    joint_bits,
+    uncertain_joints,
+)
 
 #: estimate(x [N, T, 30], keep) → McEstimate of [N, T_keep, 45]: the window positions ``keep`` (a slice)
 Estimator = Callable[[np.ndarray, slice], McEstimate]
@@ -206,7 +213,7 @@ class _Stream:
     n_conv: int = 0  # frames converted to model inputs
     n_final: int = 0  # frames emitted
     last_push: float = field(default_factory=time.monotonic)
-    state: np.ndarray | None = None  # streaming engine: the carried forward-LSTM state (McStream)
+    state: StreamState | None = None  # streaming engine: the carried forward-LSTM state (McStream)
 
 
 @dataclass(frozen=True)

@@ -83,49 +83,79 @@ def mc_dropout(
     return combine(mu, logsig, axis=1)
 
 
-#: run(x_now [B, h, 30], x_ahead [B, F, 30], h0, c0 [L, B, H], stochastic) → (mu, logsig [B, h, 45], h1, c1 [L, B, H])
-StreamRun = Callable[
-    [np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-]
+#: run(x_now [B, h, 30], mask_now [B, h, H], x_ahead [B, F, 30], mask_ahead [B, F, H], h0, c0 [L, B, H])
+#: → (mu, logsig [B, h, 45], h1, c1 [L, B, H]): the streaming graph (PoseModel.run_stream)
+StreamRun = Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+#: draw(B, T) → float32 [B, T, H] dropout mask scaled by 1/(1-p) (PoseModel.mask)
+MaskDraw = Callable[[int, int], np.ndarray]
+MASK_MODES = ("frame", "fixed")
+
+
+@dataclass
+class StreamState:
+    """One subject's carried state: h and c of every layer and pass, and its fixed masks (``fixed`` mode)."""
+
+    hc: np.ndarray  # float32 [2, L, M, H]
+    mask: np.ndarray | None  # float32 [M, H] (masks "fixed"), else None
 
 
 class McStream:
     """M-sample MC-dropout over the streaming graph (imocap/train/stream.py): each subject carries the
     forward-LSTM state of its M passes between calls.
 
-    run: the streaming model (imocap.runtime.pose_model.PoseModel.mc_stream), drawing an independent dropout
-    mask per row when ``stochastic``; samples: M (1: deterministic); layers, hidden: L and H of the model.
-    A subject's state is float32 [2, L, M, H] (h and c of every layer and pass), :meth:`initial` at its start.
+    run: the streaming model; draw: its dropout masks; samples: M (1: deterministic, no masks); layers, hidden:
+    L and H of the model. masks: ``frame`` draws a fresh mask per pass, frame and call, as in training (the mean
+    of the passes then wobbles from frame to frame); ``fixed`` draws one mask per pass when a subject starts and
+    keeps it (variational dropout, Gal & Ghahramani 2016): each pass is one smooth sub-network.
     """
 
-    def __init__(self, run: StreamRun, samples: int, layers: int, hidden: int) -> None:
+    def __init__(
+        self, run: StreamRun, draw: MaskDraw, samples: int, layers: int, hidden: int, masks: str = "frame"
+    ) -> None:
         if samples < 1:
             raise ValueError(f"samples must be ≥ 1 (got {samples})")
-        self.run, self.samples, self.layers, self.hidden = run, samples, layers, hidden
+        if masks not in MASK_MODES:
+            raise ValueError(f"masks {masks!r} is not one of {', '.join(MASK_MODES)}")
+        self.run, self.draw, self.samples, self.layers, self.hidden, self.masks = (
+            run, draw, samples, layers, hidden, masks
+        )  # fmt: skip
 
-    def initial(self) -> np.ndarray:
-        """float32 [2, L, M, H] zeros: the state of a subject before its first frame."""
-        return np.zeros((2, self.layers, self.samples, self.hidden), np.float32)
+    def initial(self) -> StreamState:
+        """The state of a subject before its first frame: zeros, and its masks in ``fixed`` mode."""
+        M = self.samples
+        fixed = self.draw(M, 1)[:, 0] if self.masks == "fixed" and M > 1 else None
+        return StreamState(np.zeros((2, self.layers, M, self.hidden), np.float32), fixed)
+
+    def _masks(self, states: list[StreamState], T: int) -> np.ndarray:
+        """float32 [N·M, T, H] masks of a call's T frames."""
+        N, M = len(states), self.samples
+        if M == 1:
+            return np.ones((N, T, self.hidden), np.float32)
+        if self.masks == "frame":
+            return self.draw(N * M, T)
+        fixed = np.concatenate([s.mask for s in states])  # [N·M, H]
+        return np.ascontiguousarray(np.broadcast_to(fixed[:, None, :], (N * M, T, self.hidden)))
 
     def __call__(
-        self, x_now: np.ndarray, x_ahead: np.ndarray, states: list[np.ndarray]
-    ) -> tuple[McEstimate, list[np.ndarray]]:
+        self, x_now: np.ndarray, x_ahead: np.ndarray, states: list[StreamState]
+    ) -> tuple[McEstimate, list[StreamState]]:
         """One model call for N subjects: x_now [N, h, 30] (frames to emit), x_ahead [N, F, 30] (look-ahead),
-        states: N arrays [2, L, M, H]. Returns the McEstimate [N, h, 45] and the N states after x_now.
+        their N states. Returns the McEstimate [N, h, 45] and the N states after x_now.
         Rows are subject-major (row n·M + m is pass m of subject n), as :func:`mc_dropout`'s."""
         M, L, H = self.samples, self.layers, self.hidden
         N, h = x_now.shape[:2]
-        hc = np.stack(states).transpose(1, 2, 0, 3, 4).reshape(2, L, N * M, H)
+        hc = np.stack([s.hc for s in states]).transpose(1, 2, 0, 3, 4).reshape(2, L, N * M, H)
         mu, logsig, h1, c1 = self.run(
             np.repeat(np.asarray(x_now, np.float32), M, axis=0),
+            self._masks(states, h),
             np.repeat(np.asarray(x_ahead, np.float32), M, axis=0),
+            self._masks(states, x_ahead.shape[1]),
             np.ascontiguousarray(hc[0]),
             np.ascontiguousarray(hc[1]),
-            M > 1,
         )
         est = combine(np.reshape(mu, (N, M, h, -1)), np.reshape(logsig, (N, M, h, -1)), axis=1)
         new = np.stack([h1, c1]).reshape(2, L, N, M, H).transpose(2, 0, 1, 3, 4)
-        return est, [np.ascontiguousarray(a) for a in new]
+        return est, [StreamState(np.ascontiguousarray(a), s.mask) for a, s in zip(new, states, strict=True)]
 
 
 def uncertain_joints(sigma_total: np.ndarray, threshold: float = SIGMA_FLAG_RAD) -> np.ndarray:
