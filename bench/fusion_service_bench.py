@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -33,6 +32,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(Path(__file__).resolve().parent))
+
+from procs import cpu_seconds as _cpu_s  # noqa: E402
+from procs import free_port as _free_port  # noqa: E402
+from procs import start as _start  # noqa: E402
 
 from imocap.cli._proc import command_argv  # noqa: E402
 from imocap.core.fusion.ekf2 import run_block  # noqa: E402
@@ -109,38 +113,6 @@ def bench_step(rec) -> dict:
         encode_orientation(o)
     out["protobuf: decode ImuBatch + encode OrientationBatch (10 samples)"] = (time.process_time() - c0) / (n * MSG)
     return out
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _start(argv: list[str], ready: str, log: list[str]) -> subprocess.Popen:
-    p = subprocess.Popen(
-        argv,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        bufsize=1,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        start_new_session=True,
-    )
-    deadline = time.monotonic() + 60
-    for line in p.stdout:
-        log.append(line.rstrip())
-        if ready in line:
-            break
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{argv[3:]} not ready: {log}")
-    threading.Thread(target=lambda: [log.append(x.rstrip()) for x in p.stdout], daemon=True).start()
-    return p
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def bench_live(rec, seconds: float, capacity: bool, tmp: Path, batch_wait_ms: float | None = None) -> dict:

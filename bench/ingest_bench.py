@@ -28,6 +28,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(Path(__file__).resolve().parent))
+
+from procs import free_port as _free_port  # noqa: E402
 
 from imocap.cli._proc import command_argv  # noqa: E402
 from imocap.core.hub.decoder import HubDecoder, ReferenceHubDecoder  # noqa: E402
@@ -65,12 +68,6 @@ def bench_decoder(F: int, chunk: int = 65536) -> dict:
         assert n == F, (cls.__name__, n)
         out[cls.__name__] = F / dt
     return out
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _router(port: int) -> subprocess.Popen:

@@ -1,0 +1,59 @@
+"""Helpers the live benchmarks share: a free TCP port, a child process started until its ready line, its CPU time."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start(
+    argv: list[str],
+    ready: str,
+    log: list[str],
+    *,
+    env: dict[str, str] | None = None,
+    cwd: Path | None = None,
+    timeout_s: float = 60.0,
+) -> subprocess.Popen:
+    """Start ``argv`` (stdout and stderr joined into ``log``, one line each) and return once a line contains
+    ``ready``; RuntimeError with the log when it exits or takes longer than ``timeout_s``."""
+    p = subprocess.Popen(
+        argv,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        bufsize=1,
+        env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
+        cwd=cwd,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + timeout_s
+    for line in p.stdout:
+        log.append(line.rstrip())
+        if ready in line:
+            break
+        if time.monotonic() > deadline:
+            break
+    else:
+        raise RuntimeError(f"{argv[3:]} exited before {ready!r}: " + "\n".join(log[-20:]))
+    if ready not in log[-1]:
+        raise RuntimeError(f"{argv[3:]} not ready within {timeout_s:g} s: " + "\n".join(log[-20:]))
+    threading.Thread(target=lambda: [log.append(x.rstrip()) for x in p.stdout], daemon=True).start()
+    return p
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of process ``pid`` (all its threads), s, from /proc/<pid>/stat."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
