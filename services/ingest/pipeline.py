@@ -9,7 +9,7 @@ oldest sample has waited ``max_batch_latency_ms``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,18 +32,44 @@ def _triads(cal: SensorCalibration | None) -> tuple[_Triad, _Triad, _Triad] | No
     return tuple(_Triad(np.linalg.inv(t.S).T, t.b) for t in (cal.acc, cal.gyr, cal.mag))
 
 
+_MAG_VALID = int(NodeStatus.MAG_VALID)  # plain ints: an IntFlag member costs an enum lookup per use
+_TEMP_VALID = int(NodeStatus.TEMP_VALID)
+_NODE_ERROR = int(NodeStatus.NODE_ERROR)
+
+
 @dataclass
-class _Pending:
-    parts: list[tuple[np.ndarray, ...]] = field(default_factory=list)
-    n: int = 0
-    oldest_rx: int = 0
+class _Records:
+    """Node records waiting for their batch, in stream order, still in counts: node [R] (index into the
+    pipeline's nodes), t_ns, rx_ns, seq [R] (of each record's frame), acc, gyr, mag [R, 3] int16, temp, status [R]."""
 
+    node: np.ndarray
+    t_ns: np.ndarray
+    rx_ns: np.ndarray
+    seq: np.ndarray
+    acc: np.ndarray
+    gyr: np.ndarray
+    mag: np.ndarray
+    temp: np.ndarray
+    status: np.ndarray
 
-_FIELDS = ("t_ns", "rx_ns", "seq", "acc", "gyr", "mag", "temp", "status")
+    def take(self, sel) -> _Records:
+        return _Records(*(getattr(self, f)[sel] for f in self.__dataclass_fields__))
+
+    @staticmethod
+    def concat(parts: list[_Records]) -> _Records:
+        if len(parts) == 1:
+            return parts[0]
+        return _Records(*(np.concatenate([getattr(p, f) for p in parts]) for f in _Records.__dataclass_fields__))
 
 
 class IngestPipeline:
-    """Per-node scaling, calibration and batching. ``process(frames)`` → complete batches."""
+    """Per-node scaling, calibration and batching. ``process(frames)`` → complete batches.
+
+    A hub read usually holds one frame, one record per node; a batch completes every ``batch_samples``
+    frames. So a read only counts its records per node and keeps them in counts; the records are scaled,
+    calibrated and cut into batches, all nodes at once, when some node has a whole batch (or a partial one
+    is due). The per-read cost is a few array operations whatever the number of nodes.
+    """
 
     def __init__(self, cfg: IngestConfig, calibrations: dict[str, SensorCalibration] | None = None) -> None:
         self.cfg = cfg
@@ -55,110 +81,123 @@ class IngestPipeline:
         self._cal = [_triads(cal.get(n.sensor)) for n in self.nodes]
         self._scale = np.array([[n.part.acc_lsb, n.part.gyr_lsb, n.part.mag_lsb] for n in self.nodes])
         self._temp = np.array([[n.part.temp_lsb, n.part.temp_offset] for n in self.nodes])
-        self._pending = [_Pending() for _ in self.nodes]
-        self.samples_in = np.zeros(len(self.nodes), np.int64)
+        K = len(self.nodes)
+        self._waiting: list[_Records] = []
+        self._n = np.zeros(K, np.int64)  # records waiting per node
+        self._oldest_rx = np.zeros(K, np.int64)  # receive time of each node's oldest waiting record
+        self.samples_in = np.zeros(K, np.int64)
         self.unknown_records = 0
         self.unknown_nodes: set[int] = set()
-        self.last_rx = np.zeros(len(self.nodes), np.int64)  # receive time of each node's latest record
+        self.last_rx = np.zeros(K, np.int64)  # receive time of each node's latest record
         self.hub_id = 0
 
     def calibrated(self, k: int) -> bool:
         return self._cal[k] is not None
 
     def process(self, fr: DecodedFrames) -> list[ImuSamples]:
-        """Scale and calibrate the records of ``fr``; return every batch that is complete now."""
+        """Keep the records of ``fr``; return every batch that is complete now (scaled and calibrated)."""
         if fr.n_records == 0:
             return []
         self.hub_id = int(fr.hub_id[-1])
         idx = self._lut[fr.node_id]
-        unknown = idx < 0
-        if unknown.any():
-            self.unknown_records += int(unknown.sum())
-            self.unknown_nodes.update(np.unique(fr.node_id[unknown]).tolist())
-        out: list[ImuSamples] = []
-        present = np.unique(idx[~unknown])
-        for k in present.tolist():
-            sel = np.flatnonzero(idx == k)
-            f = fr.frame[sel]
-            st = fr.status[sel].astype(np.uint32)
-            sa, sg, sm = self._scale[k]
-            acc = fr.acc[sel] * sa
-            gyr = fr.gyr[sel] * sg
-            mag = fr.mag[sel] * sm
-            temp = fr.temp[sel] * self._temp[k, 0] + self._temp[k, 1]
-            cal = self._cal[k]
-            if cal is not None:
-                acc = (acc - cal[0].b) @ cal[0].S_inv_T
-                gyr = (gyr - cal[1].b) @ cal[1].S_inv_T
-                mag = (mag - cal[2].b) @ cal[2].S_inv_T
-            mag[(st & NodeStatus.MAG_VALID) == 0] = np.nan
-            temp[(st & NodeStatus.TEMP_VALID) == 0] = np.nan
-            err = (st & NodeStatus.NODE_ERROR) != 0
-            if err.any():
-                acc[err] = gyr[err] = mag[err] = np.nan
-                temp[err] = np.nan
-            rx = fr.rx_ns[f]
-            self.samples_in[k] += sel.shape[0]
-            self.last_rx[k] = int(rx[-1])
-            p = self._pending[k]
-            if p.n == 0:
-                p.oldest_rx = int(rx[0])
-            p.parts.append((fr.t_ns[f], rx, fr.seq[f].astype(np.uint64), acc, gyr, mag, temp, st))
-            p.n += sel.shape[0]
-            if p.n >= self.cfg.batch_samples:
-                out.extend(self._emit(k, whole_only=True))
-        return out
+        known = idx >= 0
+        if not known.all():
+            self.unknown_records += int((~known).sum())
+            self.unknown_nodes.update(np.unique(fr.node_id[~known]).tolist())
+            if not known.any():
+                return []
+        f = fr.frame if known.all() else fr.frame[known]
+        sel = slice(None) if known.all() else known
+        rec = _Records(
+            idx[sel], fr.t_ns[f], fr.rx_ns[f], fr.seq[f], fr.acc[sel], fr.gyr[sel], fr.mag[sel], fr.temp[sel],
+            fr.status[sel],
+        )  # fmt: skip
+        counts = np.bincount(rec.node, minlength=len(self.nodes))
+        present = counts > 0
+        nodes, first = np.unique(rec.node, return_index=True)
+        fresh = self._n[nodes] == 0
+        self._oldest_rx[nodes[fresh]] = rec.rx_ns[first[fresh]]
+        last = rec.node.shape[0] - 1 - np.unique(rec.node[::-1], return_index=True)[1]
+        self.last_rx[nodes] = rec.rx_ns[last]
+        self._n += counts
+        self.samples_in += counts
+        self._waiting.append(rec)
+        due = present & (self._n >= self.cfg.batch_samples)
+        return self._emit(due, whole_only=True) if due.any() else []
 
     def flush_due(self, now_ns: int) -> list[ImuSamples]:
         """Partial batches whose oldest sample has waited longer than max_batch_latency_ms."""
         limit = int(self.cfg.max_batch_latency_ms * 1e6)
-        out = []
-        for k, p in enumerate(self._pending):
-            if p.n and now_ns - p.oldest_rx >= limit:
-                out.extend(self._emit(k, whole_only=False))
-        return out
+        due = (self._n > 0) & (now_ns - self._oldest_rx >= limit)
+        return self._emit(due, whole_only=False) if due.any() else []
 
     def flush_all(self) -> list[ImuSamples]:
+        due = self._n > 0
+        return self._emit(due, whole_only=False) if due.any() else []
+
+    def _emit(self, due: np.ndarray, whole_only: bool) -> list[ImuSamples]:
+        """Batches of the nodes in ``due`` [K] bool: whole ones only, or everything they have waiting."""
+        rec = _Records.concat(self._waiting)
+        B = self.cfg.batch_samples
+        taken = np.zeros(rec.node.shape[0], bool)
         out = []
-        for k, p in enumerate(self._pending):
-            if p.n:
-                out.extend(self._emit(k, whole_only=False))
+        for k in np.flatnonzero(due).tolist():
+            sel = np.flatnonzero(rec.node == k)
+            n = sel.shape[0]
+            stop = (n // B) * B if whole_only else n
+            if stop == 0:
+                continue
+            sel = sel[:stop]
+            taken[sel] = True
+            cols = self._si(k, rec.take(sel))
+            out.extend(self._batch(k, cols, s, min(s + B, stop)) for s in range(0, stop, B))
+            self._n[k] = n - stop
+        if taken.all():
+            self._waiting = []
+        else:
+            rest = rec.take(~taken)
+            self._waiting = [rest]
+            nodes, first = np.unique(rest.node, return_index=True)
+            self._oldest_rx[nodes] = rest.rx_ns[first]
         return out
 
-    def _emit(self, k: int, whole_only: bool) -> list[ImuSamples]:
-        p = self._pending[k]
-        cols = [np.concatenate([part[i] for part in p.parts]) for i in range(len(_FIELDS))]
-        B = self.cfg.batch_samples
-        n = p.n
-        stop = (n // B) * B if whole_only else n
+    def _si(self, k: int, r: _Records) -> tuple[np.ndarray, ...]:
+        """One node's records in SI units, calibrated, NaN where absent: t, rx, seq, acc, gyr, mag, temp, status."""
+        st = r.status.astype(np.uint32)
+        sa, sg, sm = self._scale[k]
+        acc = r.acc * sa
+        gyr = r.gyr * sg
+        mag = r.mag * sm
+        temp = r.temp * self._temp[k, 0] + self._temp[k, 1]
+        cal = self._cal[k]
+        if cal is not None:
+            acc = (acc - cal[0].b) @ cal[0].S_inv_T
+            gyr = (gyr - cal[1].b) @ cal[1].S_inv_T
+            mag = (mag - cal[2].b) @ cal[2].S_inv_T
+        mag[(st & _MAG_VALID) == 0] = np.nan
+        temp[(st & _TEMP_VALID) == 0] = np.nan
+        err = (st & _NODE_ERROR) != 0
+        if err.any():
+            acc[err] = gyr[err] = mag[err] = np.nan
+            temp[err] = np.nan
+        return r.t_ns, r.rx_ns, r.seq.astype(np.uint64), acc, gyr, mag, temp, st
+
+    def _batch(self, k: int, cols: tuple[np.ndarray, ...], s: int, e: int) -> ImuSamples:
+        t, rx, seq, acc, gyr, mag, temp, st = (c[s:e] for c in cols)
         node = self.nodes[k]
-        out = []
-        for s in range(0, stop, B):
-            e = min(s + B, stop)
-            t, rx, seq, acc, gyr, mag, temp, st = (c[s:e] for c in cols)
-            out.append(
-                ImuSamples(
-                    subject=node.subject,
-                    sensor=node.sensor,
-                    t_ns=t,
-                    acc=acc,
-                    gyr=gyr,
-                    mag=mag,
-                    temp=temp,
-                    status=st,
-                    rx_ns=rx,
-                    seq=seq,
-                    node_id=node.node_id,
-                    hub_id=self.hub_id,
-                    part=node.part.name,
-                    calibrated=self._cal[k] is not None,
-                )
-            )
-        rest = n - stop
-        if rest:
-            p.parts = [tuple(c[stop:] for c in cols)]
-            p.n = rest
-            p.oldest_rx = int(cols[1][stop])
-        else:
-            p.parts, p.n = [], 0
-        return out
+        return ImuSamples(
+            subject=node.subject,
+            sensor=node.sensor,
+            t_ns=t,
+            acc=acc,
+            gyr=gyr,
+            mag=mag,
+            temp=temp,
+            status=st,
+            rx_ns=rx,
+            seq=seq,
+            node_id=node.node_id,
+            hub_id=self.hub_id,
+            part=node.part.name,
+            calibrated=self._cal[k] is not None,
+        )
