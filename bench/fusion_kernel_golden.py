@@ -15,6 +15,15 @@ streams; garbage input; ``step_packed`` in three calls with a padded row.
     .venv/bin/python bench/fusion_kernel_golden.py --save /tmp/ekf2_golden.npz   # before the change
     .venv/bin/python bench/fusion_kernel_golden.py --check /tmp/ekf2_golden.npz  # after it
 
+--strict compiles a copy of the kernel without its fastmath flags (``arcp``, ``contract``): with
+them LLVM may fuse a multiply and an add into one FMA, or divide by a reciprocal, wherever the
+surrounding code lets it, so a pure restructuring (a step cut into an inlined function) can move
+the last bit of a result. Strict IEEE arithmetic has no such freedom: equal bits there mean the
+source computes the same operations in the same order. Compare strict with strict:
+
+    .venv/bin/python bench/fusion_kernel_golden.py --strict --kernel /tmp/ekf2_before.py --save /tmp/strict.npz
+    .venv/bin/python bench/fusion_kernel_golden.py --strict --check /tmp/strict.npz
+
 The golden file depends on the machine (numba compiles for its CPU): save and check on the same one.
 """
 
@@ -33,7 +42,7 @@ sys.path.insert(0, str(ROOT / "tests" / "core" / "fusion"))
 from fusion_signals import synth, wobble  # noqa: E402
 
 from imocap.bench.broad import load_trials  # noqa: E402
-from imocap.core.fusion.ekf2 import run_block, step_packed  # noqa: E402
+from imocap.core.fusion import ekf2  # noqa: E402
 from imocap.core.fusion.params import DEFAULT, Ekf1Params  # noqa: E402
 from imocap.core.fusion.state import Ekf2State  # noqa: E402
 
@@ -68,7 +77,7 @@ def _run(out: dict, name: str, gyr, acc, mag, rate, t_ns=None, params=DEFAULT) -
     gyr, acc, mag = (np.asarray(x, dtype=np.float64) for x in (gyr, acc, mag))
     if gyr.ndim == 2:
         gyr, acc, mag = gyr[:, None], acc[:, None], mag[:, None]
-    st, res = run_block(Ekf2State.initial(gyr.shape[1], rate, params), gyr, acc, mag, t_ns, params)
+    st, res = ekf2.run_block(Ekf2State.initial(gyr.shape[1], rate, params), gyr, acc, mag, t_ns, params)
     for k, v in res.items():
         out[f"{name}/{k}"] = v
     out[f"{name}/state"] = st.pack()
@@ -111,11 +120,39 @@ def cases() -> dict[str, np.ndarray]:
     G, A, M = (np.ascontiguousarray(x[:, None]) for x in (g, a, m))
     T2 = np.ascontiguousarray(t_ns[:, None])
     for i, sl in enumerate((slice(0, 1500), slice(1499, 1500), slice(1500, None))):
-        res = step_packed(X, tp, G[sl], A[sl], M[sl], T2[sl])
+        res = ekf2.step_packed(X, tp, G[sl], A[sl], M[sl], T2[sl])
         for k, v in res.items():
             out[f"step_packed{i}/{k}"] = v
     out["step_packed/state"] = X
     out["step_packed/t_prev"] = tp
+    return out
+
+
+def load_kernel(path: Path):
+    """The module of a file with ekf2.py's interface (numba caches it beside the file)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def strict_copy(path: Path) -> Path:
+    """A copy of the kernel file compiled without fastmath (in a folder of its own: numba's cache
+    does not key on compile flags)."""
+    import hashlib
+    import re
+
+    src = path.read_text()
+    strict, n = re.subn(r',\s*"fastmath":\s*\{[^}]*\}', "", src)
+    if n == 0:
+        raise SystemExit(f"--strict: no fastmath option found in {path}")
+    folder = Path("/tmp") / f"ekf2_strict_{hashlib.sha1(strict.encode()).hexdigest()[:12]}"
+    folder.mkdir(exist_ok=True)
+    out = folder / "ekf2_strict.py"
+    out.write_text(strict)
     return out
 
 
@@ -124,7 +161,13 @@ def main() -> int:
     mode = ap.add_mutually_exclusive_group(required=True)
     mode.add_argument("--save", type=Path, metavar="NPZ", help="write the outputs of this working tree's kernel")
     mode.add_argument("--check", type=Path, metavar="NPZ", help="compare this working tree's kernel to a saved file")
+    ap.add_argument("--kernel", type=Path, metavar="PY", help="a scratch copy of ekf2.py to run instead")
+    ap.add_argument("--strict", action="store_true", help="compile the kernel without fastmath (see above)")
     args = ap.parse_args()
+    if args.kernel or args.strict:
+        global ekf2
+        path = args.kernel or Path(ekf2.__file__)
+        ekf2 = load_kernel(strict_copy(path) if args.strict else path)
     t0, c0 = time.perf_counter(), time.process_time()
     out = cases()
     took = f"{time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU (with compiling)"

@@ -445,20 +445,115 @@ def _valid3(x, y, z, full_range, min_norm):
     return x * x + y * y + z * z >= min_norm * min_norm
 
 
+# --- the steps of one sample (ekf2_reference.Ekf2Reference.step, in its order) -----------------
+# Each step reads its own parameters from the params vector pv (positions _PI) and the state of
+# sensor s from X (rows ROW); numba inlines them into _run_block's loop.
+
+
+@nb.njit(inline="always", **_JIT)
+def _output_state(X, s, t, out_q, out_P, out_b):
+    """Sample t's outputs from sensor s's state: orientation, covariance, gyro bias."""
+    for i in range(4):
+        out_q[t, s, i] = X[s, ROW.q + i]
+    for i in range(9):
+        out_P[t, s, i] = X[s, ROW.P + i]
+    for i in range(3):
+        out_b[t, s, i] = X[s, ROW.bg + i]
+
+
+@nb.njit(inline="always", **_JIT)
+def _time_step(X, s, t, t_prev, t_ns, has_time, pv):
+    """1. time: the step dt (s) to sample t, whether it is a gap, and its time flags.
+
+    Returns (dt, gap, flags); dt ≤ 0 with flags TIME_BACKWARDS when the time does not advance
+    (the state is then left untouched). Without time stamps dt is the nominal period."""
+    dt_nom = X[s, ROW.dt_nom]
+    dt = dt_nom
+    if has_time:
+        if X[s, ROW.has_t_prev] > 0.5:
+            dt = (t_ns[t, s] - t_prev[s]) * 1e-9
+            if dt <= 0.0:
+                return dt, False, _F_BACK
+        t_prev[s] = t_ns[t, s]
+        X[s, ROW.has_t_prev] = 1.0
+    flags = 0
+    gap = dt > pv[_PI.gap_factor] * dt_nom
+    if gap:
+        flags |= _F_GAP
+    elif abs(dt / dt_nom - 1.0) > pv[_PI.rate_tolerance]:
+        flags |= _F_RATE
+    return dt, gap, flags
+
+
+@nb.njit(inline="always", **_JIT)
+def _restart_after_gap(X, s, pv):
+    """A gap restarts every window: detector, bias interval, calibration anchor, field and acc
+    low-passes, lag anchor."""
+    X[s, ROW.qs_started] = 0.0
+    X[s, ROW.qs_steady] = 0.0
+    X[s, ROW.qs_gyr_dev2] = 1.0
+    X[s, ROW.qs_acc_dev2] = 1.0
+    _end_bias_interval(X, s, pv[_PI.bias_end_guard_s])
+    X[s, ROW.bm_has_anchor] = 0.0
+    X[s, ROW.mr_smooth_ok] = 0.0
+    X[s, ROW.acc_lp_ok] = 0.0
+    X[s, ROW.ml_ok] = 0.0
+
+
+@nb.njit(inline="always", **_JIT)
+def _gyro_input_step(X, s, t, gyr, dt, gap, flags, pv):
+    """1. gyroscope input: an invalid sample is replaced by the last valid one with extra process noise;
+    a gap adds its own (and restarts every window).
+
+    Returns (gyr_ok, raw rate g [3] rad/s, rate integrated w [3] rad/s (eq. 4.8), extra process
+    variance rad², flags)."""
+    gx, gy, gz = gyr[t, s, 0], gyr[t, s, 1], gyr[t, s, 2]
+    gyr_ok = _valid3(gx, gy, gz, pv[_PI.gyr_range], 0.0)
+    gap_sigma = pv[_PI.gap_rate_sigma]
+    has_prev = X[s, ROW.has_gyr_prev] > 0.5
+    extra_q = 0.0
+    if not gyr_ok:
+        flags |= _F_GYR_INV
+        if has_prev:
+            gx, gy, gz = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
+        else:
+            gx, gy, gz = 0.0, 0.0, 0.0
+        extra_q += (gap_sigma * dt) ** 2
+    if has_prev:
+        px, py, pz = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
+    else:
+        px, py, pz = gx, gy, gz
+    if gap:
+        extra_q += (gap_sigma * (dt - X[s, ROW.dt_nom])) ** 2
+        _restart_after_gap(X, s, pv)
+    if pv[_PI.rate_average] > 0.5:  # the rate integrated (eq. 4.8)
+        wx, wy, wz = 0.5 * (gx + px), 0.5 * (gy + py), 0.5 * (gz + pz)
+    else:
+        wx, wy, wz = gx, gy, gz
+    if gyr_ok:
+        X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2] = gx, gy, gz
+        X[s, ROW.has_gyr_prev] = 1.0
+    return gyr_ok, gx, gy, gz, wx, wy, wz, extra_q, flags
+
+
+@nb.njit(inline="always", **_JIT)
+def _field_interval_step(X, s, dt, mag_ok, pv):
+    """1. the s a field sample stands for: the time since the previous one (a slower magnetometer's
+    sample covers several gyro steps), not dt; after a long absence just dt.
+
+    Returns (dt_m s, long_absent: no field sample for more than mag_absent_s)."""
+    absent_s = pv[_PI.mag_absent_s]
+    dt_m = dt + X[s, ROW.mag_absent] if X[s, ROW.mag_absent] <= absent_s else dt
+    X[s, ROW.mag_absent] = 0.0 if mag_ok else X[s, ROW.mag_absent] + dt
+    return dt_m, X[s, ROW.mag_absent] > absent_s
+
+
 @nb.njit(**_JIT)
 def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
     t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
-    gyr_range = pv[_PI.gyr_range]
-    acc_range = pv[_PI.acc_range]
-    mag_range = pv[_PI.mag_range]
-    acc_min_norm = pv[_PI.acc_min_norm]
-    mag_min_norm = pv[_PI.mag_min_norm]
-    gap_factor = pv[_PI.gap_factor]
-    rate_tol = pv[_PI.rate_tolerance]
-    gap_sigma = pv[_PI.gap_rate_sigma]
     gyro_noise = pv[_PI.gyro_noise]
     acc_noise = pv[_PI.acc_noise]
     mag_noise = pv[_PI.mag_noise]
@@ -468,7 +563,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     conv_max_s = pv[_PI.converge_max_s]
     conv_floor2 = pv[_PI.converge_floor] ** 2
     mag_init_s = pv[_PI.mag_init_s]
-    rate_average = pv[_PI.rate_average] > 0.5
     q_variance = pv[_PI.q_variance]
     q_scale = pv[_PI.q_scale]
     q_threshold = pv[_PI.q_threshold]
@@ -488,7 +582,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     ml_tau = pv[_PI.mag_delay_tau]
     ml_sigma = pv[_PI.mag_delay_sigma]
     ml_span = pv[_PI.mag_delay_span]
-    mag_absent_s = pv[_PI.mag_absent_s]
     ekf1 = pv[_PI.ekf1_mode] > 0.5
     mag_mu = pv[_PI.mag_mu]
     mag_innov_scale = pv[_PI.mag_innov_scale]
@@ -535,68 +628,19 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     pq = (q_variance, q_scale, q_threshold)
     for t in range(T):
         for s in range(S):
-            flags = 0
-            dt_nom = X[s, ROW.dt_nom]
-            # ---- 1. time
-            dt = dt_nom
-            if has_time:
-                if X[s, ROW.has_t_prev] > 0.5:
-                    dt = (t_ns[t, s] - t_prev[s]) * 1e-9
-                    if dt <= 0.0:
-                        for i in range(4):
-                            out_q[t, s, i] = X[s, ROW.q + i]
-                        for i in range(9):
-                            out_P[t, s, i] = X[s, ROW.P + i]
-                        for i in range(3):
-                            out_b[t, s, i] = X[s, ROW.bg + i]
-                        out_flags[t, s] = _F_BACK
-                        continue
-                t_prev[s] = t_ns[t, s]
-                X[s, ROW.has_t_prev] = 1.0
-            gap = dt > gap_factor * dt_nom
-            if gap:
-                flags |= _F_GAP
-            elif abs(dt / dt_nom - 1.0) > rate_tol:
-                flags |= _F_RATE
-            # ---- 1. input checks
-            gx, gy, gz = gyr[t, s, 0], gyr[t, s, 1], gyr[t, s, 2]
+            # ---- 1. inputs and time
+            dt, gap, flags = _time_step(X, s, t, t_prev, t_ns, has_time, pv)
+            if dt <= 0.0:  # time not advancing: the state is left untouched
+                _output_state(X, s, t, out_q, out_P, out_b)
+                out_flags[t, s] = flags
+                continue
             ax, ay, az = acc[t, s, 0], acc[t, s, 1], acc[t, s, 2]
             mx, my, mz = mag[t, s, 0], mag[t, s, 1], mag[t, s, 2]
-            gyr_ok = _valid3(gx, gy, gz, gyr_range, 0.0)
-            acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
-            mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
-            has_prev = X[s, ROW.has_gyr_prev] > 0.5
-            extra_q = 0.0
-            if not gyr_ok:
-                flags |= _F_GYR_INV
-                if has_prev:
-                    gx, gy, gz = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
-                else:
-                    gx, gy, gz = 0.0, 0.0, 0.0
-                extra_q += (gap_sigma * dt) ** 2
-            if has_prev:
-                px_, py_, pz_ = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
-            else:
-                px_, py_, pz_ = gx, gy, gz
-            if gap:
-                extra_q += (gap_sigma * (dt - dt_nom)) ** 2
-                X[s, ROW.qs_started] = 0.0
-                X[s, ROW.qs_steady] = 0.0
-                X[s, ROW.qs_gyr_dev2] = 1.0
-                X[s, ROW.qs_acc_dev2] = 1.0
-                _end_bias_interval(X, s, end_guard)
-                X[s, ROW.bm_has_anchor] = 0.0
-                X[s, ROW.mr_smooth_ok] = 0.0
-                X[s, ROW.acc_lp_ok] = 0.0
-                X[s, ROW.ml_ok] = 0.0
+            acc_ok = _valid3(ax, ay, az, pv[_PI.acc_range], pv[_PI.acc_min_norm])
+            mag_ok = _valid3(mx, my, mz, pv[_PI.mag_range], pv[_PI.mag_min_norm])
+            gyr_ok, gx, gy, gz, wx, wy, wz, extra_q, flags = _gyro_input_step(X, s, t, gyr, dt, gap, flags, pv)
             # ---- 1b. strapdown window: correct once per win_k samples, integrate the gyro at every one
-            if rate_average:  # the rate integrated (eq. 4.8)
-                wx, wy, wz = 0.5 * (gx + px_), 0.5 * (gy + py_), 0.5 * (gz + pz_)
-            else:
-                wx, wy, wz = gx, gy, gz
-            if gyr_ok:
-                X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2] = gx, gy, gz
-                X[s, ROW.has_gyr_prev] = 1.0
+            dt_nom = X[s, ROW.dt_nom]
             windowed = X[s, ROW.win_k] > 1.5
             sample_flags = flags
             if windowed:
@@ -611,13 +655,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 )
                 dt, dt_nom = w_dt, dt_nom * X[s, ROW.win_k]
                 gyr_ok = True  # held samples are in qvar
-                acc_ok = _valid3(ax, ay, az, acc_range, acc_min_norm)
-                mag_ok = _valid3(mx, my, mz, mag_range, mag_min_norm)
+                acc_ok = _valid3(ax, ay, az, pv[_PI.acc_range], pv[_PI.acc_min_norm])
+                mag_ok = _valid3(mx, my, mz, pv[_PI.mag_range], pv[_PI.mag_min_norm])
                 flags = 0
-            # s this field sample stands for: since the previous one (a slower magnetometer), not dt
-            dt_m = dt + X[s, ROW.mag_absent] if X[s, ROW.mag_absent] <= mag_absent_s else dt
-            X[s, ROW.mag_absent] = 0.0 if mag_ok else X[s, ROW.mag_absent] + dt
-            long_absent = X[s, ROW.mag_absent] > mag_absent_s
+            dt_m, long_absent = _field_interval_step(X, s, dt, mag_ok, pv)
             # ---- 2. quasi-static detector
             bgx, bgy, bgz = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
             quasi_static = False
@@ -944,7 +985,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             cmx, cmy, cmz = 0.0, 0.0, 0.0
             if mag_ok:
                 cmx, cmy, cmz = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
-                m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= mag_min_norm
+                m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= pv[_PI.mag_min_norm]
             if m_use and ekf1:
                 # EKF#1: full 3-D update against the reference reset from the previous field (thesis)
                 X[s, ROW.mag_seen] = 1.0
