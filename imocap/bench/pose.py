@@ -394,15 +394,19 @@ def markdown(r: dict) -> str:
 
 def main(json_path: Path | None = None, **kwargs) -> dict:
     """Run with a rich progress bar, print the markdown summary, write JSON."""
+    return run_and_report("bench pose", run, markdown, json_path, **kwargs)
+
+
+def run_and_report(label: str, run_fn, markdown_fn, json_path: Path | None = None, **kwargs) -> dict:
+    """``run_fn(progress=…, **kwargs)`` under a rich progress bar; prints ``markdown_fn`` of the result, writes JSON."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(
-        TextColumn("bench pose"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-        TimeElapsedColumn(),
+        TextColumn(label), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
     ) as bar:  # fmt: skip
         task = bar.add_task("loading", total=None)
-        r = run(progress=lambda i, n, name: bar.update(task, completed=i, total=n, description=name), **kwargs)
-    print(markdown(r))
+        r = run_fn(progress=lambda i, n, name: bar.update(task, completed=i, total=n, description=name), **kwargs)
+    print(markdown_fn(r))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(r, indent=2))

@@ -371,19 +371,6 @@ def markdown(r: dict) -> str:
 
 def main(json_path: Path | None = None, **kwargs) -> dict:
     """Run with a progress bar, print the table, write JSON."""
-    import json
+    from imocap.bench.pose import run_and_report
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(
-        TextColumn("bench pose --magnetic"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-    ) as bar:  # fmt: skip
-        task = bar.add_task("loading", total=None)
-        r = run(progress=lambda i, n, name: bar.update(task, completed=i, total=n, description=name), **kwargs)
-    print(markdown(r))
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(r, indent=2))
-        print(f"wrote {json_path}")
-    return r
+    return run_and_report("bench pose --magnetic", run, markdown, json_path, **kwargs)
