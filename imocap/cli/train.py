@@ -55,6 +55,10 @@ def pose_cmd(
     holdout_every: int = typer.Option(3, "--holdout-every", help="--finetune: hold out every k-th clip per activity."),
     model_out: Path = typer.Option(None, "--model-out", help="--finetune: model folder to write; default <out>/model."),
     model_id: str = typer.Option(None, "--model-id", help="--finetune: id of the new model; default <base>-ft-<DIR>."),
+    replay: Path = typer.Option(
+        None, "--replay", help="--finetune: mix in the base's training data (a built train.npz) against forgetting."
+    ),
+    replay_minutes: float = typer.Option(None, "--replay-minutes", help="--finetune: minutes of --replay (config: 3)."),
 ) -> None:
     """Train a BiRAE pose model: pre-train on clean, fine-tune on augmented sensor orientations (thesis 7.5.5).
 
@@ -69,8 +73,10 @@ def pose_cmd(
     """
     _need_torch()
     if finetune is not None:
-        _finetune(finetune, data, config, out, resume, threads, not no_progress, steps, lr, include, mapping,
-                  holdout_every, model_out, model_id)  # fmt: skip
+        ft = dict(steps=steps, lr=lr, threads=threads, include=include or None, mapping=mapping, resume=resume,
+                  holdout_every=holdout_every, model_out=model_out, model_id=model_id, replay=replay,
+                  replay_minutes=replay_minutes, progress=not no_progress)  # fmt: skip
+        _finetune(finetune, data, config, out, ft)
         return
     from imocap.train.train import command_line, load_config, train
 
@@ -97,8 +103,7 @@ def pose_cmd(
     typer.echo(f"model: {out / 'model.pt'}")
 
 
-def _finetune(model, data, config, out, resume, threads, progress, steps, lr, include, mapping, holdout, model_out,
-              model_id) -> None:  # fmt: skip
+def _finetune(model: Path, data: Path | None, config: Path | None, out: Path | None, options: dict) -> None:
     from imocap.train.finetune import DEFAULT_CONFIG, FinetuneError, finetune
     from imocap.train.train import command_line
 
@@ -107,11 +112,7 @@ def _finetune(model, data, config, out, resume, threads, progress, steps, lr, in
     if config is not None and not config.exists():
         raise CliError(f"config {config} not found")
     try:
-        r = finetune(
-            model, data, out, model_out=model_out, config_path=config or DEFAULT_CONFIG, steps=steps, lr=lr,
-            threads=threads, include=include or None, mapping=mapping, holdout_every=holdout, model_id=model_id,
-            resume=resume, progress=progress, command=command_line(),
-        )  # fmt: skip
+        r = finetune(model, data, out, config_path=config or DEFAULT_CONFIG, command=command_line(), **options)
     except (FinetuneError, FileExistsError, FileNotFoundError) as e:
         raise CliError(str(e)) from e
     from imocap.bench.pose_finetune import markdown

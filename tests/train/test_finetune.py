@@ -70,12 +70,16 @@ def base(tmp_path_factory):
 
 
 def test_tiny_finetune_writes_a_loadable_model_folder_that_says_what_it_was_tuned_from(data, base, tmp_path, capsys):
+    from conftest import fake_split
+
     from imocap.runtime.pose_model import PoseModel
 
     (tmp_path / "tiny.json5").write_text(TINY_CONFIG)
+    replay = fake_split(tmp_path / "base_train.npz", lens=(100, 200), seed=2)  # the base's "training data"
     out, model_out = tmp_path / "run", tmp_path / "tuned"
     argv = ["train", "pose", "--finetune", str(base), "--data", str(data), "--config", str(tmp_path / "tiny.json5"),
-            "--out", str(out), "--model-out", str(model_out), "--no-progress"]  # fmt: skip
+            "--out", str(out), "--model-out", str(model_out), "--no-progress", "--replay", str(replay),
+            "--replay-minutes", "0.02"]  # fmt: skip
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "| before: `tiny-base` |" in printed and "| after: `tiny-base-ft-exercises` |" in printed
@@ -85,7 +89,7 @@ def test_tiny_finetune_writes_a_loadable_model_folder_that_says_what_it_was_tune
     ft = card["fine_tuned"]
     assert ft["from"] == f"fine-tuned from tiny-base on {data}"
     assert ft["split"]["heldout"] == ["walk_3.bvh"] and ft["split"]["val"] == ["walk_4.bvh"]
-    assert ft["phases"][0]["steps_run"] == 3
+    assert ft["phases"][0]["steps_run"] == 3 and ft["data"]["replay"]["sequences"] >= 1  # 0.02 min = 72 frames
     assert f"fine-tuned from tiny-base on {data}" in (model_out / "MODEL_CARD.md").read_text()
     report = json.loads((model_out / "finetune_report.json").read_text())
     assert report["heldout_clips"] == ["walk_3.bvh"] and report["before"]["frames"] == report["after"]["frames"] == 90
@@ -106,8 +110,32 @@ def test_finetune_explains_bad_input(data, base, tmp_path, capsys):
         (["--finetune", str(base), "--data", str(data), "--include", "*run*"], "no mocap file matches"),
         (["--finetune", str(base), "--data", str(data), "--include", "walk_[12]*"], "at least 3 clips"),
         (["--finetune", str(base), "--data", str(data), "--steps", "0"], "--steps must be"),
+        (
+            ["--finetune", str(base), "--data", str(data), "--replay", str(tmp_path / "no.npz")],
+            "give a built train.npz",
+        ),
         ([], "--config FILE"),
     ]
     for args, msg in cases:
         assert main(["train", "pose", "--out", str(tmp_path / "run"), *args]) == 2, args
         assert msg in capsys.readouterr().err, args
+
+
+def test_replay_appends_whole_base_sequences_in_a_seeded_order_and_never_a_held_out_clip(tmp_path):
+    from conftest import fake_split
+
+    from imocap.train.replay import append_replay
+
+    ft = fake_split(tmp_path / "train.npz", lens=(50, 60), seed=0)
+    base = fake_split(tmp_path / "base.npz", lens=(100, 200, 300, 400), seed=1)  # sequences s0..s3
+    added = append_replay(ft, base, minutes=450 / 3600, seed=0, exclude=["s2"])
+    with np.load(ft) as a, np.load(base) as b:
+        names = [str(s) for s in a["seq_name"]]
+        assert names[:2] == ["s0", "s1"] and "s2" not in names[2:] and added["sequences"] == len(names) - 2
+        assert sum(a["seq_len"][2:]) >= 450 and a["seq_len"].sum() == len(a["joint_rotvec"])
+        for k, name in enumerate(names[2:], start=2):  # each appended sequence is a copy of the base's
+            i = [str(s) for s in b["seq_name"]].index(name)
+            s, n = a["seq_start"][k], a["seq_len"][k]
+            np.testing.assert_array_equal(a["joint_rotvec"][s : s + n], b["joint_rotvec"][b["seq_start"][i] :][:n])
+    again = fake_split(tmp_path / "again.npz", lens=(50, 60), seed=0)
+    assert append_replay(again, base, minutes=450 / 3600, seed=0, exclude=["s2"]) == added | {"file": str(base)}
