@@ -131,10 +131,11 @@ def load_clips(
     return out
 
 
-def estimator(model, samples: int):
-    from imocap.core.pose.uncertainty import mc_dropout
+def estimator(model, samples: int, engine: str = "window", masks: str = "fixed"):
+    """The scheduler's engine (imocap.runtime.pose_model.ENGINES); offline needs ``window``."""
+    from imocap.runtime.pose_model import engine as make_engine
 
-    return lambda x, keep: mc_dropout(model.mc_run, x, samples, keep)
+    return make_engine(model, samples, engine, masks)
 
 
 def _params(model, rate_hz: float, window: tuple[int, int] | None, samples: int):
@@ -174,7 +175,7 @@ def with_i_pose(clip: Clip, seed: int) -> tuple[Motion, int]:
     return concatenate([ip, clip_m], name=f"i_pose+{m.name}", blend_s=BLEND_S), ip.n_frames
 
 
-def pipeline_case(clip: Clip, model, params, samples: int, seed: int):
+def pipeline_case(clip: Clip, model, params, samples: int, seed: int, engine: str = "auto", masks: str = "fixed"):
     """(mu [G, 24, 3], sigma [G, 24, 3], truth [G, 24, 3]) on the clip's frames of the whole chain."""
     from imocap.bench.fusion_synthetic import switch_on_calibration
     from imocap.core.pipeline import run_pipeline, truth_on_grid
@@ -186,7 +187,13 @@ def pipeline_case(clip: Clip, model, params, samples: int, seed: int):
     from dataclasses import replace
 
     p = replace(params, window_s=CALIBRATION_WINDOW_S)
-    res = run_pipeline(estimator(model, samples), p, recording=rec, fusion_calibration=switch_on_calibration(rec))
+    res = run_pipeline(
+        estimator(model, samples),
+        p,
+        recording=rec,
+        fusion_calibration=switch_on_calibration(rec),
+        online=estimator(model, samples, engine, masks),
+    )
     fr = res.pose
     y = truth_on_grid(rec.t_ns, rec.extras["truth_joint_rotvec"], fr.t_ns)
     start_ns = int(rec.t_ns[0]) + int(first / RATE_HZ * 1e9)
@@ -209,17 +216,25 @@ def mean_training_pose(path: Path | None) -> np.ndarray | None:
     return out
 
 
+def online_kind(model, engine: str) -> str:
+    """The engine ``engine`` resolves to for ``model``: stream or window."""
+    return "stream" if engine != "window" and model.stream_session is not None else "window"
+
+
 def speed(model, samples: int, frames: int = 60) -> dict:
-    """Serving speed of the service's online scheduler (pose_speed.measure), hop 5 and the naive hop 1."""
+    """Serving speed of the service's online scheduler (pose_speed.measure, the service's engine: the streaming
+    graph when the model has one), hop 5, and the naive reference: the window recomputed every frame."""
     from imocap.bench.pose_speed import measure
 
-    hop5 = measure(model, WindowParams(past=130, future=30, hop=5, samples=samples), 8, frames, stagger=True)
+    kind = online_kind(model, "auto")
+    p5 = WindowParams(past=130, future=30, hop=5, samples=samples)
+    hop5 = measure(model, p5, 8, frames, stagger=True, kind=kind)
     hop1 = measure(model, WindowParams(past=130, future=30, hop=1, samples=samples), 8, max(10, frames // 3))
     return {
         "subjects_per_core": hop5["subjects_per_core_60hz"],
         "ms_per_frame": hop5["latency_ms_median"],
         "cpu_ms_per_subject_frame": hop5["cpu_ms_per_subject_frame"],
-        "config": f"online 130/30, hop 5, 8 subjects staggered, M={samples}, 1 onnxruntime thread, fp32",
+        "config": f"online 130/30, {kind} engine, hop 5, 8 subjects staggered, M={samples}, 1 onnxruntime thread, fp32",
         "naive_hop1": {
             "subjects_per_core": hop1["subjects_per_core_60hz"],
             "ms_per_frame": hop1["latency_ms_median"],
@@ -244,6 +259,8 @@ def run(
     speed_frames: int = 60,
     progress=None,
     only: list[str] | None = None,
+    engine: str = "auto",
+    masks: str = "fixed",
 ) -> dict:
     """Run the bench; returns the JSON-able result (module doc). only: score just these clips of ``data``."""
     from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel
@@ -264,7 +281,7 @@ def run(
     clips = load_clips(data, mapping, limit, spread=mode == "pipeline", only=only)
     say = progress or (lambda i, n, name: None)
     params = _params(model, rate_hz, window, samples)
-    est = estimator(model, samples)
+    est, online = estimator(model, samples), estimator(model, samples, engine, masks)
     from imocap.core.pipeline import estimate_pose
 
     seqs, seg_same, zero, meanp, skipped = [], [], [], [], []
@@ -272,14 +289,15 @@ def run(
     for i, c in enumerate(clips):
         say(i, len(clips), c.key)
         t, q, y = segments_case(c, rate_hz if mode == "segments" else RATE_HZ)
-        fr = estimate_pose(t, q, SENSOR_NAMES, est, params)
+        fr = estimate_pose(t, q, SENSOR_NAMES, est, params, online=online)
         sa, se = fr.sigmas()
         seg = (fr.joint_rotvec(), np.sqrt(sa**2 + se**2), y, c.motion.offsets, rate_hz)
         if mode == "segments":
             seqs.append(seg)
         else:
             try:
-                mu, sig, y = pipeline_case(c, model, _params(model, RATE_HZ, window, samples), samples, seed + i)
+                pp = _params(model, RATE_HZ, window, samples)
+                mu, sig, y = pipeline_case(c, model, pp, samples, seed + i, engine, masks)
             except (RuntimeError, ValueError) as e:  # the simulator or a calibration gave up on this clip
                 skipped.append({"clip": c.key, "reason": f"{type(e).__name__}: {e}"})
                 continue
@@ -303,7 +321,8 @@ def run(
         "rate_hz": rate_hz,
         "inference": "offline (bidirectional, whole sequence)"
         if window is None
-        else f"online {window[0]}/{window[1]} (past/future frames), hop 5",
+        else f"online {window[0]}/{window[1]} (past/future frames), hop 5, {online_kind(model, engine)} engine"
+        + (f", {masks} masks" if online_kind(model, engine) == "stream" else ""),
         "samples": samples,
         "mpjae_deg": res["mpjae_deg"],
         "mpjae_deg_per_joint": res["mpjae_deg_per_joint"],

@@ -158,6 +158,12 @@ def pose(
     mapping: Path = typer.Option(None, "--mapping", help="Joint-mapping JSON for --data (default: by joint names)."),
     rate: float = typer.Option(60.0, "--rate", help="segments: frame rate the model sees (60/k Hz: 30, 15, 6)."),
     window: str = typer.Option(None, "--window", help="Online PAST:FUTURE frames (e.g. 130:30; default offline)."),
+    engine: str = typer.Option(
+        "auto", "--engine", help="--window: stream (carry the LSTM state), window (recompute), auto (stream if any)."
+    ),
+    masks: str = typer.Option(
+        "fixed", "--masks", help="stream engine: MC-dropout masks fixed per pass (fixed) or fresh per frame (frame)."
+    ),
     samples: int = typer.Option(8, "--samples", "-M", help="MC-dropout passes."),
     seed: int = typer.Option(0, "--seed", help="Seed of the MC-dropout masks and the pipeline's synthesis."),
     train_data: Path = typer.Option(
@@ -198,7 +204,8 @@ def pose(
     try:
         bp.main(
             json_path=json_out, model_dir=model, mode=mode, data=data, mapping=mapping, limit=limit, rate_hz=rate,
-            window=win, samples=samples, seed=seed, with_speed=not no_speed, **kwargs,
+            window=win, samples=samples, seed=seed, with_speed=not no_speed, engine=engine,
+            masks=masks, **kwargs,
         )  # fmt: skip
     except (bp.BenchError, ModelError) as e:
         raise CliError(str(e)) from None

@@ -286,7 +286,7 @@ class PoseModel:
         }
         return tuple(self.stream_session.run(["mu", "logsig", "h1", "c1"], feed))
 
-    def streamer(self, samples: int, masks: str = "frame"):
+    def streamer(self, samples: int, masks: str = "fixed"):
         """McStream of this model with M = ``samples`` passes and ``masks`` (uncertainty.MASK_MODES), or None
         if it has no streaming graph."""
         from imocap.core.pose.uncertainty import McStream
@@ -301,7 +301,7 @@ class PoseModel:
 ENGINES = ("auto", "stream", "window")
 
 
-def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "frame"):
+def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fixed"):
     """The estimator :class:`imocap.core.pose.online.OnlineScheduler` takes for ``model`` with M = ``samples``:
     a McStream (``stream``, with ``masks``: uncertainty.MASK_MODES) or ``lambda x, keep: mc_dropout(...)``
     (``window``, fresh masks per call); see ENGINES."""

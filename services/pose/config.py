@@ -13,13 +13,15 @@
       sigma_flag_rad: 0.30,     // a joint whose total σ exceeds this in a component is flagged uncertain
       idle_s: 2.0,              // a subject that sent nothing for this long is flushed and forgotten
       batch_wait_ms: 2.0,       // after the first message of a tick, wait this long for the other subjects
+      engine: "auto",           // stream (carry the LSTM state), window (recompute the window), auto (stream if any)
+      masks: "fixed",           // stream engine's MC-dropout masks: fixed per pass and subject, or fresh per frame
       mag_model: "models/birae-3param-rate",  // magnetometer-free model for disturbed subjects ("none": off)
       mag_enter_ms: 500,        // a subject's magnetometers disturbed this long without a break → mag_model
       mag_leave_s: 3.0,         // clear this long without a break → back to model
     }
 
 Environment: IMOCAP_POSE_SHARD ("1/3"), IMOCAP_POSE_SUBJECTS ("clinicA/*,demo/s01"), IMOCAP_POSE_MODEL,
-IMOCAP_POSE_SAMPLES, IMOCAP_POSE_HOP, IMOCAP_POSE_MAG_MODEL.
+IMOCAP_POSE_SAMPLES, IMOCAP_POSE_HOP, IMOCAP_POSE_MAG_MODEL, IMOCAP_POSE_ENGINE, IMOCAP_POSE_MASKS.
 """
 
 from __future__ import annotations
@@ -30,14 +32,17 @@ from pathlib import Path
 from typing import Any
 
 from imocap.bus import keys
+from imocap.bus.config import ConfigError
 from imocap.bus.layered import Layered
 from imocap.core.fusion.sharding import owns
 from imocap.core.pose.mode import ModeParams
 from imocap.core.pose.online import WindowParams
-from imocap.core.pose.uncertainty import SIGMA_FLAG_RAD
-from imocap.runtime.pose_model import DEFAULT_MODEL_DIR
+from imocap.core.pose.uncertainty import MASK_MODES, SIGMA_FLAG_RAD
+from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, ENGINES
 
 _KNOWN = {
+    "engine",
+    "masks",
     "shard",
     "subjects",
     "model",
@@ -72,6 +77,8 @@ class PoseConfig:
     idle_s: float = 2.0
     batch_wait_ms: float = 2.0
     source_file: str | None = None
+    engine: str = "auto"  # runtime.pose_model.ENGINES
+    masks: str = "fixed"  # uncertainty.MASK_MODES (stream engine)
     mag_model: Path | None = DEFAULT_MAG_MODEL_DIR  # None: no magnetometer-robust mode
     mag_switch: ModeParams = ModeParams()
 
@@ -133,8 +140,23 @@ def load_pose_config(
         idle_s=layers.number("idle_s", idle_s, 2.0),
         batch_wait_ms=layers.number("batch_wait_ms", batch_wait_ms, 2.0, allow_zero=True),
         source_file=source_file,
+        **_engine_settings(layers),
         **_mag_settings(layers, mag_model),
     )
+
+
+def _engine_settings(layers: Layered) -> dict:
+    """engine (runtime.pose_model.ENGINES) and masks (uncertainty.MASK_MODES); ConfigError for another value."""
+    out = {}
+    for key, env, default, choices in (
+        ("engine", "IMOCAP_POSE_ENGINE", "auto", ENGINES),
+        ("masks", "IMOCAP_POSE_MASKS", "fixed", MASK_MODES),
+    ):
+        v = str(layers.pick(key, None, env, default))
+        if v not in choices:
+            raise ConfigError(f"pose: {key} {v!r} is not one of {', '.join(choices)}")
+        out[key] = v
+    return out
 
 
 def _mag_settings(layers: Layered, mag_model: str | None) -> dict:

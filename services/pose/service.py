@@ -87,9 +87,12 @@ class PoseService:
         self._bad_logged = 0
 
     def _scheduler(self, model: PoseModel) -> OnlineScheduler:
-        M = self.cfg.window.samples
+        try:
+            est = engine(model, self.cfg.window.samples, self.cfg.engine, self.cfg.masks)
+        except ModelError as e:
+            raise StartupError(f"pose: {e}; or set engine: window") from None
         return OnlineScheduler(
-            engine(model, M),
+            est,
             self.cfg.window,
             kind=model.card.input_kind,
             rate_hz=model.card.rate_hz,

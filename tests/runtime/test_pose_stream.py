@@ -91,7 +91,7 @@ def test_mc_passes_give_an_epistemic_sigma_and_a_seed_repeats_them(model):
 
 
 def test_the_state_has_one_slot_per_layer_and_pass(model):
-    st = McStream(model.run_stream, model.mask, 3, model.layers, model.hidden)
+    st = McStream(model.run_stream, model.mask, 3, model.layers, model.hidden, masks="frame")
     assert st.initial().hc.shape == (2, model.layers, 3, model.hidden) and st.initial().mask is None
     fixed = McStream(model.run_stream, model.mask, 3, model.layers, model.hidden, masks="fixed").initial()
     assert fixed.mask.shape == (3, model.hidden) and set(np.unique(fixed.mask)) <= {0.0, 1.0 / 0.8}

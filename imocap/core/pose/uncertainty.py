@@ -110,7 +110,7 @@ class McStream:
     """
 
     def __init__(
-        self, run: StreamRun, draw: MaskDraw, samples: int, layers: int, hidden: int, masks: str = "frame"
+        self, run: StreamRun, draw: MaskDraw, samples: int, layers: int, hidden: int, masks: str = "fixed"
     ) -> None:
         if samples < 1:
             raise ValueError(f"samples must be ≥ 1 (got {samples})")
