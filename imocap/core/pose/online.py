@@ -10,11 +10,14 @@ final — each input frame gets exactly one output frame. The window of a call c
 frames it emits plus ``past - 1`` frames before them and ``future`` after, so its length is
 ``past + future + hop - 1`` (160 for the default 130/30 and hop 1: the thesis' window).
 
-This first version **recomputes the whole window per hop**: the model is bidirectional, and
-nothing of the previous window's computation is reused (carrying the forward LSTM state would
-need the model split into its directions; docs/benchmarks.md measures what the recompute costs).
-Subjects whose windows differ in length (one still warming up) are run in one call per length,
-so that a batched result equals the one-at-a-time result; in steady state there is one call.
+Two engines. The **window** engine recomputes the whole window per hop in both directions (the thesis'
+way; nothing of the previous call is reused). The **streaming** engine (an
+:class:`~imocap.core.pose.uncertainty.McStream`: the model split into its directions, imocap/train/stream.py)
+carries each subject's forward-LSTM state between calls and runs per call only the ``hop`` emitted frames
+and the ``future`` look-ahead: frame k then sees every frame before it (not just ``past - 1``), and ``past``
+only decides the WARMING_UP flag. It is 4.7× cheaper at hop 5 at equal accuracy (docs/benchmarks.md, Pose
+serving speed). Subjects whose calls differ in shape (one still warming up, or flushed) are run in one call
+per shape, so that a batched result equals the one-at-a-time result; in steady state there is one call.
 
 Stale sensors: a frame whose input sensors (the five end segments and the pelvis) include a stale
 one — flagged by the sender, or a non-finite / zero quaternion, which is replaced by that sensor's
