@@ -298,8 +298,8 @@ def provenance(model_dir, card, data, mapping, split: ClipSplit, cfg, summary, i
         "split": asdict(split)
         | {
             "rule": f"by clip: clips grouped by activity (file name without take numbers), every clip number "
-            f"{holdout_every}, {2 * holdout_every}, … of a group held out (a group of 2 to {holdout_every - 1} "
-            f"clips gives its last, a single clip is kept); of the rest every clip number {val_every}, "
+            f"{holdout_every}, {2 * holdout_every}, … of a group held out (a smaller group of 2 or more clips "
+            f"gives its last, a single clip is kept); of the rest every clip number {val_every}, "
             f"{2 * val_every}, … in path order validates",
         },
         "command": summary.get("command"),
@@ -332,14 +332,14 @@ def write_card(model_out: Path, block: dict, before_after_md: str) -> Path:
     base_val = (
         f"{vb['mpjae_deg']['all15']:.3f}" if vb and ph["select"] == "mpjae" else (f"{vb['nll']:.3f}" if vb else "?")
     )
-    rp = block["data"].get("replay")
+    rp, rc = block["data"].get("replay"), block["recipe"]
     rehearsal = (
         f"\nRehearsal: {rp['minutes']:.2f} min ({rp['sequences']} sequences) of `{rp['file']}` mixed into the "
         f"fine-tuning data ({', '.join(f'{k} {v}' for k, v in rp['minutes_by_source'].items())})."
         if rp
         else ""
     )
-    licences = "\n".join(f"- {src}: {lic}" for src, lic in block["data"].get("licences", {}).items())
+    licences = "\n".join(f"- {lic}" for lic in sorted(set(block["data"].get("licences", {}).values())))
     text = f"""# {meta["model_id"]}: {block["from"]}
 
 Fine-tuned (thesis §7.6.8) from `{block["base_model"]["model_id"]}` (`{block["base_model"]["path"]}`, model.onnx
@@ -356,17 +356,17 @@ imocap bench pose-finetune --model {model_out}
 
 ## Split (by clip, deterministic)
 
-{sp["rule"]}: {len(sp["finetune"])} clips fine-tune ({mins.get("train", 0):.2f} min with augmented copies),
+{sp["rule"]}: {len(sp["finetune"])} clips fine-tune ({mins.get("train", 0):.2f} min of training data with their
+augmented copies{" and the rehearsal data" if block["data"].get("replay") else ""}),
 {len(sp["val"])} validate ({mins.get("val", 0):.2f} min), {len(sp["heldout"])} held out (never trained or selected on):
 {", ".join(Path(r).name.split(".")[0] for r in sp["heldout"])}.
 
 ## Recipe
 
 {ph["steps_run"]} steps of `{ph["name"]}` on {ph["inputs"]} inputs ({ph["minutes"]:.1f} min), stop: {ph["stop"]},
-best val {ph["select"]} {ph["best_val"]:.3f} at step {ph["best_step"]} (the base model: {base_val}); lr
-{block["recipe"]["phases"][0]["lr"]:g},
-batch {block["recipe"]["batch"]}, {block["recipe"]["window"]}-frame windows, {block["recipe"]["variants"]} augmented
-copies per clip, seed {block["recipe"]["seed"]}, {block["recipe"]["threads"]} torch thread(s).{rehearsal}
+best val {ph["select"]} {ph["best_val"]:.3f} at step {ph["best_step"]} (the base model: {base_val});
+lr {block["recipe"]["phases"][0]["lr"]:g}, batch {block["recipe"]["batch"]}, {block["recipe"]["window"]}-frame windows,
+{rc["variants"]} augmented copies per clip, seed {rc["seed"]}, {rc["threads"]} torch thread(s).{rehearsal}
 
 ## Held-out before/after
 
