@@ -96,6 +96,11 @@ def test_tiny_finetune_writes_a_loadable_model_folder_that_says_what_it_was_tune
     x = np.zeros((1, 20, 30), np.float32)
     assert not np.allclose(PoseModel.load(base).run(x)[0], model.run(x)[0])  # the weights did change
     assert main([*argv, "--resume"]) == 0  # resuming a finished run re-exports the same model
+    again = tmp_path / "again.json"
+    assert main(["bench", "pose-finetune", "--model", str(model_out), "--json", str(again)]) == 0
+    assert json.loads(again.read_text())["after"] == report["after"]  # the bench repeats the report
+    assert main(["bench", "pose-finetune", "--model", str(base)]) == 2
+    assert "not a fine-tuned model" in capsys.readouterr().err
 
 
 def test_finetune_explains_bad_input(data, base, tmp_path, capsys):
