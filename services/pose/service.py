@@ -395,7 +395,7 @@ class PoseService:
     def _status_hook(self, svc: Service) -> None:
         s = self.scheduler
         svc.counters.update({"model_calls": s.calls, "windows_run": s.rows})
-        svc.info["mag_free_subjects"] = ",".join(k for k in s.subjects if s.mode(k) == MAG_FREE)
+        svc.info["mag_free_subjects"] = ",".join(k for k, m in s.modes().items() if m == MAG_FREE)
         svc.info["active_subjects"] = ",".join(s.subjects)
         svc.rates["subjects"] = float(len(s.subjects))
         svc.rates["model_s_total"] = float(s.model_s)

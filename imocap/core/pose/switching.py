@@ -110,6 +110,10 @@ class ModeSwitchingScheduler:
         """FULL or MAG_FREE: the model ``subject`` runs on now (and that computed its last returned frames)."""
         return self._subjects[subject].model
 
+    def modes(self) -> dict[str, str]:
+        """{subject: FULL or MAG_FREE} of every subject, a copy (safe to read from another thread)."""
+        return {k: s.model for k, s in list(self._subjects.items())}
+
     def pending(self, subject: str) -> int:
         s = self._subjects[subject]
         return s.n_in - s.next_index

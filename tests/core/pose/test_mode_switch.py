@@ -92,7 +92,7 @@ def test_a_switch_and_back_loses_no_frame_repeats_none_and_each_model_sees_a_ful
     sched = two_models()
     fr, modes = feed(sched, q, disturbed, np.random.default_rng(0))
     assert fr.index.tolist() == list(range(T)) and fr.t_ns.tolist() == (np.arange(T) * STEP).tolist()
-    assert sched.switches == 2 and sched.pending("a/b") == 0
+    assert sched.switches == 2 and sched.pending("a/b") == 0 and sched.modes() == {"a/b": FULL}
     from_free = fr.mu[:, 0] > 50
     assert np.array_equal(from_free, modes == MAG_FREE)  # mode() names the model that computed the frames
     first, last = np.flatnonzero(from_free)[[0, -1]]
