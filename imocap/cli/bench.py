@@ -119,6 +119,25 @@ def pose_speed(
         raise CliError(str(e)) from None
 
 
+@bench_app.command("pose-stream")
+def pose_stream(
+    data: Path = typer.Option(Path("data_build/full/val.npz"), "--data", help="A built split (imocap data build)."),
+    model: Path = typer.Option(None, "--model", "-m", help="Model folder (default models/birae-6param)."),
+    samples: int = typer.Option(1, "--samples", "-M", help="MC-dropout passes (1: deterministic)."),
+    parts: int = typer.Option(9, "--parts", help="Stretches of the stream the table reports."),
+) -> None:
+    """Streaming vs window engine over one long stream (a split's sequences back to back), per stretch."""
+    from imocap.bench import pose_stream as pst
+    from imocap.runtime.pose_model import ModelError
+
+    if samples < 1 or parts < 1:
+        raise CliError("--samples and --parts must be ≥ 1")
+    try:
+        pst.main(data, model, samples=samples, parts=parts)
+    except (FileNotFoundError, ModelError) as e:
+        raise CliError(str(e)) from None
+
+
 @bench_app.command("anatomy")
 def anatomy(
     minutes: float = typer.Option(30.0, "--minutes", help="Session length (min)."),
