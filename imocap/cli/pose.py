@@ -147,7 +147,7 @@ def serve(
         None,
         "--mag-model",
         help="Magnetometer-free model for subjects whose magnetometers fusion flags disturbed "
-        "(default models/birae-3param-rate; 'none': off).",
+        "(e.g. models/birae-3param-rate; default none: off, it measured worse, services/pose/README.md).",
     ),
     samples: int = typer.Option(None, "--samples", "-M", help="MC-dropout passes per window (default 8)."),
     hop: int = typer.Option(None, "--hop", help="Frames per model call and subject (default 5)."),

@@ -15,7 +15,7 @@
       batch_wait_ms: 2.0,       // after the first message of a tick, wait this long for the other subjects
       engine: "auto",           // stream (carry the LSTM state), window (recompute the window), auto (stream if any)
       masks: "fixed",           // stream engine's MC-dropout masks: fixed per pass and subject, or fresh per frame
-      mag_model: "models/birae-3param-rate",  // magnetometer-free model for disturbed subjects ("none": off)
+      mag_model: "none",        // magnetometer-free model for disturbed subjects, e.g. "models/birae-3param-rate"
       mag_enter_ms: 500,        // a subject's magnetometers disturbed this long without a break → mag_model
       mag_leave_s: 3.0,         // clear this long without a break → back to model
     }
@@ -63,7 +63,6 @@ _KNOWN = {
 #: The "sensor" chunk hashed with the subject id to pick a replica (imocap.core.fusion.sharding).
 SHARD_KEY = "pose"
 #: The magnetometer-free model a subject switches to while its magnetometers are disturbed.
-DEFAULT_MAG_MODEL_DIR = DEFAULT_MODEL_DIR.parent / "birae-3param-rate"
 
 
 @dataclass(frozen=True)
@@ -79,7 +78,7 @@ class PoseConfig:
     source_file: str | None = None
     engine: str = "auto"  # runtime.pose_model.ENGINES
     masks: str = "fixed"  # uncertainty.MASK_MODES (stream engine)
-    mag_model: Path | None = DEFAULT_MAG_MODEL_DIR  # None: no magnetometer-robust mode
+    mag_model: Path | None = None  # None: no magnetometer-robust mode (the default: see services/pose/README.md)
     mag_switch: ModeParams = ModeParams()
 
     @property
@@ -161,7 +160,7 @@ def _engine_settings(layers: Layered) -> dict:
 
 def _mag_settings(layers: Layered, mag_model: str | None) -> dict:
     """mag_model (a folder, or "none"/"off" for no magnetometer-robust mode) and the switch's hysteresis."""
-    name = str(layers.pick("mag_model", mag_model, "IMOCAP_POSE_MAG_MODEL", str(DEFAULT_MAG_MODEL_DIR)))
+    name = str(layers.pick("mag_model", mag_model, "IMOCAP_POSE_MAG_MODEL", "none"))
     switch = ModeParams(
         enter_ms=layers.number("mag_enter_ms", None, 500.0, allow_zero=True),
         leave_s=layers.number("mag_leave_s", None, 3.0, allow_zero=True),

@@ -141,7 +141,8 @@ def test_a_subject_with_disturbed_magnetometers_switches_to_the_mag_free_model_a
     router, processes, bus_session, collector, tmp_path
 ):
     conf = tmp_path / "pose.json5"
-    conf.write_text("{pose: {mag_enter_ms: 100, mag_leave_s: 0.5}}")
+    mag_model = DEFAULT_MODEL_DIR.parent / "birae-3param-rate"
+    conf.write_text(f'{{pose: {{mag_model: "{mag_model}", mag_enter_ms: 100, mag_leave_s: 0.5}}}}')
     svc = _serve(processes, router, "--config", str(conf))
     col = collector("mocap/**/pose")
     events = collector(keys.events("demo/m01"), lossless=False)
