@@ -36,6 +36,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "plot",
     "bench",
     "train",
+    "limits",
 )
 
 app = typer.Typer(
