@@ -48,5 +48,81 @@ def build_cmd(
     typer.echo(f"{maps.frames} frames, {len(maps.joints)} joints -> {out} ({out.stat().st_size / 1024:.0f} KiB)")
 
 
+MOCAP_SUFFIXES = (".amc", ".amc.xz", ".bvh", ".bvh.xz")
+
+
+def _mocap_files(folder: Path) -> list[Path]:
+    if not folder.is_dir():
+        raise CliError(f"{folder} is not a folder of mocap files (.amc/.bvh, optionally .xz)")
+    files = sorted(p for p in folder.rglob("*") if p.name.lower().endswith(MOCAP_SUFFIXES))
+    if not files:
+        raise CliError(f"no .amc or .bvh files under {folder}")
+    return files
+
+
+def _load_poses(files: list[Path], mapping: Path | None) -> tuple[list, list[str]]:
+    """Joint rotations [T, 24, 3] of each readable file at 60 Hz, and 'file: reason' of the others."""
+    from imocap.core.mocap import MappingError, load_motion
+
+    poses, skipped = [], []
+    for f in files:
+        try:
+            poses.append(load_motion(f, rate_hz=60.0, mapping=mapping).joint_rotvec)
+        except (OSError, ValueError, KeyError, MappingError) as e:
+            skipped.append(f"{f}: {e}")
+    return poses, skipped
+
+
+@limits_app.command("check")
+def check_cmd(
+    data: Path = typer.Option(..., help="Folder of mocap files the importer reads (.amc/.bvh, optionally .xz)."),
+    mapping: Path = typer.Option(None, help="Mapping file (JSON) for the skeleton; default: picked by joint names."),
+    json_out: Path = typer.Option(..., "--json", help="Report to write (JSON)."),
+    tolerance_deg: float = typer.Option(
+        None, help="Tolerance of the maps in degrees (default: DEFAULT_TOLERANCE_DEG)."
+    ),
+    corrupt_deg: float = typer.Option(
+        0.0, help="Turn every limited joint of every frame by this angle about a random axis first (evaluation)."
+    ),
+    seed: int = typer.Option(0, help="Seed of the --corrupt-deg axes."),
+    maps_file: Path = typer.Option(None, "--maps", help="Maps file (default: the shipped one)."),
+) -> None:
+    """Fraction of frames of a mocap folder whose joints the learned limits judge valid, per joint and over all.
+
+    JSON keys: joints.<name>.valid_fraction_map, all.valid_fraction_map (every joint and frame),
+    all.frames_all_joints_valid; plus frames, files, skipped, tolerance_deg, corrupt_deg.
+    Example: imocap limits check --data ../shared/data/mocap/hdm05/mm --json mm.json
+    """
+    import json
+
+    import numpy as np
+
+    from imocap.core.limits.check import corrupt_poses, valid_fractions
+    from imocap.core.limits.maps import DEFAULT_MAPS_PATH, DEFAULT_TOLERANCE_DEG, LimitMaps
+
+    tol = DEFAULT_TOLERANCE_DEG if tolerance_deg is None else tolerance_deg
+    if tol < 0 or tol > 30:
+        raise CliError(f"--tolerance-deg {tol} is outside 0–30°")
+    try:
+        maps = LimitMaps.load(maps_file or DEFAULT_MAPS_PATH)
+    except (FileNotFoundError, ValueError) as e:
+        raise CliError(str(e)) from e
+    files = _mocap_files(data)
+    poses, skipped = _load_poses(files, mapping)
+    if not poses:
+        raise CliError(f"none of the {len(files)} files under {data} could be read; first: {skipped[0]}")
+    frames = np.concatenate(poses)
+    if corrupt_deg:
+        frames = corrupt_poses(frames, maps.joints, corrupt_deg, seed)
+    report = valid_fractions(maps, maps.valid_poses(frames, tol))
+    report.update(frames=len(frames), files=len(poses), skipped=skipped, tolerance_deg=tol, corrupt_deg=corrupt_deg)
+    json_out.write_text(json.dumps(report, indent=2))
+    typer.echo(
+        f"{len(frames)} frames from {len(poses)} files ({len(skipped)} skipped): "
+        f"{100 * report['all']['valid_fraction_map']:.2f} % of joint-frames valid, "
+        f"{100 * report['all']['frames_all_joints_valid']:.2f} % of frames all-valid -> {json_out}"
+    )
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(limits_app, name="limits")

@@ -26,3 +26,33 @@ def test_build_refuses_a_split_with_test_actors(tmp_path, capsys):
     assert main(["limits", "build", "--data", str(tmp_path / "train.npz"), "--out", str(tmp_path / "m.npz")]) == 2
     assert "test-actor" in capsys.readouterr().err
     assert not (tmp_path / "m.npz").exists()
+
+
+def _bvh_folder(tmp_path):
+    from imocap.core.mocap.bvh import motion_to_bvh, write_bvh
+
+    folder = tmp_path / "mocap"
+    folder.mkdir()
+    write_bvh(folder / "walk.bvh", motion_to_bvh(generate("walk", 4.0, seed=7)))
+    (folder / "notes.txt").write_text("not mocap")
+    return folder
+
+
+def test_check_reports_a_normal_walk_valid_and_corrupted_joints_invalid(tmp_path):
+    import json
+
+    folder = _bvh_folder(tmp_path)
+    assert main(["limits", "check", "--data", str(folder), "--json", str(tmp_path / "ok.json")]) == 0
+    ok = json.loads((tmp_path / "ok.json").read_text())
+    assert ok["files"] == 1 and ok["frames"] == 240 and ok["tolerance_deg"] == 5.0
+    assert ok["joints"]["left_knee"]["valid_fraction_map"] == 1.0
+    assert ok["all"]["valid_fraction_map"] > 0.99
+    args = ["limits", "check", "--data", str(folder), "--json", str(tmp_path / "bad.json"), "--corrupt-deg", "90"]
+    assert main(args) == 0
+    bad = json.loads((tmp_path / "bad.json").read_text())
+    assert bad["joints"]["left_knee"]["valid_fraction_map"] < 0.2
+
+
+def test_check_explains_a_folder_without_mocap(tmp_path, capsys):
+    assert main(["limits", "check", "--data", str(tmp_path), "--json", str(tmp_path / "r.json")]) == 2
+    assert "no .amc or .bvh files" in capsys.readouterr().err

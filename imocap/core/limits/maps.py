@@ -12,13 +12,15 @@ State (:class:`LimitMaps`): ``occupied`` [J, 360, 360] bool and ``tau_min_deg`` 
 [J, 360, 360] int16 (degrees; meaningful where occupied), J = len(joints). Bin (i, k) covers
 s1 ∈ [i − 180°, i − 179°), s2 ∈ [k − 180°, k − 179°) (180° itself goes to the last bin).
 
-Tolerance: with ``tolerance_deg`` = t > 0, a rotation is valid when some occupied bin within
-⌈t⌉ bins (in s1 and s2) of its own bin admits τ ∈ [τ_min − t, τ_max + t]. t = 0 is the thesis.
+Tolerance: with ``tolerance_deg`` = t > 0 the maps are first widened (:meth:`LimitMaps.widened`):
+a bin counts as occupied when an occupied bin lies within ⌈t⌉ bins of it (in s1 and s2), with the
+twist envelope [min τ_min − t, max τ_max + t] over those neighbours. t = 0 is the thesis. The widened
+maps are computed once per tolerance, so a look-up costs the same at any t.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +85,7 @@ class LimitMaps:
     tau_min_deg: np.ndarray
     tau_max_deg: np.ndarray
     frames: int = 0
+    _widened: dict = field(default_factory=dict, repr=False, compare=False)
 
     def slot(self, joint: int) -> int:
         """Row of SMPL joint ``joint`` in the arrays; a clear error when it has no map."""
@@ -90,23 +93,26 @@ class LimitMaps:
             raise ValueError(f"joint {joint} ({JOINT_NAMES[joint]}) has no limit map")
         return self.joints.index(joint)
 
+    def widened(self, tolerance_deg: float) -> LimitMaps:
+        """These maps widened by ``tolerance_deg`` ≥ 0 (module docstring); cached per tolerance."""
+        if tolerance_deg < 0:
+            raise ValueError(f"tolerance must be ≥ 0°, got {tolerance_deg}")
+        if tolerance_deg == 0:
+            return self
+        if tolerance_deg not in self._widened:
+            self._widened[tolerance_deg] = _widen(self, tolerance_deg)
+        return self._widened[tolerance_deg]
+
     def is_valid(
         self, joint: int, s1: np.ndarray, s2: np.ndarray, tau: np.ndarray, tolerance_deg: float = 0.0
     ) -> np.ndarray:
         """bool [...]: eq. 6.6 for SMPL joint ``joint`` at (s1, s2, τ) [...] rad, within ``tolerance_deg``."""
+        maps = self.widened(tolerance_deg)
         m = self.slot(joint)
         tau_deg = np.degrees(np.asarray(tau, dtype=float))
-        i0, k0 = swing_bins(np.asarray(s1, dtype=float), np.asarray(s2, dtype=float))
-        r = int(np.ceil(tolerance_deg))
-        valid = np.zeros(np.shape(tau_deg), dtype=bool)
-        for di in range(-r, r + 1):
-            for dk in range(-r, r + 1):
-                i, k = np.clip(i0 + di, 0, N_BINS - 1), np.clip(k0 + dk, 0, N_BINS - 1)
-                ok = self.occupied[m, i, k]
-                ok &= tau_deg >= self.tau_min_deg[m, i, k] - tolerance_deg
-                ok &= tau_deg <= self.tau_max_deg[m, i, k] + tolerance_deg
-                valid |= ok
-        return valid
+        i, k = swing_bins(np.asarray(s1, dtype=float), np.asarray(s2, dtype=float))
+        ok = maps.occupied[m, i, k] & (tau_deg >= maps.tau_min_deg[m, i, k])
+        return ok & (tau_deg <= maps.tau_max_deg[m, i, k])
 
     def valid_poses(self, joint_rotvec: np.ndarray, tolerance_deg: float = 0.0) -> np.ndarray:
         """bool [T, len(joints)]: validity of each mapped joint of poses ``joint_rotvec`` [T, 24, 3] rad."""
@@ -143,6 +149,33 @@ class LimitMaps:
             lo[occ], hi[occ] = z["tau_min_deg"], z["tau_max_deg"]
             shape = (len(joints), N_BINS, N_BINS)
             return cls(joints, occ.reshape(shape), lo.reshape(shape), hi.reshape(shape), int(z["frames"]))
+
+
+def _shifted(a: np.ndarray, di: int, dk: int, fill) -> np.ndarray:
+    """a [J, 360, 360] moved by (di, dk) bins (out[:, i, k] = a[:, i + di, k + dk]), ``fill`` off the grid."""
+    out = np.full_like(a, fill)
+    n = N_BINS
+    out[:, max(0, -di) : n - max(0, di), max(0, -dk) : n - max(0, dk)] = a[
+        :, max(0, di) : n - max(0, -di), max(0, dk) : n - max(0, -dk)
+    ]
+    return out
+
+
+def _widen(maps: LimitMaps, tolerance_deg: float) -> LimitMaps:
+    """Maps whose bins take the occupancy and the τ envelope of their ⌈t⌉-neighbourhood, ± t of twist."""
+    r = int(np.ceil(tolerance_deg))
+    big = np.int16(np.iinfo(np.int16).max)
+    lo_src = np.where(maps.occupied, maps.tau_min_deg, big)
+    hi_src = np.where(maps.occupied, maps.tau_max_deg, -big)
+    occ = np.zeros_like(maps.occupied)
+    lo, hi = np.full_like(lo_src, big), np.full_like(hi_src, -big)
+    for di in range(-r, r + 1):
+        for dk in range(-r, r + 1):
+            occ |= _shifted(maps.occupied, di, dk, False)
+            lo = np.minimum(lo, _shifted(lo_src, di, dk, big))
+            hi = np.maximum(hi, _shifted(hi_src, di, dk, -big))
+    t = tolerance_deg
+    return LimitMaps(maps.joints, occ, np.where(occ, lo - t, 0.0), np.where(occ, hi + t, 0.0), maps.frames)
 
 
 def build_maps(joint_rotvec: np.ndarray, joints: tuple[int, ...] = tuple(TWIST_AXIS)) -> LimitMaps:

@@ -86,3 +86,19 @@ def test_rotations_are_quaternion_sign_free(shipped):
     a = swing_twist.to_swing_twist(q, "y")
     b = swing_twist.to_swing_twist(-q, "y")
     np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_tolerance_widens_swing_and_twist_by_that_many_degrees():
+    occupied = np.zeros((1, 360, 360), dtype=bool)
+    occupied[0, 180, 180] = True  # s1, s2 ∈ [0°, 1°)
+    lo = np.full(occupied.shape, -10, dtype=np.int16)
+    hi = np.full(occupied.shape, 20, dtype=np.int16)
+    maps = LimitMaps((KNEE,), occupied, lo, hi)
+    deg = np.radians
+    assert maps.is_valid(KNEE, deg(0.5), deg(0.5), deg(20.0))
+    assert not maps.is_valid(KNEE, deg(0.5), deg(0.5), deg(23.0))
+    assert not maps.is_valid(KNEE, deg(3.5), deg(0.5), 0.0)
+    assert maps.is_valid(KNEE, deg(0.5), deg(0.5), deg(23.0), tolerance_deg=5.0)
+    assert maps.is_valid(KNEE, deg(5.5), deg(-4.5), deg(-14.0), tolerance_deg=5.0)
+    assert not maps.is_valid(KNEE, deg(6.5), deg(0.5), 0.0, tolerance_deg=5.0)
+    assert not maps.is_valid(KNEE, deg(0.5), deg(0.5), deg(26.0), tolerance_deg=5.0)
