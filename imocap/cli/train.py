@@ -177,5 +177,37 @@ def export_stream_cmd(
     )
 
 
+@train_app.command("calibrate-sigma")
+def calibrate_sigma_cmd(
+    model: Path = typer.Option(..., "--model", "-m", help="The model folder whose σ to calibrate (model.json)."),
+    data: Path = typer.Option(
+        Path("data_build/full/val.npz"), "--data", help="A built VALIDATION split (never the test actors)."
+    ),
+    samples: int = typer.Option(8, "--samples", "-M", help="MC-dropout passes, as the service runs."),
+    masks: str = typer.Option("fixed", "--masks", help="Stream engine masks, as the service runs (fixed|frame)."),
+) -> None:
+    """Fit one σ factor per predicted joint on the validation split so that 68.3 % of its errors fall within
+    1σ, and write it into model.json (sigma_calibration), which serving applies. Needs no torch.
+
+    Example: imocap train calibrate-sigma --model models/birae-6param --data data_build/full/val.npz
+    """
+    from imocap.runtime.pose_model import ModelError
+    from imocap.train.sigma_calibration import calibrate
+
+    if not data.is_file():
+        raise CliError(f"--data {data} not found: build the splits first (imocap data build --out data_build/full)")
+    if samples < 1:
+        raise CliError("--samples must be ≥ 1")
+    try:
+        e = calibrate(model, data, samples=samples, masks=masks)
+    except (ModelError, ValueError, KeyError) as err:
+        raise CliError(f"{err}") from None
+    typer.echo(
+        f"{model / 'model.json'}: σ factors {min(e['scale']):.2f}–{max(e['scale']):.2f} "
+        f"from {e['fitted_on']['frames']} frames; within 1σ on {data}: "
+        f"{e['within_1sigma_before']:.1%} → {e['within_1sigma_after']:.1%}"
+    )
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(train_app, name="train")

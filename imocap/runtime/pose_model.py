@@ -52,6 +52,7 @@ class ModelCard:
     sha256: str | None = None
     stream_file: str | None = None  # the streaming graph (imocap/train/stream.py), if the folder has one
     stream_sha256: str | None = None
+    sigma_scale: tuple[float, ...] | None = None  # [45] σ calibration (imocap/train/sigma_calibration.py)
 
     @classmethod
     def from_dict(cls, d: dict, where: str) -> ModelCard:
@@ -83,6 +84,7 @@ class ModelCard:
                 sha256=d.get("sha256"),
                 stream_file=stream.get("file"),
                 stream_sha256=stream.get("sha256"),
+                sigma_scale=_sigma_scale(d.get("sigma_calibration"), where),
             )
         except (TypeError, ValueError) as e:
             if isinstance(e, ModelError):
@@ -103,6 +105,16 @@ class ModelCard:
         if d.get("root_sensor", ROOT_SENSOR) != ROOT_SENSOR:
             raise ModelError(f"{where}: root_sensor {d['root_sensor']!r} is not {ROOT_SENSOR!r}")
         return card
+
+
+def _sigma_scale(cal, where: str) -> tuple[float, ...] | None:
+    """The [45] σ factors of a card's ``sigma_calibration`` (None when it has none)."""
+    if cal is None:
+        return None
+    scale = cal.get("scale") if isinstance(cal, dict) else None
+    if not isinstance(scale, list) or len(scale) != N_OUTPUTS or not all(float(v) > 0 for v in scale):
+        raise ModelError(f"{where}: sigma_calibration.scale must be {N_OUTPUTS} positive numbers")
+    return tuple(float(v) for v in scale)
 
 
 def _resolve(path: str | Path) -> tuple[Path, Path]:
@@ -286,14 +298,19 @@ class PoseModel:
         }
         return tuple(self.stream_session.run(["mu", "logsig", "h1", "c1"], feed))
 
-    def streamer(self, samples: int, masks: str = "fixed"):
-        """McStream of this model with M = ``samples`` passes and ``masks`` (uncertainty.MASK_MODES), or None
-        if it has no streaming graph."""
+    def streamer(self, samples: int, masks: str = "fixed", calibrated: bool = True):
+        """McStream of this model with M = ``samples`` passes and ``masks`` (uncertainty.MASK_MODES), σ scaled by
+        the card's σ calibration unless ``calibrated`` is False; None if it has no streaming graph."""
         from imocap.core.pose.uncertainty import McStream
 
         if self.stream_session is None:
             return None
-        return McStream(self.run_stream, self.mask, samples, self.layers, self.hidden, masks)
+        return McStream(self.run_stream, self.mask, samples, self.layers, self.hidden, masks, self.scale(calibrated))
+
+    def scale(self, calibrated: bool = True) -> np.ndarray | None:
+        """[45] σ factors of the card's σ calibration (None: none, or not ``calibrated``)."""
+        s = self.card.sigma_scale
+        return np.asarray(s) if calibrated and s is not None else None
 
 
 #: The online scheduler's engines: ``stream`` (the streaming graph), ``window`` (the whole window recomputed per
@@ -301,10 +318,11 @@ class PoseModel:
 ENGINES = ("auto", "stream", "window")
 
 
-def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fixed"):
+def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fixed", calibrated: bool = True):
     """The estimator :class:`imocap.core.pose.online.OnlineScheduler` takes for ``model`` with M = ``samples``:
     a McStream (``stream``, with ``masks``: uncertainty.MASK_MODES) or ``lambda x, keep: mc_dropout(...)``
-    (``window``, fresh masks per call); see ENGINES."""
+    (``window``, fresh masks per call); see ENGINES. σ is scaled by the card's σ calibration when it has one
+    and ``calibrated``."""
     from imocap.core.pose.uncertainty import mc_dropout
 
     if kind not in ENGINES:
@@ -312,8 +330,9 @@ def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fix
     if kind == "stream" and model.stream_session is None:
         raise ModelError(f"pose model {model.model_id} has no streaming graph (imocap train export-stream adds one)")
     if kind != "window" and model.stream_session is not None:
-        return model.streamer(samples, masks)
-    return lambda x, keep: mc_dropout(model.mc_run, x, samples, keep)
+        return model.streamer(samples, masks, calibrated)
+    scale = model.scale(calibrated)
+    return lambda x, keep: mc_dropout(model.mc_run, x, samples, keep, scale)
 
 
 def quantize_int8(src: str | Path, dst: str | Path) -> Path:

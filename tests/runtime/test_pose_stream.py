@@ -73,7 +73,7 @@ def test_message_sizes_and_batching_do_not_change_the_output(model):
 
 def test_the_first_call_is_the_offline_model_on_its_frames(model):
     q = segment_motion(H + F, seed=4)
-    sched = OnlineScheduler(model.streamer(1), WindowParams(past=P, future=F, hop=H, samples=1))
+    sched = OnlineScheduler(model.streamer(1, calibrated=False), WindowParams(past=P, future=F, hop=H, samples=1))
     sched.push("a/b", np.arange(H + F), q, SENSORS)
     fr = sched.step()["a/b"]
     x = features.model_inputs(q, "6param", SENSORS)

@@ -40,16 +40,18 @@ class McEstimate:
         return np.sqrt(self.sigma_aleatoric**2 + self.sigma_epistemic**2)
 
 
-def combine(mu: np.ndarray, logsig: np.ndarray, axis: int = 0) -> McEstimate:
+def combine(mu: np.ndarray, logsig: np.ndarray, axis: int = 0, scale: np.ndarray | None = None) -> McEstimate:
     """Combine M passes stacked along ``axis``: mu, logsig [..., M, ...] (rad, log rad) → McEstimate.
 
-    M = 1 gives σ_e = 0 and σ_a = exp(logsig)."""
+    M = 1 gives σ_e = 0 and σ_a = exp(logsig). scale: [45] factors of both σ parts per output component (a
+    model's σ calibration, imocap/train/sigma_calibration.py; None: 1)."""
     mu = np.asarray(mu, dtype=np.float64)
     var_a = np.exp(2.0 * np.asarray(logsig, dtype=np.float64))
+    k = 1.0 if scale is None else np.asarray(scale, dtype=np.float64)
     return McEstimate(
         mu=mu.mean(axis=axis),
-        sigma_aleatoric=np.sqrt(var_a.mean(axis=axis)),
-        sigma_epistemic=mu.std(axis=axis),
+        sigma_aleatoric=np.sqrt(var_a.mean(axis=axis)) * k,
+        sigma_epistemic=mu.std(axis=axis) * k,
     )
 
 
@@ -58,6 +60,7 @@ def mc_dropout(
     x: np.ndarray,
     samples: int,
     keep: slice | None = None,
+    scale: np.ndarray | None = None,
 ) -> McEstimate:
     """M-sample MC-dropout estimate of a batch of windows in ONE model call.
 
@@ -65,8 +68,8 @@ def mc_dropout(
     draw an independent dropout mask per row (imocap.runtime.pose_model.PoseModel.mc_run).
     x: [N, T, 30] windows; samples: M ≥ 1 (M = 1 runs the deterministic model, σ_e = 0);
     keep: the window positions to combine (default all; the online scheduler keeps only the frames
-    it emits). Returns an McEstimate with arrays [N, T_keep, 45]; the call has B = N·M rows,
-    sample-major per window.
+    it emits); scale: the σ calibration (:func:`combine`). Returns an McEstimate with arrays [N, T_keep, 45];
+    the call has B = N·M rows, sample-major per window.
     """
     x = np.asarray(x, dtype=np.float32)
     if samples < 1:
@@ -75,12 +78,12 @@ def mc_dropout(
     N, T = x.shape[:2]
     if samples == 1:
         mu, logsig = run(x, False)
-        return combine(mu[:, None, keep], logsig[:, None, keep], axis=1)
+        return combine(mu[:, None, keep], logsig[:, None, keep], axis=1, scale=scale)
     xr = np.repeat(x, samples, axis=0)  # [N·M, T, 30], rows of window n are n·M … n·M+M-1
     mu, logsig = run(xr, True)
     mu = np.asarray(mu).reshape(N, samples, T, -1)[:, :, keep]
     logsig = np.asarray(logsig).reshape(N, samples, T, -1)[:, :, keep]
-    return combine(mu, logsig, axis=1)
+    return combine(mu, logsig, axis=1, scale=scale)
 
 
 #: run(x_now [B, h, 30], mask_now [B, h, H], x_ahead [B, F, 30], mask_ahead [B, F, H], h0, c0 [L, B, H])
@@ -104,13 +107,21 @@ class McStream:
     forward-LSTM state of its M passes between calls.
 
     run: the streaming model; draw: its dropout masks; samples: M (1: deterministic, no masks); layers, hidden:
-    L and H of the model. masks: ``frame`` draws a fresh mask per pass, frame and call, as in training (the mean
+    L and H of the model; scale: its σ calibration (:func:`combine`). masks: ``frame`` draws a fresh mask per
+    pass, frame and call, as in training (the mean
     of the passes then wobbles from frame to frame); ``fixed`` draws one mask per pass when a subject starts and
     keeps it (variational dropout, Gal & Ghahramani 2016): each pass is one smooth sub-network.
     """
 
     def __init__(
-        self, run: StreamRun, draw: MaskDraw, samples: int, layers: int, hidden: int, masks: str = "fixed"
+        self,
+        run: StreamRun,
+        draw: MaskDraw,
+        samples: int,
+        layers: int,
+        hidden: int,
+        masks: str = "fixed",
+        scale: np.ndarray | None = None,
     ) -> None:
         if samples < 1:
             raise ValueError(f"samples must be ≥ 1 (got {samples})")
@@ -119,6 +130,7 @@ class McStream:
         self.run, self.draw, self.samples, self.layers, self.hidden, self.masks = (
             run, draw, samples, layers, hidden, masks
         )  # fmt: skip
+        self.scale = scale
 
     def initial(self) -> StreamState:
         """The state of a subject before its first frame: zeros, and its masks in ``fixed`` mode."""
@@ -153,7 +165,7 @@ class McStream:
             np.ascontiguousarray(hc[0]),
             np.ascontiguousarray(hc[1]),
         )
-        est = combine(np.reshape(mu, (N, M, h, -1)), np.reshape(logsig, (N, M, h, -1)), axis=1)
+        est = combine(np.reshape(mu, (N, M, h, -1)), np.reshape(logsig, (N, M, h, -1)), axis=1, scale=self.scale)
         new = np.stack([h1, c1]).reshape(2, L, N, M, H).transpose(2, 0, 1, 3, 4)
         return est, [StreamState(np.ascontiguousarray(a), s.mask) for a, s in zip(new, states, strict=True)]
 
