@@ -40,16 +40,21 @@ def export_onnx(model: BiRAE, path: str | Path) -> Path:
     x = torch.zeros(2, 50, model.n_in)
     mask = torch.ones(2, 50, model.hidden)
     axes = {"x": {0: "B", 1: "T"}, "mask": {0: "B", 1: "T"}, "mu": {0: "B", 1: "T"}, "logsig": {0: "B", 1: "T"}}
+    return write_onnx(_WithMask(model), (x, mask), path, INPUT_NAMES, OUTPUT_NAMES, axes)
+
+
+def write_onnx(net: torch.nn.Module, args: tuple, path: Path, inputs, outputs, axes: dict) -> Path:
+    """torch.onnx.export of ``net`` on example ``args`` to ``path`` (TorchScript exporter, OPSET, dynamic ``axes``)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # deprecation + tracer + LSTM batch-size warnings (all harmless, see notes)
         torch.onnx.export(
-            _WithMask(model),
-            (x, mask),
+            net,
+            args,
             str(path),
             dynamo=False,
             opset_version=OPSET,
-            input_names=list(INPUT_NAMES),
-            output_names=list(OUTPUT_NAMES),
+            input_names=list(inputs),
+            output_names=list(outputs),
             dynamic_axes=axes,
         )
     return path

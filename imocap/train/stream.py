@@ -23,14 +23,13 @@ tests check. Weights are the offline model's (copied, not retrained).
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import torch
 from torch import nn
 
 from imocap.train.birae import BiRAE
-from imocap.train.export import OPSET
+from imocap.train.export import write_onnx
 
 STREAM_INPUTS = ("x_now", "mask_now", "x_ahead", "mask_ahead", "h0", "c0")
 STREAM_OUTPUTS = ("mu", "logsig", "h1", "c1")
@@ -102,19 +101,7 @@ def export_stream_onnx(model: BiRAE, path: str | Path) -> Path:
         "h1": {1: "B"},
         "c1": {1: "B"},
     }
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the same harmless exporter warnings as export.export_onnx
-        torch.onnx.export(
-            net,
-            args,
-            str(path),
-            dynamo=False,
-            opset_version=OPSET,
-            input_names=list(STREAM_INPUTS),
-            output_names=list(STREAM_OUTPUTS),
-            dynamic_axes=axes,
-        )
-    return path
+    return write_onnx(net, args, path, STREAM_INPUTS, STREAM_OUTPUTS, axes)
 
 
 STREAM_FILE = "stream.onnx"
