@@ -548,14 +548,162 @@ def _field_interval_step(X, s, dt, mag_ok, pv):
     return dt_m, X[s, ROW.mag_absent] > absent_s
 
 
+@nb.njit(inline="always", **_JIT)
+def _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, al_nom, pv):
+    """2. quasi-static detection (quasi_static.py) and the gravity magnitude as this accelerometer
+    reads it (thesis' g_avg): raw rate g rad/s and specific force a m/s². Returns quasi_static."""
+    qs_tau = pv[_PI.qs_tau]
+    qs_gyr_dev = pv[_PI.qs_gyr_dev]
+    qs_acc_dev = pv[_PI.qs_acc_dev]
+    qs_rate = pv[_PI.qs_rate]
+    qs_gyr_dev2, qs_acc_dev2 = qs_gyr_dev * qs_gyr_dev, qs_acc_dev * qs_acc_dev
+    qs_min_s = pv[_PI.qs_min_s]
+    gravity_tau = pv[_PI.gravity_tau]
+    bgx, bgy, bgz = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
+    quasi_static = False
+    if gyr_ok and acc_ok:
+        if X[s, ROW.qs_started] < 0.5:
+            X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = gx, gy, gz
+            X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = ax, ay, az
+            X[s, ROW.qs_gyr_dev2] = 4.0 * qs_gyr_dev2
+            X[s, ROW.qs_acc_dev2] = 4.0 * qs_acc_dev2
+            X[s, ROW.qs_started] = 1.0
+        al = _alpha(dt, dt_nom, qs_tau, al_nom, s, 0)
+        m0 = X[s, ROW.qs_gyr_mean] + al * (gx - X[s, ROW.qs_gyr_mean])
+        m1 = X[s, ROW.qs_gyr_mean + 1] + al * (gy - X[s, ROW.qs_gyr_mean + 1])
+        m2 = X[s, ROW.qs_gyr_mean + 2] + al * (gz - X[s, ROW.qs_gyr_mean + 2])
+        X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = m0, m1, m2
+        n0 = X[s, ROW.qs_acc_mean] + al * (ax - X[s, ROW.qs_acc_mean])
+        n1 = X[s, ROW.qs_acc_mean + 1] + al * (ay - X[s, ROW.qs_acc_mean + 1])
+        n2 = X[s, ROW.qs_acc_mean + 2] + al * (az - X[s, ROW.qs_acc_mean + 2])
+        X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = n0, n1, n2
+        dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
+        da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
+        X[s, ROW.qs_gyr_dev2] += al * (dg - X[s, ROW.qs_gyr_dev2])
+        X[s, ROW.qs_acc_dev2] += al * (da - X[s, ROW.qs_acc_dev2])
+        rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
+        steady = X[s, ROW.qs_gyr_dev2] < qs_gyr_dev2 and X[s, ROW.qs_acc_dev2] < qs_acc_dev2 and rate < qs_rate
+        X[s, ROW.qs_steady] = X[s, ROW.qs_steady] + dt if steady else 0.0
+        quasi_static = X[s, ROW.qs_steady] >= qs_min_s
+    else:
+        X[s, ROW.qs_started] = 0.0
+        X[s, ROW.qs_steady] = 0.0
+        X[s, ROW.qs_gyr_dev2] = 1.0
+        X[s, ROW.qs_acc_dev2] = 1.0
+    if quasi_static:
+        # gravity magnitude as this accelerometer reads it (thesis' g_avg)
+        gn = math.sqrt(
+            (X[s, ROW.qs_acc_mean] - X[s, ROW.ba]) ** 2
+            + (X[s, ROW.qs_acc_mean + 1] - X[s, ROW.ba + 1]) ** 2
+            + (X[s, ROW.qs_acc_mean + 2] - X[s, ROW.ba + 2]) ** 2
+        )
+        X[s, ROW.g_ref] += _alpha(dt, dt_nom, gravity_tau, al_nom, s, 1) * (gn - X[s, ROW.g_ref])
+    return quasi_static
+
+
+@nb.njit(inline="always", **_JIT)
+def _gyro_bias_step(
+    X, s, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent, al_nom, pv
+):
+    """2. the node-side gyro bias (eq. 4.5–4.7, gyro_bias.py): low-passed up and field directions,
+    the quasi-static interval's integral, its small EKF re-solved every bias_update_s (dt_m: the s
+    the field sample stands for)."""
+    gyro_noise = pv[_PI.gyro_noise]
+    acc_noise = pv[_PI.acc_noise]
+    mag_noise = pv[_PI.mag_noise]
+    qs_tau = pv[_PI.qs_tau]
+    vec_tau = pv[_PI.bias_vec_tau]
+    bias_update_s = pv[_PI.bias_update_s]
+    end_guard = pv[_PI.bias_end_guard_s]
+    bias_rw = pv[_PI.bias_random_walk]
+    angle_sigma = pv[_PI.qs_angle_sigma]
+    norm_tol = pv[_PI.bias_mag_norm_tol]
+    gravity = X[s, ROW.g_ref]
+    rw = bias_rw * bias_rw * dt
+    X[s, ROW.bg_P] += rw
+    X[s, ROW.bg_P + 4] += rw
+    X[s, ROW.bg_P + 8] += rw
+    if not acc_ok:
+        _end_bias_interval(X, s, end_guard)
+    else:
+        alv = _alpha(dt, dt_nom, vec_tau, al_nom, s, 2)
+        an = math.sqrt(ax * ax + ay * ay + az * az)
+        ux, uy, uz = ax / an, ay / an, az / an
+        if X[s, ROW.bg_lp_started] < 0.5:
+            X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = ux, uy, uz
+            X[s, ROW.bg_lp_started] = 1.0
+            X[s, ROW.bg_m_ok] = 1.0 if mag_ok else 0.0
+            if mag_ok:
+                mn = math.sqrt(mx * mx + my * my + mz * mz)
+                X[s, ROW.bg_m_norm_lp] = mn
+                X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
+        else:
+            v0 = X[s, ROW.bg_g_lp] + alv * (ux - X[s, ROW.bg_g_lp])
+            v1 = X[s, ROW.bg_g_lp + 1] + alv * (uy - X[s, ROW.bg_g_lp + 1])
+            v2 = X[s, ROW.bg_g_lp + 2] + alv * (uz - X[s, ROW.bg_g_lp + 2])
+            vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = v0 / vn, v1 / vn, v2 / vn
+            if not mag_ok:
+                if long_absent:
+                    X[s, ROW.bg_m_ok] = 0.0
+            elif X[s, ROW.bg_m_ok] < 0.5:
+                mn = math.sqrt(mx * mx + my * my + mz * mz)
+                X[s, ROW.bg_m_norm_lp] = mn
+                X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
+                X[s, ROW.bg_m_ok] = 1.0
+            else:
+                mn = math.sqrt(mx * mx + my * my + mz * mz)
+                alm = _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
+                X[s, ROW.bg_m_norm_lp] += alm * (mn - X[s, ROW.bg_m_norm_lp])
+                v0 = X[s, ROW.bg_m_lp] + alm * (mx / mn - X[s, ROW.bg_m_lp])
+                v1 = X[s, ROW.bg_m_lp + 1] + alm * (my / mn - X[s, ROW.bg_m_lp + 1])
+                v2 = X[s, ROW.bg_m_lp + 2] + alm * (mz / mn - X[s, ROW.bg_m_lp + 2])
+                vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+                X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = v0 / vn, v1 / vn, v2 / vn
+        if not quasi_static:
+            _end_bias_interval(X, s, end_guard)
+        elif X[s, ROW.bg_active] < 0.5:
+            X[s, ROW.bg_active] = 1.0
+            X[s, ROW.bg_T] = 0.0
+            X[s, ROW.bg_since] = 0.0
+            for i in range(3):
+                X[s, ROW.bg_int + i] = 0.0
+                X[s, ROW.bg_b0 + i] = X[s, ROW.bg + i]
+                X[s, ROW.bg_g0 + i] = X[s, ROW.bg_g_lp + i]
+                X[s, ROW.bg_m0 + i] = X[s, ROW.bg_m_lp + i]
+            for i in range(9):
+                X[s, ROW.bg_P0 + i] = X[s, ROW.bg_P + i]
+            X[s, ROW.bg_m_norm0] = X[s, ROW.bg_m_norm_lp] if X[s, ROW.bg_m_ok] > 0.5 else 0.0
+            X[s, ROW.bg_dev2] = X[s, ROW.qs_gyr_dev2]
+            X[s, ROW.bg_since_solve] = 1e9
+        else:
+            X[s, ROW.bg_T] += dt
+            X[s, ROW.bg_since] += dt
+            X[s, ROW.bg_since_solve] += dt
+            X[s, ROW.bg_dev2] = max(X[s, ROW.bg_dev2], X[s, ROW.qs_gyr_dev2])
+            X[s, ROW.bg_int] += gx * dt
+            X[s, ROW.bg_int + 1] += gy * dt
+            X[s, ROW.bg_int + 2] += gz * dt
+            if X[s, ROW.bg_since] >= bias_update_s:
+                X[s, ROW.bg_since] = 0.0
+                for i in range(3):  # kept in case motion follows closely (_end_bias_interval)
+                    X[s, ROW.bg_prev + i] = X[s, ROW.bg + i]
+                for i in range(9):
+                    X[s, ROW.bg_P_prev + i] = X[s, ROW.bg_P + i]
+                X[s, ROW.bg_since_solve] = 0.0
+                Ti = X[s, ROW.bg_T]
+                sway = max(X[s, ROW.bg_dev2] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
+                _solve_interval(
+                    X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
+                )
+
+
 @nb.njit(**_JIT)
 def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
     t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
-    gyro_noise = pv[_PI.gyro_noise]
-    acc_noise = pv[_PI.acc_noise]
     mag_noise = pv[_PI.mag_noise]
     gravity_tau = pv[_PI.gravity_tau]
     conv_sigma = pv[_PI.converge_sigma]
@@ -598,17 +746,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     confirm_s = pv[_PI.mag_confirm_s]
     reseat_s = pv[_PI.mag_reseat_s]
     qs_tau = pv[_PI.qs_tau]
-    qs_gyr_dev = pv[_PI.qs_gyr_dev]
-    qs_acc_dev = pv[_PI.qs_acc_dev]
-    qs_rate = pv[_PI.qs_rate]
-    qs_gyr_dev2, qs_acc_dev2 = qs_gyr_dev * qs_gyr_dev, qs_acc_dev * qs_acc_dev
-    qs_min_s = pv[_PI.qs_min_s]
     vec_tau = pv[_PI.bias_vec_tau]
-    bias_update_s = pv[_PI.bias_update_s]
-    end_guard = pv[_PI.bias_end_guard_s]
-    bias_rw = pv[_PI.bias_random_walk]
-    angle_sigma = pv[_PI.qs_angle_sigma]
-    norm_tol = pv[_PI.bias_mag_norm_tol]
     acc_calib = pv[_PI.acc_calib] > 0.5
     acc_cal_int = pv[_PI.acc_calib_interval_s]
     mag_calib = pv[_PI.mag_calib] > 0.5
@@ -659,126 +797,15 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 mag_ok = _valid3(mx, my, mz, pv[_PI.mag_range], pv[_PI.mag_min_norm])
                 flags = 0
             dt_m, long_absent = _field_interval_step(X, s, dt, mag_ok, pv)
-            # ---- 2. quasi-static detector
-            bgx, bgy, bgz = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
-            quasi_static = False
-            if gyr_ok and acc_ok:
-                if X[s, ROW.qs_started] < 0.5:
-                    X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = gx, gy, gz
-                    X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = ax, ay, az
-                    X[s, ROW.qs_gyr_dev2] = 4.0 * qs_gyr_dev2
-                    X[s, ROW.qs_acc_dev2] = 4.0 * qs_acc_dev2
-                    X[s, ROW.qs_started] = 1.0
-                al = _alpha(dt, dt_nom, qs_tau, al_nom, s, 0)
-                m0 = X[s, ROW.qs_gyr_mean] + al * (gx - X[s, ROW.qs_gyr_mean])
-                m1 = X[s, ROW.qs_gyr_mean + 1] + al * (gy - X[s, ROW.qs_gyr_mean + 1])
-                m2 = X[s, ROW.qs_gyr_mean + 2] + al * (gz - X[s, ROW.qs_gyr_mean + 2])
-                X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = m0, m1, m2
-                n0 = X[s, ROW.qs_acc_mean] + al * (ax - X[s, ROW.qs_acc_mean])
-                n1 = X[s, ROW.qs_acc_mean + 1] + al * (ay - X[s, ROW.qs_acc_mean + 1])
-                n2 = X[s, ROW.qs_acc_mean + 2] + al * (az - X[s, ROW.qs_acc_mean + 2])
-                X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = n0, n1, n2
-                dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
-                da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
-                X[s, ROW.qs_gyr_dev2] += al * (dg - X[s, ROW.qs_gyr_dev2])
-                X[s, ROW.qs_acc_dev2] += al * (da - X[s, ROW.qs_acc_dev2])
-                rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
-                steady = X[s, ROW.qs_gyr_dev2] < qs_gyr_dev2 and X[s, ROW.qs_acc_dev2] < qs_acc_dev2 and rate < qs_rate
-                X[s, ROW.qs_steady] = X[s, ROW.qs_steady] + dt if steady else 0.0
-                quasi_static = X[s, ROW.qs_steady] >= qs_min_s
-            else:
-                X[s, ROW.qs_started] = 0.0
-                X[s, ROW.qs_steady] = 0.0
-                X[s, ROW.qs_gyr_dev2] = 1.0
-                X[s, ROW.qs_acc_dev2] = 1.0
+            # ---- 2. node side: quasi-static detection, gravity magnitude, gyro bias (eq. 4.5–4.7)
+            quasi_static = _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, al_nom, pv)
             if quasi_static:
                 flags |= _F_QS
-                # gravity magnitude as this accelerometer reads it (thesis' g_avg)
-                gn = math.sqrt(
-                    (X[s, ROW.qs_acc_mean] - X[s, ROW.ba]) ** 2
-                    + (X[s, ROW.qs_acc_mean + 1] - X[s, ROW.ba + 1]) ** 2
-                    + (X[s, ROW.qs_acc_mean + 2] - X[s, ROW.ba + 2]) ** 2
-                )
-                X[s, ROW.g_ref] += _alpha(dt, dt_nom, gravity_tau, al_nom, s, 1) * (gn - X[s, ROW.g_ref])
             gravity = X[s, ROW.g_ref]
-            # ---- 2. gyro bias (eq. 4.5–4.7)
-            rw = bias_rw * bias_rw * dt
-            X[s, ROW.bg_P] += rw
-            X[s, ROW.bg_P + 4] += rw
-            X[s, ROW.bg_P + 8] += rw
-            if not acc_ok:
-                _end_bias_interval(X, s, end_guard)
-            else:
-                alv = _alpha(dt, dt_nom, vec_tau, al_nom, s, 2)
-                an = math.sqrt(ax * ax + ay * ay + az * az)
-                ux, uy, uz = ax / an, ay / an, az / an
-                if X[s, ROW.bg_lp_started] < 0.5:
-                    X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = ux, uy, uz
-                    X[s, ROW.bg_lp_started] = 1.0
-                    X[s, ROW.bg_m_ok] = 1.0 if mag_ok else 0.0
-                    if mag_ok:
-                        mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[s, ROW.bg_m_norm_lp] = mn
-                        X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
-                else:
-                    v0 = X[s, ROW.bg_g_lp] + alv * (ux - X[s, ROW.bg_g_lp])
-                    v1 = X[s, ROW.bg_g_lp + 1] + alv * (uy - X[s, ROW.bg_g_lp + 1])
-                    v2 = X[s, ROW.bg_g_lp + 2] + alv * (uz - X[s, ROW.bg_g_lp + 2])
-                    vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                    X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = v0 / vn, v1 / vn, v2 / vn
-                    if not mag_ok:
-                        if long_absent:
-                            X[s, ROW.bg_m_ok] = 0.0
-                    elif X[s, ROW.bg_m_ok] < 0.5:
-                        mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        X[s, ROW.bg_m_norm_lp] = mn
-                        X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
-                        X[s, ROW.bg_m_ok] = 1.0
-                    else:
-                        mn = math.sqrt(mx * mx + my * my + mz * mz)
-                        alm = _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
-                        X[s, ROW.bg_m_norm_lp] += alm * (mn - X[s, ROW.bg_m_norm_lp])
-                        v0 = X[s, ROW.bg_m_lp] + alm * (mx / mn - X[s, ROW.bg_m_lp])
-                        v1 = X[s, ROW.bg_m_lp + 1] + alm * (my / mn - X[s, ROW.bg_m_lp + 1])
-                        v2 = X[s, ROW.bg_m_lp + 2] + alm * (mz / mn - X[s, ROW.bg_m_lp + 2])
-                        vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                        X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = v0 / vn, v1 / vn, v2 / vn
-                if not quasi_static:
-                    _end_bias_interval(X, s, end_guard)
-                elif X[s, ROW.bg_active] < 0.5:
-                    X[s, ROW.bg_active] = 1.0
-                    X[s, ROW.bg_T] = 0.0
-                    X[s, ROW.bg_since] = 0.0
-                    for i in range(3):
-                        X[s, ROW.bg_int + i] = 0.0
-                        X[s, ROW.bg_b0 + i] = X[s, ROW.bg + i]
-                        X[s, ROW.bg_g0 + i] = X[s, ROW.bg_g_lp + i]
-                        X[s, ROW.bg_m0 + i] = X[s, ROW.bg_m_lp + i]
-                    for i in range(9):
-                        X[s, ROW.bg_P0 + i] = X[s, ROW.bg_P + i]
-                    X[s, ROW.bg_m_norm0] = X[s, ROW.bg_m_norm_lp] if X[s, ROW.bg_m_ok] > 0.5 else 0.0
-                    X[s, ROW.bg_dev2] = X[s, ROW.qs_gyr_dev2]
-                    X[s, ROW.bg_since_solve] = 1e9
-                else:
-                    X[s, ROW.bg_T] += dt
-                    X[s, ROW.bg_since] += dt
-                    X[s, ROW.bg_since_solve] += dt
-                    X[s, ROW.bg_dev2] = max(X[s, ROW.bg_dev2], X[s, ROW.qs_gyr_dev2])
-                    X[s, ROW.bg_int] += gx * dt
-                    X[s, ROW.bg_int + 1] += gy * dt
-                    X[s, ROW.bg_int + 2] += gz * dt
-                    if X[s, ROW.bg_since] >= bias_update_s:
-                        X[s, ROW.bg_since] = 0.0
-                        for i in range(3):  # kept in case motion follows closely (_end_bias_interval)
-                            X[s, ROW.bg_prev + i] = X[s, ROW.bg + i]
-                        for i in range(9):
-                            X[s, ROW.bg_P_prev + i] = X[s, ROW.bg_P + i]
-                        X[s, ROW.bg_since_solve] = 0.0
-                        Ti = X[s, ROW.bg_T]
-                        sway = max(X[s, ROW.bg_dev2] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
-                        _solve_interval(
-                            X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
-                        )
+            _gyro_bias_step(
+                X, s, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent,
+                al_nom, pv,
+            )  # fmt: skip
             # ---- magnetometer latency: turn the field forward by the rotation over the delay
             # ---- 3. prediction (eq. 4.8–4.10)
             if not windowed:  # (windowed: the window's rotation, mean rate and variance)
