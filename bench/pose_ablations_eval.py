@@ -9,6 +9,7 @@ MPJAE per thesis group, σ coverage, Spearman (``imocap.train.ship.mc_predict``,
 measured in the same run as the peer. Writes ``--json`` and prints a Markdown table.
 
     nice .venv/bin/python bench/pose_ablations_eval.py --json runs/ablations_eval.json [--kinds 6param 6d dip]
+        [--no-shipped] [--dip-statures 1.55 1.90]
 """
 
 from __future__ import annotations
@@ -27,18 +28,20 @@ DATA = Path("data_build/full")
 SHIPPED = Path("models/birae-6param")
 
 
-def evaluate(onnx: Path, kind: str, hidden: int, p: float, split: str, m: int, threads: int) -> dict:
-    """Deterministic and MC-m metrics of one ONNX model on one split's augmented inputs."""
-    data = load_split(DATA / f"{split}.npz", kind, "aug")
+def evaluate(onnx: Path, kind: str, hidden: int, p: float, split: str, m: int, threads: int, height=None) -> dict:
+    """Deterministic and (m > 0) MC-m metrics of one ONNX model on one split's augmented inputs;
+    height: kind dip only, the stature (m) of the body whose sensor sites give the accelerations."""
+    data = load_split(DATA / f"{split}.npz", kind, "aug", acc_height_m=height)
     x, y, w = fixed_windows(data, 300)
     sess = ort_session(onnx, threads=threads)
     out = {"split": split, "minutes": data.summary()["minutes"]}
     out["deterministic"] = pose_metrics(*mc_predict(sess, x, hidden, p, 0), y, w)
-    out[f"mc{m}"] = pose_metrics(*mc_predict(sess, x, hidden, p, m), y, w)
+    if m > 0:
+        out[f"mc{m}"] = pose_metrics(*mc_predict(sess, x, hidden, p, m), y, w)
     return out
 
 
-def run_models(kinds: list[str]) -> dict[str, dict]:
+def run_models(kinds: list[str], shipped: bool = True) -> dict[str, dict]:
     """name → {onnx, kind, hidden, p, training}: the finished ablation runs and the shipped model."""
     from imocap.train.train import load_trained
 
@@ -57,6 +60,8 @@ def run_models(kinds: list[str]) -> dict[str, dict]:
             "p": model.p,
             "training": {"params": summary.get("params"), "phases": summary.get("phases")},
         }
+    if not shipped:
+        return models
     meta = json.loads((SHIPPED / "model.json").read_text())
     models["shipped birae-6param"] = {
         "onnx": SHIPPED / "model.onnx",
@@ -88,13 +93,31 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="+", default=["6param", "6d", "dip"], help="ablation runs to evaluate")
     ap.add_argument("--mc", type=int, default=8, help="MC-dropout masks M (default 8)")
     ap.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    ap.add_argument("--no-shipped", action="store_true", help="skip the shipped models/birae-6param peer")
+    ap.add_argument(
+        "--dip-statures",
+        nargs="*",
+        type=float,
+        default=[],
+        help="also evaluate the DIP-style run on test (deterministic) with accelerations of a body of these "
+        "statures (m; training used the default 1.75 m body): its sensitivity to where the sensors sit",
+    )
     args = ap.parse_args()
     results = {}
-    for name, spec in run_models(args.kinds).items():
+    for name, spec in run_models(args.kinds, not args.no_shipped).items():
         t0, c0 = time.monotonic(), time.process_time()
         res = {"kind": spec["kind"], "training": spec["training"]}
         for split in ("val", "test"):
             res[split] = evaluate(spec["onnx"], spec["kind"], spec["hidden"], spec["p"], split, args.mc, args.threads)
+        if spec["kind"] == "dip":
+            for h in args.dip_statures:
+                ev = evaluate(spec["onnx"], "dip", spec["hidden"], spec["p"], "test", 0, args.threads, height=h)
+                res[f"test_acc_body_{h:.2f}m"] = ev
+                g = ev["deterministic"]["mpjae_deg"]
+                print(
+                    f"{name} test, accelerations of a {h:.2f} m body: "
+                    + ", ".join(f"{k} {v:.2f}" for k, v in g.items())
+                )
         res["eval_wall_s"], res["eval_cpu_s"] = time.monotonic() - t0, time.process_time() - c0
         results[name] = res
         print(f"{name}: evaluated in {res['eval_wall_s']:.0f} s wall, {res['eval_cpu_s']:.0f} s CPU", flush=True)

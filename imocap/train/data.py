@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from imocap.core.body.skeleton import rest_offsets
 from imocap.core.dataset import accelerations
 from imocap.core.pose import features
 
@@ -57,8 +58,13 @@ class SplitData:
         }
 
 
-def load_split(path: str | Path, kind: str = "6param", inputs: str = "clean", rate_hz: float = 60.0) -> SplitData:
-    """Read ``path`` (a builder ``<split>.npz``) and compute inputs of ``kind`` from ``inputs`` ('clean'|'aug')."""
+def load_split(
+    path: str | Path, kind: str = "6param", inputs: str = "clean", rate_hz: float = 60.0, acc_height_m=None
+) -> SplitData:
+    """Read ``path`` (a builder ``<split>.npz``) and compute inputs of ``kind`` from ``inputs`` ('clean'|'aug').
+
+    acc_height_m: kind ``dip`` only, the stature (m) of the body whose sensor sites give the
+    accelerations (None: the default body; other values probe the baseline's sensitivity to it)."""
     if inputs not in INPUT_KEYS:
         raise ValueError(f"inputs must be one of {', '.join(INPUT_KEYS)}, got '{inputs}'")
     path = Path(path)
@@ -72,11 +78,12 @@ def load_split(path: str | Path, kind: str = "6param", inputs: str = "clean", ra
         names = [str(s) for s in z["seq_name"]]
         sources = [str(s) for s in z["seq_source"]]
         sensors = [str(s) for s in z["sensors"]]
+    offsets = None if acc_height_m is None else rest_offsets(acc_height_m)
     xs, ys = [], []
     for s, n, name in zip(starts, lens, names, strict=True):
         acc = None
         if kind == "dip":
-            acc = accelerations.sensor_accelerations(jr[s : s + n], rate_hz, sensors)
+            acc = accelerations.sensor_accelerations(jr[s : s + n], rate_hz, sensors, offsets)
             if inputs == "aug":
                 rng = np.random.default_rng([zlib.crc32(name.encode()), int(s)])
                 acc = accelerations.augment_accelerations(acc, q_true[s : s + n], q[s : s + n], rng)

@@ -102,6 +102,9 @@ def test_dip_baseline_trains_with_acceleration_reconstruction(fake_build, tmp_pa
     assert clean.x[0].shape == (70, 60)
     assert np.array_equal(clean.x[0][:, :45], aug.x[0][:, :45])  # the fake split's aug orientations are clean
     assert not np.allclose(clean.x[0][:, 45:], aug.x[0][:, 45:])  # acceleration noise
+    short = load_split(fake_build / "val.npz", "dip", "clean", acc_height_m=1.55)  # another body's sites
+    assert np.array_equal(short.x[0][:, :45], clean.x[0][:, :45])
+    assert not np.allclose(short.x[0][:, 45:], clean.x[0][:, 45:])
     cfg = _merge(_cfg(fake_build), {"kind": "dip", "aux_weight": 1.0})
     cfg["phases"] = [{"name": "pretrain", "inputs": "aug", "steps": 2, "lr": 1e-3}]
     train(cfg, tmp_path / "d", progress=False)
