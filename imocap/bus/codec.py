@@ -268,7 +268,8 @@ def decode_joints(payload: bytes) -> Joints:
 @dataclass
 class Pose:
     """One full-body pose (PoseFrame): joint_rotvec, sigma_* [24, 3] rad; root_position [3] m or None;
-    uncertain_joints: bit j set where joint j's total σ exceeds the pose service's threshold."""
+    uncertain_joints: bit j set where joint j's total σ exceeds the pose service's threshold;
+    implausible_joints: bit j set where joint j is outside its learned range (imocap.core.limits)."""
 
     subject: str
     t_ns: int
@@ -281,6 +282,7 @@ class Pose:
     flags: int = 0
     root_position: np.ndarray | None = None
     uncertain_joints: int = 0
+    implausible_joints: int = 0
 
 
 def encode_pose(p: Pose) -> bytes:
@@ -297,6 +299,7 @@ def encode_pose(p: Pose) -> bytes:
         flags=int(p.flags),
         root_position=_flat(p.root_position, float, (3,), "PoseFrame.root_position"),
         uncertain_joints=int(p.uncertain_joints),
+        implausible_joints=int(p.implausible_joints),
     ).SerializeToString()
 
 
@@ -315,6 +318,7 @@ def decode_pose(payload: bytes) -> Pose:
         flags=m.flags,
         root_position=_arr(m.root_position, float, (3,), "PoseFrame.root_position") if m.root_position else None,
         uncertain_joints=m.uncertain_joints,
+        implausible_joints=m.implausible_joints,
     )
 
 

@@ -39,6 +39,7 @@ from imocap.bus.codec import Event, Pose, Segments, decode_segments, encode_pose
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, StartupError, undeclare_all
+from imocap.core.limits.flag import implausible_joints, limit_flags, shipped_maps
 from imocap.core.pose.features import FeatureError
 from imocap.core.pose.mode import FULL, MAG_FREE
 from imocap.core.pose.online import OnlineScheduler, PoseFlag, PoseFrames, sensor_names
@@ -169,6 +170,7 @@ class PoseService:
         t0 = time.monotonic()
         for model in self.models.values():
             model.mc_run(np.zeros((self.cfg.window.samples, 8, 30), np.float32))
+        shipped_maps()  # the joint-limit maps, loaded now rather than on the first frame
         log.debug("pose: model ready in %.2f s", time.monotonic() - t0)
 
     def _loop(self, deadline: float | None) -> None:
@@ -368,7 +370,8 @@ class PoseService:
         rotvec = fr.joint_rotvec()
         sa, se = fr.sigmas()
         bits = fr.uncertain()
-        flags = fr.all_flags()
+        implausible = implausible_joints(rotvec)  # learned joint limits (docs/limits.md)
+        flags = fr.all_flags() | limit_flags(implausible)
         mode = self.scheduler.mode(subject)  # of the model that computed fr (imocap.core.pose.switching)
         model_id = self.models[mode].model_id
         for i in range(len(fr)):
@@ -385,6 +388,7 @@ class PoseService:
                 latency_ns=max(0, now - int(fr.rx_ns[i])),
                 flags=f,
                 uncertain_joints=int(bits[i]),
+                implausible_joints=int(implausible[i]),
             )
             pub.put(encode_pose(msg))
             self._latency_ns.append(now - int(fr.rx_ns[i]))

@@ -24,15 +24,15 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x11imocap/pose.proto\x12\timocap.v1\"\xe6\x01\n\tPoseFrame\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x0c\n\x04t_ns\x18\x02 \x01(\x03\x12\x14\n\x0cjoint_rotvec\x18\x03 \x03(\x01\x12\x17\n\x0fsigma_aleatoric\x18\x04 \x03(\x01\x12\x17\n\x0fsigma_epistemic\x18\x05 \x03(\x01\x12\x0c\n\x04mode\x18\x06 \x01(\t\x12\x10\n\x08model_id\x18\x07 \x01(\t\x12\x12\n\nlatency_ns\x18\x08 \x01(\x03\x12\r\n\x05\x66lags\x18\t \x01(\r\x12\x15\n\rroot_position\x18\n \x03(\x01\x12\x18\n\x10uncertain_joints\x18\x0b \x01(\r*\x8e\x01\n\x08PoseFlag\x12\x12\n\x0ePOSE_FLAG_NONE\x10\x00\x12\x1c\n\x18POSE_FLAG_SENSOR_MISSING\x10\x01\x12\x18\n\x14POSE_FLAG_WARMING_UP\x10\x02\x12\x1d\n\x19POSE_FLAG_LIMIT_VIOLATION\x10\x04\x12\x17\n\x13POSE_FLAG_UNCERTAIN\x10\x08\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x11imocap/pose.proto\x12\timocap.v1\"\x82\x02\n\tPoseFrame\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x0c\n\x04t_ns\x18\x02 \x01(\x03\x12\x14\n\x0cjoint_rotvec\x18\x03 \x03(\x01\x12\x17\n\x0fsigma_aleatoric\x18\x04 \x03(\x01\x12\x17\n\x0fsigma_epistemic\x18\x05 \x03(\x01\x12\x0c\n\x04mode\x18\x06 \x01(\t\x12\x10\n\x08model_id\x18\x07 \x01(\t\x12\x12\n\nlatency_ns\x18\x08 \x01(\x03\x12\r\n\x05\x66lags\x18\t \x01(\r\x12\x15\n\rroot_position\x18\n \x03(\x01\x12\x18\n\x10uncertain_joints\x18\x0b \x01(\r\x12\x1a\n\x12implausible_joints\x18\x0c \x01(\r*\x8e\x01\n\x08PoseFlag\x12\x12\n\x0ePOSE_FLAG_NONE\x10\x00\x12\x1c\n\x18POSE_FLAG_SENSOR_MISSING\x10\x01\x12\x18\n\x14POSE_FLAG_WARMING_UP\x10\x02\x12\x1d\n\x19POSE_FLAG_LIMIT_VIOLATION\x10\x04\x12\x17\n\x13POSE_FLAG_UNCERTAIN\x10\x08\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'imocap.pose_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_POSEFLAG']._serialized_start=266
-  _globals['_POSEFLAG']._serialized_end=408
+  _globals['_POSEFLAG']._serialized_start=294
+  _globals['_POSEFLAG']._serialized_end=436
   _globals['_POSEFRAME']._serialized_start=33
-  _globals['_POSEFRAME']._serialized_end=263
+  _globals['_POSEFRAME']._serialized_end=291
 # @@protoc_insertion_point(module_scope)

@@ -21,7 +21,7 @@ POSE_FLAG_LIMIT_VIOLATION: PoseFlag
 POSE_FLAG_UNCERTAIN: PoseFlag
 
 class PoseFrame(_message.Message):
-    __slots__ = ("subject", "t_ns", "joint_rotvec", "sigma_aleatoric", "sigma_epistemic", "mode", "model_id", "latency_ns", "flags", "root_position", "uncertain_joints")
+    __slots__ = ("subject", "t_ns", "joint_rotvec", "sigma_aleatoric", "sigma_epistemic", "mode", "model_id", "latency_ns", "flags", "root_position", "uncertain_joints", "implausible_joints")
     SUBJECT_FIELD_NUMBER: _ClassVar[int]
     T_NS_FIELD_NUMBER: _ClassVar[int]
     JOINT_ROTVEC_FIELD_NUMBER: _ClassVar[int]
@@ -33,6 +33,7 @@ class PoseFrame(_message.Message):
     FLAGS_FIELD_NUMBER: _ClassVar[int]
     ROOT_POSITION_FIELD_NUMBER: _ClassVar[int]
     UNCERTAIN_JOINTS_FIELD_NUMBER: _ClassVar[int]
+    IMPLAUSIBLE_JOINTS_FIELD_NUMBER: _ClassVar[int]
     subject: str
     t_ns: int
     joint_rotvec: _containers.RepeatedScalarFieldContainer[float]
@@ -44,4 +45,5 @@ class PoseFrame(_message.Message):
     flags: int
     root_position: _containers.RepeatedScalarFieldContainer[float]
     uncertain_joints: int
-    def __init__(self, subject: _Optional[str] = ..., t_ns: _Optional[int] = ..., joint_rotvec: _Optional[_Iterable[float]] = ..., sigma_aleatoric: _Optional[_Iterable[float]] = ..., sigma_epistemic: _Optional[_Iterable[float]] = ..., mode: _Optional[str] = ..., model_id: _Optional[str] = ..., latency_ns: _Optional[int] = ..., flags: _Optional[int] = ..., root_position: _Optional[_Iterable[float]] = ..., uncertain_joints: _Optional[int] = ...) -> None: ...
+    implausible_joints: int
+    def __init__(self, subject: _Optional[str] = ..., t_ns: _Optional[int] = ..., joint_rotvec: _Optional[_Iterable[float]] = ..., sigma_aleatoric: _Optional[_Iterable[float]] = ..., sigma_epistemic: _Optional[_Iterable[float]] = ..., mode: _Optional[str] = ..., model_id: _Optional[str] = ..., latency_ns: _Optional[int] = ..., flags: _Optional[int] = ..., root_position: _Optional[_Iterable[float]] = ..., uncertain_joints: _Optional[int] = ..., implausible_joints: _Optional[int] = ...) -> None: ...

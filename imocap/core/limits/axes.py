@@ -39,16 +39,18 @@ def joint_index(name: str) -> int:
     return j
 
 
-def swing_twist_of_poses(joint_rotvec: np.ndarray) -> np.ndarray:
-    """(s1, s2, τ) [T, 24, 3] rad of every joint of poses ``joint_rotvec`` [T, 24, 3] (rad, parent-relative).
+def swing_twist_of_poses(joint_rotvec: np.ndarray, joints: tuple[int, ...] = LIMITED_JOINTS) -> np.ndarray:
+    """(s1, s2, τ) [T, 24, 3] rad of ``joints`` of poses ``joint_rotvec`` [T, 24, 3] (rad, parent-relative).
 
     Each limited joint is decomposed about its :data:`TWIST_AXIS` (thesis order, q = q_twist ⊗ q_swing);
-    the root's row is NaN.
+    the rows of the root and of joints not asked for are NaN.
     """
     joint_rotvec = np.asarray(joint_rotvec, dtype=float)
     if joint_rotvec.ndim != 3 or joint_rotvec.shape[1:] != (N_JOINTS, 3):
         raise ValueError(f"joint_rotvec must have shape [T, {N_JOINTS}, 3], got {joint_rotvec.shape}")
     out = np.full(joint_rotvec.shape, np.nan)
-    for j, axis in TWIST_AXIS.items():
-        out[:, j] = swing_twist.to_swing_twist(rot.from_rotvec(joint_rotvec[:, j]), axis)
+    for axis in "xyz":
+        group = [j for j in joints if TWIST_AXIS[j] == axis]
+        if group:
+            out[:, group] = swing_twist.to_swing_twist(rot.from_rotvec(joint_rotvec[:, group]), axis)
     return out

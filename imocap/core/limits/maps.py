@@ -114,10 +114,18 @@ class LimitMaps:
         ok = maps.occupied[m, i, k] & (tau_deg >= maps.tau_min_deg[m, i, k])
         return ok & (tau_deg <= maps.tau_max_deg[m, i, k])
 
-    def valid_poses(self, joint_rotvec: np.ndarray, tolerance_deg: float = 0.0) -> np.ndarray:
-        """bool [T, len(joints)]: validity of each mapped joint of poses ``joint_rotvec`` [T, 24, 3] rad."""
-        params = swing_twist_of_poses(joint_rotvec)
-        return np.stack([self.is_valid(j, *params[:, j].T, tolerance_deg=tolerance_deg) for j in self.joints], axis=1)
+    def valid_poses(
+        self, joint_rotvec: np.ndarray, tolerance_deg: float = 0.0, joints: tuple[int, ...] | None = None
+    ) -> np.ndarray:
+        """bool [T, len(joints)]: validity of ``joints`` (default: every mapped joint) of poses [T, 24, 3] rad."""
+        joints = self.joints if joints is None else tuple(joints)
+        slots = np.array([self.slot(j) for j in joints], dtype=np.int64)
+        params = swing_twist_of_poses(joint_rotvec, joints)[:, list(joints)]
+        maps = self.widened(tolerance_deg)
+        i, k = swing_bins(params[..., 0], params[..., 1])
+        tau_deg = np.degrees(params[..., 2])
+        ok = maps.occupied[slots, i, k] & (tau_deg >= maps.tau_min_deg[slots, i, k])
+        return ok & (tau_deg <= maps.tau_max_deg[slots, i, k])
 
     def save(self, path: Path) -> None:
         """Write the maps as a compressed npz (occupancy bit-packed, τ bounds only at occupied bins)."""
