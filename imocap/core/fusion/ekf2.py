@@ -367,15 +367,15 @@ def _mean_turned_back(X, s, o_sum, o_n, o_off, dw, dx, dy, dz):
 
 
 @nb.njit(inline="always", **_JIT)
-def _process_var(dt, omega_norm, pq):
-    """Eq. 4.10 over dt s at |ω − b| = omega_norm rad/s; pq = (q_variance, q_scale, q_threshold). rad²."""
-    return dt * (pq[0] + pq[1] * max(omega_norm - pq[2], 0.0))
+def _process_var(dt, omega_norm, pv):
+    """Eq. 4.10 over dt s at |ω − b| = omega_norm rad/s (rad²)."""
+    return dt * (pv[_PI.q_variance] + pv[_PI.q_scale] * max(omega_norm - pv[_PI.q_threshold], 0.0))
 
 
 @nb.njit(inline="always", **_JIT)
-def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pq):
+def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pv):
     """Strapdown step of one sample into sensor s's open window: raw rate g and integrated rate w
-    (rad/s), acc m/s², field µT (used where *_ok); pq = (q_variance, q_scale, q_threshold)."""
+    (rad/s), acc m/s², field µT (used where *_ok)."""
     ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
     on = math.sqrt(ox * ox + oy * oy + oz * oz)
     dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
@@ -387,7 +387,7 @@ def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz
     X[s, ROW.win_g_int + 1] += gy * dt
     X[s, ROW.win_g_int + 2] += gz * dt
     X[s, ROW.win_w_int] += on * dt
-    X[s, ROW.win_qvar] += _process_var(dt, on, pq) + qvar_extra
+    X[s, ROW.win_qvar] += _process_var(dt, on, pv) + qvar_extra
     if acc_ok:
         _add_turned(X, s, ROW.win_acc, ROW.win_acc_n, ROW.ba, cw, cx, cy, cz, ax, ay, az)
     if mag_ok:
@@ -698,22 +698,127 @@ def _gyro_bias_step(
                 )
 
 
+@nb.njit(inline="always", **_JIT)
+def _get3(X, s, o):
+    """The 3-vector in rows o.. of sensor s."""
+    return X[s, o], X[s, o + 1], X[s, o + 2]
+
+
+@nb.njit(inline="always", **_JIT)
+def _set4(X, s, o, w, x, y, z):
+    """Store a quaternion in rows o.. of sensor s."""
+    X[s, o], X[s, o + 1], X[s, o + 2], X[s, o + 3] = w, x, y, z
+
+
+@nb.njit(inline="always", **_JIT)
+def _turn_anchor(X, s, o_q, o_t, dw, dx, dy, dz, dt):
+    """Turn an anchor's rotation q_anchor_from_now (rows o_q) by the gyro step q_Δ, renormalised, and
+    age it by dt (row o_t); returns the new rotation."""
+    cw, cx, cy, cz = _qmul(X[s, o_q], X[s, o_q + 1], X[s, o_q + 2], X[s, o_q + 3], dw, dx, dy, dz)
+    cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
+    _set4(X, s, o_q, cw, cx, cy, cz)
+    X[s, o_t] += dt
+    return cw, cx, cy, cz
+
+
+@nb.njit(inline="always", **_JIT)
+def _strapdown(X, s, dt, wx, wy, wz, extra_q, pv):
+    """3. the gyro step: rotation q_Δ = exp(ω̄ dt) with ω̄ = w − b (eq. 4.8), |ω̄| rad/s and the
+    process variance rad² (eq. 4.10, plus extra_q). Returns (q_Δ [4], |ω̄|, variance)."""
+    ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
+    omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
+    dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
+    qvar = _process_var(dt, omega_norm, pv) + extra_q
+    return dw, dx, dy, dz, omega_norm, qvar
+
+
+@nb.njit(inline="always", **_JIT)
+def _predict_step(X, s, dw, dx, dy, dz, qvar, pv):
+    """3. prediction (eq. 4.9–4.10): q⁻ = q ⊗ q_Δ, P⁻ = P + qvar·I (world-frame error, F = I);
+    while converging the diagonal is kept at least converge_floor² (high gain).
+    Returns (q⁻ [4], P⁻ upper triangle p00, p01, p02, p11, p12, p22)."""
+    conv_floor2 = pv[_PI.converge_floor] ** 2
+    qw, qx, qy, qz = _qmul(X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3], dw, dx, dy, dz)
+    qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
+    p00 = X[s, ROW.P] + qvar
+    p01 = X[s, ROW.P + 1]
+    p02 = X[s, ROW.P + 2]
+    p11 = X[s, ROW.P + 4] + qvar
+    p12 = X[s, ROW.P + 5]
+    p22 = X[s, ROW.P + 8] + qvar
+    if not X[s, ROW.converged] > 0.5:  # high gain while converging: the prediction is not trusted
+        p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
+    return qw, qx, qy, qz, p00, p01, p02, p11, p12, p22
+
+
+@nb.njit(inline="always", **_JIT)
+def _mag_lag_step(X, s, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, pv):
+    """The magnetometer lags the gyroscope: estimate the lag (mag_latency.MagLatency) from field
+    samples mag_delay_span apart, and turn the reading m (µT) forward by the bias-corrected rate
+    over it. Returns the turned field (unchanged when absent or without lag)."""
+    mag_delay = pv[_PI.mag_delay]
+    ml_max = pv[_PI.mag_delay_max]
+    ml_tau = pv[_PI.mag_delay_tau]
+    ml_sigma = pv[_PI.mag_delay_sigma]
+    ml_span = pv[_PI.mag_delay_span]
+    mag_noise = pv[_PI.mag_noise]
+    wcx, wcy, wcz = gx - X[s, ROW.bg], gy - X[s, ROW.bg + 1], gz - X[s, ROW.bg + 2]
+    lag = mag_delay
+    if pv[_PI.mag_delay_estimate] > 0.5:
+        if not mag_ok:
+            if long_absent:
+                X[s, ROW.ml_ok] = 0.0
+            elif X[s, ROW.ml_ok] > 0.5:  # a short absence: keep turning the anchor
+                _turn_anchor(X, s, ROW.ml_anchor_q, ROW.ml_anchor_t, dw, dx, dy, dz, dt)
+        else:
+            ux_, uy_, uz_ = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
+            anchor = True
+            if X[s, ROW.ml_ok] > 0.5:
+                cw, cx, cy, cz = _turn_anchor(X, s, ROW.ml_anchor_q, ROW.ml_anchor_t, dw, dx, dy, dz, dt)
+                if X[s, ROW.ml_anchor_t] < ml_span:
+                    anchor = False
+                else:
+                    amx, amy, amz = _get3(X, s, ROW.ml_anchor_m)
+                    px, py, pz = _rotate(cw, -cx, -cy, -cz, amx, amy, amz)
+                    ex, ey, ez = ux_ - px, uy_ - py, uz_ - pz
+                    dwx, dwy, dwz = (
+                        wcx - X[s, ROW.ml_anchor_w],
+                        wcy - X[s, ROW.ml_anchor_w + 1],
+                        wcz - X[s, ROW.ml_anchor_w + 2],
+                    )
+                    vx_ = dwy * uz_ - dwz * uy_
+                    vy_ = dwz * ux_ - dwx * uz_
+                    vz_ = dwx * uy_ - dwy * ux_
+                    f_ml = math.exp(-X[s, ROW.ml_anchor_t] / ml_tau)
+                    X[s, ROW.ml_num] = f_ml * X[s, ROW.ml_num] + (ex * vx_ + ey * vy_ + ez * vz_)
+                    X[s, ROW.ml_den] = f_ml * X[s, ROW.ml_den] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
+                    den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
+                    est = (X[s, ROW.ml_num] + mag_delay * den0) / (X[s, ROW.ml_den] + den0)
+                    X[s, ROW.ml_lag] = min(max(est, 0.0), ml_max)
+            if anchor:
+                X[s, ROW.ml_anchor_m], X[s, ROW.ml_anchor_m + 1], X[s, ROW.ml_anchor_m + 2] = ux_, uy_, uz_
+                X[s, ROW.ml_anchor_w], X[s, ROW.ml_anchor_w + 1], X[s, ROW.ml_anchor_w + 2] = wcx, wcy, wcz
+                _set4(X, s, ROW.ml_anchor_q, 1.0, 0.0, 0.0, 0.0)
+                X[s, ROW.ml_anchor_t] = 0.0
+                X[s, ROW.ml_ok] = 1.0
+        lag = X[s, ROW.ml_lag]
+    if mag_ok and lag > 0.0:
+        lw, lx, ly, lz = _expmap(wcx * lag, wcy * lag, wcz * lag)
+        mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
+    return mx, my, mz
+
+
 @nb.njit(**_JIT)
 def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
     t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
-    mag_noise = pv[_PI.mag_noise]
     gravity_tau = pv[_PI.gravity_tau]
     conv_sigma = pv[_PI.converge_sigma]
     conv_s = pv[_PI.converge_s]
     conv_max_s = pv[_PI.converge_max_s]
-    conv_floor2 = pv[_PI.converge_floor] ** 2
     mag_init_s = pv[_PI.mag_init_s]
-    q_variance = pv[_PI.q_variance]
-    q_scale = pv[_PI.q_scale]
-    q_threshold = pv[_PI.q_threshold]
     acc_variance = pv[_PI.acc_variance]
     acc_pre_tau = pv[_PI.acc_prefilter_tau]
     acc_linear = pv[_PI.acc_linear_residual] > 0.5
@@ -724,12 +829,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     acc_norm_thr = pv[_PI.acc_norm_threshold]
     mag_variance = pv[_PI.mag_variance]
     mag_heading_only = pv[_PI.mag_heading_only] > 0.5
-    mag_delay = pv[_PI.mag_delay]
-    ml_estimate = pv[_PI.mag_delay_estimate] > 0.5
-    ml_max = pv[_PI.mag_delay_max]
-    ml_tau = pv[_PI.mag_delay_tau]
-    ml_sigma = pv[_PI.mag_delay_sigma]
-    ml_span = pv[_PI.mag_delay_span]
     ekf1 = pv[_PI.ekf1_mode] > 0.5
     mag_mu = pv[_PI.mag_mu]
     mag_innov_scale = pv[_PI.mag_innov_scale]
@@ -763,7 +862,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     sin_innov_thr = math.sin(mag_innov_thr)
     tan_half = math.tan(0.5 * mb_angle)
     tan_quarter = math.tan(0.25 * mb_angle)
-    pq = (q_variance, q_scale, q_threshold)
     for t in range(T):
         for s in range(S):
             # ---- 1. inputs and time
@@ -782,7 +880,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             windowed = X[s, ROW.win_k] > 1.5
             sample_flags = flags
             if windowed:
-                _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pq)
+                _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pv)
                 sample_flags |= (0 if acc_ok else _F_ACC_INV) | (0 if mag_ok else _F_MAG_INV)
                 if X[s, ROW.win_n] < X[s, ROW.win_k]:
                     _window_output(X, s, t, out_q, out_P, out_b)
@@ -806,116 +904,15 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 X, s, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent,
                 al_nom, pv,
             )  # fmt: skip
-            # ---- magnetometer latency: turn the field forward by the rotation over the delay
             # ---- 3. prediction (eq. 4.8–4.10)
             if not windowed:  # (windowed: the window's rotation, mean rate and variance)
-                ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
-                omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
-                dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
-                qvar = _process_var(dt, omega_norm, pq) + extra_q
-            qw, qx, qy, qz = _qmul(X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3], dw, dx, dy, dz)
-            qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            p00 = X[s, ROW.P] + qvar
-            p01 = X[s, ROW.P + 1]
-            p02 = X[s, ROW.P + 2]
-            p11 = X[s, ROW.P + 4] + qvar
-            p12 = X[s, ROW.P + 5]
-            p22 = X[s, ROW.P + 8] + qvar
+                dw, dx, dy, dz, omega_norm, qvar = _strapdown(X, s, dt, wx, wy, wz, extra_q, pv)
+            qw, qx, qy, qz, p00, p01, p02, p11, p12, p22 = _predict_step(X, s, dw, dx, dy, dz, qvar, pv)
             converged = X[s, ROW.converged] > 0.5
             has_za, has_zm = False, False  # residuals seen while converging
             cza0, cza1, czm = 0.0, 0.0, 0.0
-            if not converged:  # high gain while converging: the prediction is not trusted
-                p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
             # ---- magnetometer lag (mag_latency.MagLatency), then turn the reading forward over it
-            wcx, wcy, wcz = gx - X[s, ROW.bg], gy - X[s, ROW.bg + 1], gz - X[s, ROW.bg + 2]
-            lag = mag_delay
-            if ml_estimate:
-                if not mag_ok:
-                    if long_absent:
-                        X[s, ROW.ml_ok] = 0.0
-                    elif X[s, ROW.ml_ok] > 0.5:  # a short absence: keep turning the anchor
-                        cw, cx, cy, cz = _qmul(
-                            X[s, ROW.ml_anchor_q],
-                            X[s, ROW.ml_anchor_q + 1],
-                            X[s, ROW.ml_anchor_q + 2],
-                            X[s, ROW.ml_anchor_q + 3],
-                            dw,
-                            dx,
-                            dy,
-                            dz,
-                        )
-                        cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        (
-                            X[s, ROW.ml_anchor_q],
-                            X[s, ROW.ml_anchor_q + 1],
-                            X[s, ROW.ml_anchor_q + 2],
-                            X[s, ROW.ml_anchor_q + 3],
-                        ) = cw, cx, cy, cz
-                        X[s, ROW.ml_anchor_t] += dt
-                else:
-                    ux_, uy_, uz_ = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
-                    anchor = True
-                    if X[s, ROW.ml_ok] > 0.5:
-                        cw, cx, cy, cz = _qmul(
-                            X[s, ROW.ml_anchor_q],
-                            X[s, ROW.ml_anchor_q + 1],
-                            X[s, ROW.ml_anchor_q + 2],
-                            X[s, ROW.ml_anchor_q + 3],
-                            dw,
-                            dx,
-                            dy,
-                            dz,
-                        )
-                        cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        (
-                            X[s, ROW.ml_anchor_q],
-                            X[s, ROW.ml_anchor_q + 1],
-                            X[s, ROW.ml_anchor_q + 2],
-                            X[s, ROW.ml_anchor_q + 3],
-                        ) = cw, cx, cy, cz
-                        X[s, ROW.ml_anchor_t] += dt
-                        if X[s, ROW.ml_anchor_t] < ml_span:
-                            anchor = False
-                        else:
-                            px, py, pz = _rotate(
-                                cw,
-                                -cx,
-                                -cy,
-                                -cz,
-                                X[s, ROW.ml_anchor_m],
-                                X[s, ROW.ml_anchor_m + 1],
-                                X[s, ROW.ml_anchor_m + 2],
-                            )
-                            ex, ey, ez = ux_ - px, uy_ - py, uz_ - pz
-                            dwx, dwy, dwz = (
-                                wcx - X[s, ROW.ml_anchor_w],
-                                wcy - X[s, ROW.ml_anchor_w + 1],
-                                wcz - X[s, ROW.ml_anchor_w + 2],
-                            )
-                            vx_ = dwy * uz_ - dwz * uy_
-                            vy_ = dwz * ux_ - dwx * uz_
-                            vz_ = dwx * uy_ - dwy * ux_
-                            f_ml = math.exp(-X[s, ROW.ml_anchor_t] / ml_tau)
-                            X[s, ROW.ml_num] = f_ml * X[s, ROW.ml_num] + (ex * vx_ + ey * vy_ + ez * vz_)
-                            X[s, ROW.ml_den] = f_ml * X[s, ROW.ml_den] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
-                            den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
-                            est = (X[s, ROW.ml_num] + mag_delay * den0) / (X[s, ROW.ml_den] + den0)
-                            X[s, ROW.ml_lag] = min(max(est, 0.0), ml_max)
-                    if anchor:
-                        X[s, ROW.ml_anchor_m], X[s, ROW.ml_anchor_m + 1], X[s, ROW.ml_anchor_m + 2] = ux_, uy_, uz_
-                        X[s, ROW.ml_anchor_w], X[s, ROW.ml_anchor_w + 1], X[s, ROW.ml_anchor_w + 2] = wcx, wcy, wcz
-                        (
-                            X[s, ROW.ml_anchor_q],
-                            X[s, ROW.ml_anchor_q + 1],
-                            X[s, ROW.ml_anchor_q + 2],
-                            X[s, ROW.ml_anchor_q + 3],
-                        ) = 1.0, 0.0, 0.0, 0.0
-                        X[s, ROW.ml_anchor_t] = 0.0
-                        X[s, ROW.ml_ok] = 1.0
-                lag = X[s, ROW.ml_lag]
-            if mag_ok and lag > 0.0:
-                lw, lx, ly, lz = _expmap(wcx * lag, wcy * lag, wcz * lag)
-                mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
+            mx, my, mz = _mag_lag_step(X, s, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, pv)
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
             tilt_var = max(p00, p11)
