@@ -188,7 +188,7 @@ def pipeline_case(clip: Clip, model, params, samples: int, seed: int, engine: st
 
     p = replace(params, window_s=CALIBRATION_WINDOW_S)
     res = run_pipeline(
-        estimator(model, samples),
+        estimator(model, samples, "window", masks),
         p,
         recording=rec,
         fusion_calibration=switch_on_calibration(rec),
@@ -281,7 +281,7 @@ def run(
     clips = load_clips(data, mapping, limit, spread=mode == "pipeline", only=only)
     say = progress or (lambda i, n, name: None)
     params = _params(model, rate_hz, window, samples)
-    est, online = estimator(model, samples), estimator(model, samples, engine, masks)
+    est, online = estimator(model, samples, "window", masks), estimator(model, samples, engine, masks)
     from imocap.core.pipeline import estimate_pose
 
     seqs, seg_same, zero, meanp, skipped = [], [], [], [], []
@@ -319,10 +319,12 @@ def run(
         "clips": len(seqs),
         "frames": res["frames"],
         "rate_hz": rate_hz,
-        "inference": "offline (bidirectional, whole sequence)"
-        if window is None
-        else f"online {window[0]}/{window[1]} (past/future frames), hop 5, {online_kind(model, engine)} engine"
-        + (f", {masks} masks" if online_kind(model, engine) == "stream" else ""),
+        "inference": (
+            "offline (bidirectional, whole sequence)"
+            if window is None
+            else f"online {window[0]}/{window[1]} (past/future frames), hop 5, {online_kind(model, engine)} engine"
+        )
+        + f", {masks} MC masks",
         "samples": samples,
         "mpjae_deg": res["mpjae_deg"],
         "mpjae_deg_per_joint": res["mpjae_deg_per_joint"],

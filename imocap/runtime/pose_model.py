@@ -277,11 +277,15 @@ class PoseModel:
         mu, logsig = self.session.run(["mu", "logsig"], {self.card.x_input: x, self.card.mask_input: mask})
         return mu, logsig
 
-    def mc_run(self, x: np.ndarray, mask: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """run() with a fresh MC-dropout mask per row (``mask=False``: deterministic); the callable
-        that imocap.core.pose.uncertainty.mc_dropout and the online scheduler take."""
+    def mc_run(self, x: np.ndarray, mask: bool = True, fixed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """run() with a fresh MC-dropout mask per row (``mask=False``: deterministic; ``fixed``: one mask per row
+        for all its frames, variational dropout); the callable that uncertainty.mc_dropout takes."""
         x = np.asarray(x, dtype=np.float32)
-        return self.run(x, self.mask(x.shape[0], x.shape[1]) if mask else None)
+        if not mask:
+            return self.run(x, None)
+        B, T = x.shape[:2]
+        m = np.broadcast_to(self.mask(B, 1), (B, T, self.hidden)) if fixed else self.mask(B, T)
+        return self.run(x, m)
 
     def run_stream(self, x_now, mask_now, x_ahead, mask_ahead, h0, c0):
         """The streaming graph (imocap/train/stream.py): x [B, h|F, 30], masks [B, h|F, H], h0, c0 [L, B, H]
@@ -320,9 +324,9 @@ ENGINES = ("auto", "stream", "window")
 
 def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fixed", calibrated: bool = True):
     """The estimator :class:`imocap.core.pose.online.OnlineScheduler` takes for ``model`` with M = ``samples``:
-    a McStream (``stream``, with ``masks``: uncertainty.MASK_MODES) or ``lambda x, keep: mc_dropout(...)``
-    (``window``, fresh masks per call); see ENGINES. σ is scaled by the card's σ calibration when it has one
-    and ``calibrated``."""
+    a McStream (``stream``) or ``lambda x, keep: mc_dropout(...)`` (``window``: the masks drawn per call, fixed
+    along the window or fresh per frame); ``masks``: uncertainty.MASK_MODES; see ENGINES. σ is scaled by the
+    card's σ calibration when it has one and ``calibrated``."""
     from imocap.core.pose.uncertainty import mc_dropout
 
     if kind not in ENGINES:
@@ -331,8 +335,8 @@ def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fix
         raise ModelError(f"pose model {model.model_id} has no streaming graph (imocap train export-stream adds one)")
     if kind != "window" and model.stream_session is not None:
         return model.streamer(samples, masks, calibrated)
-    scale = model.scale(calibrated)
-    return lambda x, keep: mc_dropout(model.mc_run, x, samples, keep, scale)
+    scale, fixed = model.scale(calibrated), masks == "fixed"
+    return lambda x, keep: mc_dropout(lambda xx, st: model.mc_run(xx, st, fixed), x, samples, keep, scale)
 
 
 def quantize_int8(src: str | Path, dst: str | Path) -> Path:
