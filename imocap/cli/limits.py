@@ -73,6 +73,13 @@ def _load_poses(files: list[Path], mapping: Path | None) -> tuple[list, list[str
     return poses, skipped
 
 
+def _shipped_nets():
+    """The shipped discriminators, or None before 'imocap train limits' has written them."""
+    from imocap.core.limits.net import DEFAULT_NETS_PATH, LimitNets
+
+    return LimitNets.load(DEFAULT_NETS_PATH) if DEFAULT_NETS_PATH.is_file() else None
+
+
 @limits_app.command("check")
 def check_cmd(
     data: Path = typer.Option(..., help="Folder of mocap files the importer reads (.amc/.bvh, optionally .xz)."),
@@ -90,14 +97,15 @@ def check_cmd(
     """Fraction of frames of a mocap folder whose joints the learned limits judge valid, per joint and over all.
 
     JSON keys: joints.<name>.valid_fraction_map, all.valid_fraction_map (every joint and frame),
-    all.frames_all_joints_valid; plus frames, files, skipped, tolerance_deg, corrupt_deg.
+    all.frames_all_joints_valid; joints.<name>.valid_fraction_net and all.valid_fraction_net (the
+    discriminators, 15 predicted joints, once trained); plus frames, files, skipped, tolerance_deg, corrupt_deg.
     Example: imocap limits check --data ../shared/data/mocap/hdm05/mm --json mm.json
     """
     import json
 
     import numpy as np
 
-    from imocap.core.limits.check import corrupt_poses, valid_fractions
+    from imocap.core.limits.check import corrupt_poses, merge_reports, valid_fractions
     from imocap.core.limits.maps import DEFAULT_MAPS_PATH, DEFAULT_TOLERANCE_DEG, LimitMaps
 
     tol = DEFAULT_TOLERANCE_DEG if tolerance_deg is None else tolerance_deg
@@ -114,7 +122,10 @@ def check_cmd(
     frames = np.concatenate(poses)
     if corrupt_deg:
         frames = corrupt_poses(frames, maps.joints, corrupt_deg, seed)
-    report = valid_fractions(maps, maps.valid_poses(frames, tol))
+    report = valid_fractions(maps.joints, maps.valid_poses(frames, tol))
+    nets = _shipped_nets()
+    if nets is not None:
+        report = merge_reports(report, valid_fractions(nets.joints, nets.valid_poses(frames), "valid_fraction_net"))
     report.update(frames=len(frames), files=len(poses), skipped=skipped, tolerance_deg=tol, corrupt_deg=corrupt_deg)
     json_out.write_text(json.dumps(report, indent=2))
     typer.echo(

@@ -209,5 +209,55 @@ def calibrate_sigma_cmd(
     )
 
 
+@train_app.command("limits")
+def limits_cmd(
+    out: Path = typer.Option(None, help="Weights (npz) to write; default: imocap/core/limits/nets.npz."),
+    report: Path = typer.Option(None, help="Per-joint report (JSON): hidden size, val accuracy, test rates."),
+    joints: str = typer.Option("major", help="'major' (the 15 the pose model predicts) or 'all' (23)."),
+    ensemble: int = typer.Option(2, help="MLPs per hidden size and joint; the best on val ships (thesis: 20)."),
+    samples: int = typer.Option(20_000, help="Balanced labelled points per joint (split 70/15/15)."),
+    seed: int = typer.Option(0, help="Seed of the labels and of the initialisations."),
+    threads: int = typer.Option(1, help="torch CPU threads."),
+) -> None:
+    """Train one small MLP per joint on synthetic labels from the joint-limit maps (thesis §6.5.2).
+
+    Hidden sizes 4/8/16/32 are compared; weights are exported as plain numpy (no torch at run time).
+    Example: imocap train limits --report limits_nets.json
+    """
+    import json
+
+    import torch
+
+    from imocap.core.body.joints import MAJOR_JOINTS
+    from imocap.core.limits.axes import LIMITED_JOINTS
+    from imocap.core.limits.maps import LimitMaps
+    from imocap.core.limits.net import DEFAULT_NETS_PATH
+    from imocap.train.limits import LimitTrainParams, train_limits
+
+    if joints not in ("major", "all"):
+        raise CliError(f"--joints {joints!r}: use 'major' or 'all'")
+    if ensemble < 1 or samples < 100:
+        raise CliError("--ensemble must be ≥ 1 and --samples ≥ 100")
+    torch.set_num_threads(threads)
+    chosen = tuple(MAJOR_JOINTS) if joints == "major" else LIMITED_JOINTS
+    params = LimitTrainParams(ensemble=ensemble, samples=samples, seed=seed)
+
+    def progress(i: int, n: int, name: str, r: dict) -> None:
+        typer.echo(
+            f"[{i}/{n}] {name:15s} h={r['hidden']:2d} accuracy {r['accuracy']:.3f} "
+            f"false valid {r['false_valid']:.3f} false invalid {r['false_invalid']:.3f}"
+        )
+
+    try:
+        nets, rep = train_limits(LimitMaps.load(), chosen, params, progress)
+    except (FileNotFoundError, ValueError) as e:
+        raise CliError(str(e)) from e
+    out = out or DEFAULT_NETS_PATH
+    nets.save(out)
+    if report:
+        report.write_text(json.dumps({"params": params.__dict__, "joints": rep}, indent=2))
+    typer.echo(f"{len(nets.joints)} discriminators -> {out}")
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(train_app, name="train")

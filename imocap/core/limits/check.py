@@ -6,21 +6,31 @@ import numpy as np
 
 from imocap.core import rotations as rot
 from imocap.core.body.joints import JOINT_NAMES
-from imocap.core.limits.maps import LimitMaps
 
 
-def valid_fractions(maps: LimitMaps, valid: np.ndarray, key: str = "valid_fraction_map") -> dict:
-    """Report of a validity table ``valid`` [T, len(maps.joints)] bool: per joint and over all.
+def valid_fractions(joints: tuple[int, ...], valid: np.ndarray, key: str = "valid_fraction_map") -> dict:
+    """Report of a validity table ``valid`` [T, len(joints)] bool of SMPL ``joints``: per joint and over all.
 
-    Returns {"joints": {name: {key: f}}, "all": {key: f over every joint and frame,
-    "frames_all_joints_valid": fraction of frames with every joint valid}}.
+    Returns {"joints": {name: {key: f}}, "all": {key: f over every joint and frame}}, plus
+    all.frames_all_joints_valid (fraction of frames with every joint valid) for the maps' key.
     """
-    if valid.ndim != 2 or valid.shape[1] != len(maps.joints):
-        raise ValueError(f"validity table must be [T, {len(maps.joints)}], got {valid.shape}")
+    if valid.ndim != 2 or valid.shape[1] != len(joints):
+        raise ValueError(f"validity table must be [T, {len(joints)}], got {valid.shape}")
     if len(valid) == 0:
         raise ValueError("no frames to check")
-    joints = {JOINT_NAMES[j]: {key: float(valid[:, m].mean())} for m, j in enumerate(maps.joints)}
-    return {"joints": joints, "all": {key: float(valid.mean()), "frames_all_joints_valid": float(valid.all(1).mean())}}
+    report = {"joints": {JOINT_NAMES[j]: {key: float(valid[:, m].mean())} for m, j in enumerate(joints)}}
+    report["all"] = {key: float(valid.mean())}
+    if key == "valid_fraction_map":
+        report["all"]["frames_all_joints_valid"] = float(valid.all(1).mean())
+    return report
+
+
+def merge_reports(a: dict, b: dict) -> dict:
+    """``a`` with the per-joint and overall entries of ``b`` added (same structure as valid_fractions)."""
+    for name, entry in b["joints"].items():
+        a["joints"].setdefault(name, {}).update(entry)
+    a["all"].update(b["all"])
+    return a
 
 
 def corrupt_poses(joint_rotvec: np.ndarray, joints: tuple[int, ...], angle_deg: float, seed: int = 0) -> np.ndarray:
