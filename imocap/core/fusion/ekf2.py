@@ -808,6 +808,355 @@ def _mag_lag_step(X, s, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, d
     return mx, my, mz
 
 
+@nb.njit(inline="always", **_JIT)
+def _tilt_update(p00, p01, p02, p11, p12, p22, zx, zy, r):
+    """The tilt block of the joint update (H = [I2 0]): residual z [2] rad, variance r rad² per axis,
+    on the prior P (upper triangle). Returns (correction d [3] rad, posterior upper triangle [6])."""
+    s00 = p00 + r
+    s01 = p01
+    s11 = p11 + r
+    det = s00 * s11 - s01 * s01
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+    # K = P[:, :2] S⁻¹ (rows 0..2)
+    k00 = p00 * i00 + p01 * i01
+    k01 = p00 * i01 + p01 * i11
+    k10 = p01 * i00 + p11 * i01
+    k11 = p01 * i01 + p11 * i11
+    k20 = p02 * i00 + p12 * i01
+    k21 = p02 * i01 + p12 * i11
+    d0 = k00 * zx + k01 * zy
+    d1 = k10 * zx + k11 * zy
+    d2 = k20 * zx + k21 * zy
+    # (I − K H) P, H = [I2 0]; symmetrised
+    a00 = p00 - (k00 * p00 + k01 * p01)
+    a01 = p01 - (k00 * p01 + k01 * p11)
+    a10 = p01 - (k10 * p00 + k11 * p01)
+    a02 = p02 - (k00 * p02 + k01 * p12)
+    a20 = p02 - (k20 * p00 + k21 * p01)
+    a11 = p11 - (k10 * p01 + k11 * p11)
+    a12 = p12 - (k10 * p02 + k11 * p12)
+    a21 = p12 - (k20 * p01 + k21 * p11)
+    a22 = p22 - (k20 * p02 + k21 * p12)
+    a01 = 0.5 * (a01 + a10)
+    a02 = 0.5 * (a02 + a20)
+    a12 = 0.5 * (a12 + a21)
+    return d0, d1, d2, a00, a01, a02, a11, a12, a22
+
+
+@nb.njit(inline="always", **_JIT)
+def _acc_carry(X, s, dw, dx, dy, dz):
+    """Carry the specific force's low-pass by the gyro step q_Δ (no accelerometer sample)."""
+    if X[s, ROW.acc_lp_ok] > 0.5:
+        lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2])
+        X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
+
+
+@nb.njit(inline="always", **_JIT)
+def _acc_step(X, s, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt_var, converged, al_nom, pv):
+    """4. accelerometer (eq. 4.11–4.17) on the online-calibrated reading a − b_a (a m/s², valid):
+    gyro-carried low-pass of the specific force (acc_update.AccPrefilter), the residual of the
+    low-passed reading after convergence (eq. 4.13 covariance on low-passed evidence) or of the unit
+    reading while converging (eq. 4.12); q⁻ the prediction, tilt_var its larger tilt variance rad².
+
+    Returns (residual z [2] rad, variance r rad², unit reading [3], disturbed, converging residual?)."""
+    acc_variance = pv[_PI.acc_variance]
+    acc_pre_tau = pv[_PI.acc_prefilter_tau]
+    acc_linear = pv[_PI.acc_linear_residual] > 0.5
+    acc_scale = pv[_PI.acc_scale]
+    acc_threshold = pv[_PI.acc_threshold]
+    acc_thr_sig = pv[_PI.acc_threshold_sigmas]
+    acc_norm_scale = pv[_PI.acc_norm_scale]
+    acc_norm_thr = pv[_PI.acc_norm_threshold]
+    ekf1 = pv[_PI.ekf1_mode] > 0.5
+    gravity = X[s, ROW.g_ref]
+    has_za = False
+    cax, cay, caz = ax - X[s, ROW.ba], ay - X[s, ROW.ba + 1], az - X[s, ROW.ba + 2]
+    a_norm = math.sqrt(cax * cax + cay * cay + caz * caz)
+    aux, auy, auz = cax / a_norm, cay / a_norm, caz / a_norm
+    # gyro-carried low-pass of the specific force (carry by q_Δ, blend in the sample)
+    if X[s, ROW.acc_lp_ok] < 0.5:
+        X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = cax, cay, caz
+        X[s, ROW.acc_lp_ok] = 1.0
+    lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2])
+    al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom, s, 3) if acc_pre_tau > 0.0 else 1.0
+    # eq. 4.13 evidence: innovation of the raw sample, low-passed like the measurement
+    wax, way, waz = _rotate(qw, qx, qy, qz, cax, cay, caz)
+    e_a = math.sqrt(way * way + wax * wax) / gravity
+    X[s, ROW.acc_e_lp] += al_pre * (e_a - X[s, ROW.acc_e_lp])
+    if converged:
+        thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
+        dens = acc_variance + acc_scale * max(X[s, ROW.acc_e_lp] - thr, 0.0)
+    else:
+        dens = acc_variance
+    lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
+    X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
+    if converged and not ekf1:  # residual of the low-passed specific force
+        wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
+        if acc_linear:
+            zx, zy = way / gravity, -wax / gravity
+        else:  # exact angle of the unit vector (eq. 4.11 as written), kept for comparison
+            zx, zy = way, -wax
+            sn = math.sqrt(zx * zx + zy * zy)
+            ang = math.atan2(sn, waz)
+            kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
+            zx *= kk
+            zy *= kk
+    else:  # eq. 4.12, exact-angle residual of the unit reading
+        wax, way, waz = _rotate(qw, qx, qy, qz, aux, auy, auz)
+        zx, zy = way, -wax
+        sn = math.sqrt(zx * zx + zy * zy)
+        ang = math.atan2(sn, waz)
+        kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0
+        zx *= kk
+        zy *= kk
+        has_za = True
+        dens = acc_variance + acc_norm_scale * max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
+    return zx, zy, dens / dt, aux, auy, auz, dens > acc_variance, has_za
+
+
+@nb.njit(inline="always", **_JIT)
+def _field_update_3d_step(X, s, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, a01, a02, a11, a12, a22, dt_m, pv):
+    """5. EKF#1 (thesis): full 3-D update of the unit field u (sensor frame) against the reference
+    m_n = [0, √(m_x² + m_y²), m_z] reset from the previous field, after the acc update (d, A).
+    Returns (d [3], A upper triangle [6], heading residual rad while converging)."""
+    if X[s, ROW.mr_smooth_ok] < 0.5:
+        X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
+        X[s, ROW.mr_smooth_ok] = 1.0
+    pfx, pfy, pfz = _get3(X, s, ROW.mr_m_fast)
+    vx, vy, vz = _rotate(qw, qx, qy, qz, pfx, pfy, pfz)
+    rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
+    uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
+    czm = math.atan2(uxw, uyw)
+    rm = pv[_PI.mag_variance] / dt_m
+    for row in range(3):
+        if row == 0:
+            h0, h1, h2_, yv = 0.0, -rz, ry, uxw - rx
+        elif row == 1:
+            h0, h1, h2_, yv = rz, 0.0, -rx, uyw - ry
+        else:
+            h0, h1, h2_, yv = -ry, rx, 0.0, uzw - rz
+        innov = yv - (h0 * d0 + h1 * d1 + h2_ * d2)
+        ph0 = a00 * h0 + a01 * h1 + a02 * h2_
+        ph1 = a01 * h0 + a11 * h1 + a12 * h2_
+        ph2 = a02 * h0 + a12 * h1 + a22 * h2_
+        sm = h0 * ph0 + h1 * ph1 + h2_ * ph2 + rm
+        km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
+        d0 += km0 * innov
+        d1 += km1 * innov
+        d2 += km2 * innov
+        b00 = a00 - km0 * ph0
+        b11 = a11 - km1 * ph1
+        b22 = a22 - km2 * ph2
+        b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
+        b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
+        b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
+        a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
+    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
+    return d0, d1, d2, a00, a01, a02, a11, a12, a22, czm
+
+
+@nb.njit(inline="always", **_JIT)
+def _mag_evidence_step(X, s, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx, upy, upz, sin_innov_thr, al_nom, pv):
+    """5. magnetometer evidence (mag_reference.py, eq. 4.19 and 4.21): the gyro-carried fast and
+    slow low-passes of the unit field u (norm n µT), the 4.19 residual angle between them and the
+    inclination's change against the predicted up. Returns (residual rad, inclination change rad,
+    dip rad, the slow blend factor)."""
+    if X[s, ROW.mr_smooth_ok] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
+        bx, by, bz = _rotate(dw, dx, dy, dz, mux, muy, muz)
+        X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = bx, by, bz
+        X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = bx, by, bz
+        X[s, ROW.mr_n_fast] = n
+        X[s, ROW.mr_incl_slow] = _angle_vec(upx, upy, upz, mux, muy, muz)
+        X[s, ROW.mr_smooth_ok] = 1.0
+    a_fast = _alpha(dt_m, dt_nom, pv[_PI.mag_fast_tau], al_nom, s, 4)
+    a_slow = _alpha(dt_m, dt_nom, pv[_PI.mag_slow_tau], al_nom, s, 5)
+    # fast: carry by eq. 4.19 then blend the sample
+    pfx, pfy, pfz = _get3(X, s, ROW.mr_m_fast)
+    fx, fy, fz = _rotate(dw, -dx, -dy, -dz, pfx, pfy, pfz)
+    fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    fx, fy, fz = fx / fn, fy / fn, fz / fn
+    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = fx, fy, fz
+    # slow: prediction of the previous field (eq. 4.19) and its residual
+    psx, psy, psz = _get3(X, s, ROW.mr_m_slow)
+    sx, sy, sz = _rotate(dw, -dx, -dy, -dz, psx, psy, psz)
+    sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
+    # 4.19 residual angle; below its threshold only comparisons use it, so the
+    # sine (|a × b|, same order) stands in and the atan2 is skipped
+    psx, psy, psz = sx / sn_, sy / sn_, sz / sn_
+    rcx = fy * psz - fz * psy
+    rcy = fz * psx - fx * psz
+    rcz = fx * psy - fy * psx
+    rsin = math.sqrt(rcx * rcx + rcy * rcy + rcz * rcz)
+    rcos = fx * psx + fy * psy + fz * psz
+    if rcos > 0.0 and rsin < sin_innov_thr:
+        residual = rsin
+    else:
+        residual = math.atan2(rsin, rcos)
+    sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
+    sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
+    X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = sx / sn_, sy / sn_, sz / sn_
+    X[s, ROW.mr_n_fast] += a_fast * (n - X[s, ROW.mr_n_fast])
+    incl = _angle_vec(upx, upy, upz, fx, fy, fz)
+    incl_change = abs(incl - X[s, ROW.mr_incl_slow])
+    X[s, ROW.mr_incl_slow] += a_slow * (incl - X[s, ROW.mr_incl_slow])
+    dip = 0.5 * math.pi - incl
+    return residual, incl_change, dip, a_slow
+
+
+@nb.njit(inline="always", **_JIT)
+def _mag_gate_step(
+    X, s, dt_m, dt_nom, mux, muy, muz, n, aux, auy, auz, acc_ok, upx, upy, upz, residual, incl_change, dip, a_slow,
+    omega_norm, converged, al_nom, pv,
+):  # fmt: skip
+    """5. magnetic reference and gate (mag_reference.MagReference.observe): the reference norm and
+    dip, averaged over mag_init_s, then followed while the field agrees; the adaptive density of
+    eq. 4.20 (|ω̄| ≤ μ) or 4.21; a field off the reference is rejected until a stable new one
+    replaces it (or re-seats an unconfirmed one). Returns (use, ref_reset, density rad²·s, disturbed)."""
+    mag_variance = pv[_PI.mag_variance]
+    mag_innov_thr = pv[_PI.mag_innov_threshold]
+    norm_gate = pv[_PI.mag_norm_gate]
+    dip_gate = pv[_PI.mag_dip_gate]
+    use = True
+    ref_reset = False
+    disturbed = False
+    if X[s, ROW.mr_ready] < 0.5:
+        if acc_ok:
+            dotp = aux * mux + auy * muy + auz * muz
+        else:
+            dotp = upx * mux + upy * muy + upz * muz
+        X[s, ROW.mr_init_norm_sum] += n
+        X[s, ROW.mr_init_dip_sum] += math.asin(min(max(dotp, -1.0), 1.0))
+        X[s, ROW.mr_init_count] += 1.0
+        X[s, ROW.mr_init_time] += dt_m
+        if X[s, ROW.mr_init_time] >= pv[_PI.mag_init_s]:
+            X[s, ROW.mr_n_ref] = X[s, ROW.mr_init_norm_sum] / X[s, ROW.mr_init_count]
+            X[s, ROW.mr_dip_ref] = X[s, ROW.mr_init_dip_sum] / X[s, ROW.mr_init_count]
+            X[s, ROW.mr_ready] = 1.0
+        mdens = mag_variance
+    else:
+        if omega_norm <= pv[_PI.mag_mu]:
+            mdens = mag_variance + pv[_PI.mag_innov_scale] * max(residual - mag_innov_thr, 0.0)
+        else:
+            mdens = mag_variance + pv[_PI.mag_incl_scale] * max(incl_change - pv[_PI.mag_incl_threshold], 0.0)
+        gated = (
+            abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_n_ref] - 1.0) > norm_gate
+            or abs(dip - X[s, ROW.mr_dip_ref]) > dip_gate
+        )
+        if not gated:
+            X[s, ROW.mr_reject_time] = 0.0
+            X[s, ROW.mr_cand_time] = 0.0
+            if converged:  # accepted against an unconverged up says nothing of the reference
+                X[s, ROW.mr_confirm_time] += dt_m
+            if mdens <= 2.0 * mag_variance:
+                a_ref = _alpha(dt_m, dt_nom, pv[_PI.mag_ref_tau], al_nom, s, 6)
+                X[s, ROW.mr_n_ref] += a_ref * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_n_ref])
+                X[s, ROW.mr_dip_ref] += a_ref * (dip - X[s, ROW.mr_dip_ref])
+            if mdens > 2.0 * mag_variance:
+                disturbed = True
+        else:
+            disturbed = True
+            X[s, ROW.mr_reject_time] += dt_m
+            stable = (
+                X[s, ROW.mr_cand_time] > 0.0
+                and abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_cand_norm] - 1.0) < 0.5 * norm_gate
+                and abs(dip - X[s, ROW.mr_cand_dip]) < 0.5 * dip_gate
+                and residual < mag_innov_thr
+            )
+            if stable:
+                X[s, ROW.mr_cand_norm] += a_slow * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_cand_norm])
+                X[s, ROW.mr_cand_dip] += a_slow * (dip - X[s, ROW.mr_cand_dip])
+                X[s, ROW.mr_cand_time] += dt_m
+            else:
+                X[s, ROW.mr_cand_norm] = X[s, ROW.mr_n_fast]
+                X[s, ROW.mr_cand_dip] = dip
+                X[s, ROW.mr_cand_time] = dt_m
+            new_field = (
+                X[s, ROW.mr_reject_time] >= pv[_PI.mag_max_reject_s]
+                and X[s, ROW.mr_cand_time] >= pv[_PI.mag_new_field_s]
+            )
+            # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
+            reseat = (
+                converged
+                and X[s, ROW.mr_confirm_time] < pv[_PI.mag_confirm_s]
+                and X[s, ROW.mr_cand_time] >= pv[_PI.mag_reseat_s]
+            )
+            if new_field or reseat:
+                X[s, ROW.mr_n_ref] = X[s, ROW.mr_cand_norm]
+                X[s, ROW.mr_dip_ref] = X[s, ROW.mr_cand_dip]
+                X[s, ROW.mr_reject_time] = 0.0
+                X[s, ROW.mr_cand_time] = 0.0
+                ref_reset = new_field
+            else:
+                use = False
+    return use, ref_reset, mdens, disturbed
+
+
+@nb.njit(inline="always", **_JIT)
+def _heading_residual_step(X, s, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv):
+    """5. heading residual (mag_update.heading_residual) of the unit field u against ψ_ref, and its
+    measurement row H = [hx, hy, 1] (hx = hy = 0 with mag_heading_only); on a reference reset the
+    smoothed field's current heading becomes ψ_ref (residual 0). Returns (zm rad, hx, hy, h² the
+    field's horizontal fraction squared)."""
+    uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
+    h2 = uxw * uxw + uyw * uyw
+    psi = X[s, ROW.mr_psi_ref]
+    if psi == 0.0:
+        zm = math.atan2(uxw, uyw)
+    else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
+        cp, sp = math.cos(psi), math.sin(psi)
+        zm = math.atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
+    if pv[_PI.mag_heading_only] > 0.5:
+        hx, hy = 0.0, 0.0
+    else:
+        hx = -uzw * uxw / h2
+        hy = -uzw * uyw / h2
+    if ref_reset:  # the smoothed field's current heading becomes the reference
+        pfx, pfy, pfz = _get3(X, s, ROW.mr_m_fast)
+        fwx, fwy, _ = _rotate(qw, qx, qy, qz, pfx, pfy, pfz)
+        X[s, ROW.mr_psi_ref] = math.atan2(fwx, fwy)
+        zm = 0.0
+    return zm, hx, hy, h2
+
+
+@nb.njit(inline="always", **_JIT)
+def _heading_update(d0, d1, d2, a00, a01, a02, a11, a12, a22, hx, hy, zm, rm):
+    """The heading block of the joint update in sequential form: residual zm rad relative to the acc
+    correction d, H = [hx, hy, 1], variance rm rad², on the acc posterior A (upper triangle).
+    Returns (d [3], A [6])."""
+    innov = zm - (hx * d0 + hy * d1 + d2)
+    # PHᵀ with H = [hx, hy, 1]
+    ph0 = a00 * hx + a01 * hy + a02
+    ph1 = a01 * hx + a11 * hy + a12
+    ph2 = a02 * hx + a12 * hy + a22
+    sm = hx * ph0 + hy * ph1 + ph2 + rm
+    km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
+    d0 += km0 * innov
+    d1 += km1 * innov
+    d2 += km2 * innov
+    # (I − K H) P_a, symmetrised
+    b00 = a00 - km0 * ph0
+    b11 = a11 - km1 * ph1
+    b22 = a22 - km2 * ph2
+    b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
+    b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
+    b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
+    return d0, d1, d2, b00, b01, b02, b11, b12, b22
+
+
+@nb.njit(inline="always", **_JIT)
+def _mag_carry(X, s, dw, dx, dy, dz, long_absent):
+    """No field sample: carry the smoothed fields by the gyroscope (eq. 4.19) for a short absence,
+    restart them after a long one."""
+    if long_absent or X[s, ROW.mr_smooth_ok] < 0.5:
+        X[s, ROW.mr_smooth_ok] = 0.0
+    else:
+        for o in (ROW.mr_m_fast, ROW.mr_m_slow):
+            vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[s, o], X[s, o + 1], X[s, o + 2])
+            vn = math.sqrt(vx * vx + vy * vy + vz * vz)
+            X[s, o], X[s, o + 1], X[s, o + 2] = vx / vn, vy / vn, vz / vn
+
+
 @nb.njit(**_JIT)
 def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
@@ -818,32 +1167,11 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     conv_sigma = pv[_PI.converge_sigma]
     conv_s = pv[_PI.converge_s]
     conv_max_s = pv[_PI.converge_max_s]
-    mag_init_s = pv[_PI.mag_init_s]
-    acc_variance = pv[_PI.acc_variance]
     acc_pre_tau = pv[_PI.acc_prefilter_tau]
-    acc_linear = pv[_PI.acc_linear_residual] > 0.5
-    acc_scale = pv[_PI.acc_scale]
-    acc_threshold = pv[_PI.acc_threshold]
-    acc_thr_sig = pv[_PI.acc_threshold_sigmas]
-    acc_norm_scale = pv[_PI.acc_norm_scale]
-    acc_norm_thr = pv[_PI.acc_norm_threshold]
-    mag_variance = pv[_PI.mag_variance]
-    mag_heading_only = pv[_PI.mag_heading_only] > 0.5
-    ekf1 = pv[_PI.ekf1_mode] > 0.5
-    mag_mu = pv[_PI.mag_mu]
-    mag_innov_scale = pv[_PI.mag_innov_scale]
     mag_innov_thr = pv[_PI.mag_innov_threshold]
-    mag_incl_scale = pv[_PI.mag_incl_scale]
-    mag_incl_thr = pv[_PI.mag_incl_threshold]
     mag_fast_tau = pv[_PI.mag_fast_tau]
     mag_slow_tau = pv[_PI.mag_slow_tau]
-    norm_gate = pv[_PI.mag_norm_gate]
-    dip_gate = pv[_PI.mag_dip_gate]
     ref_tau = pv[_PI.mag_ref_tau]
-    max_reject = pv[_PI.mag_max_reject_s]
-    new_field_s = pv[_PI.mag_new_field_s]
-    confirm_s = pv[_PI.mag_confirm_s]
-    reseat_s = pv[_PI.mag_reseat_s]
     qs_tau = pv[_PI.qs_tau]
     vec_tau = pv[_PI.bias_vec_tau]
     acc_calib = pv[_PI.acc_calib] > 0.5
@@ -899,7 +1227,6 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             quasi_static = _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, al_nom, pv)
             if quasi_static:
                 flags |= _F_QS
-            gravity = X[s, ROW.g_ref]
             _gyro_bias_step(
                 X, s, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent,
                 al_nom, pv,
@@ -923,298 +1250,57 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             acc_disturbed = False
             aux, auy, auz = 0.0, 0.0, 0.0
             if acc_ok:
-                cax, cay, caz = ax - X[s, ROW.ba], ay - X[s, ROW.ba + 1], az - X[s, ROW.ba + 2]
-                a_norm = math.sqrt(cax * cax + cay * cay + caz * caz)
-                aux, auy, auz = cax / a_norm, cay / a_norm, caz / a_norm
-                # gyro-carried low-pass of the specific force (carry by q_Δ, blend in the sample)
-                if X[s, ROW.acc_lp_ok] < 0.5:
-                    X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = cax, cay, caz
-                    X[s, ROW.acc_lp_ok] = 1.0
-                lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2])
-                al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom, s, 3) if acc_pre_tau > 0.0 else 1.0
-                # eq. 4.13 evidence: innovation of the raw sample, low-passed like the measurement
-                wax, way, waz = _rotate(qw, qx, qy, qz, cax, cay, caz)
-                e_a = math.sqrt(way * way + wax * wax) / gravity
-                X[s, ROW.acc_e_lp] += al_pre * (e_a - X[s, ROW.acc_e_lp])
-                if converged:
-                    thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
-                    dens = acc_variance + acc_scale * max(X[s, ROW.acc_e_lp] - thr, 0.0)
-                else:
-                    dens = acc_variance
-                lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
-                X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
-                if converged and not ekf1:  # residual of the low-passed specific force
-                    wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
-                    if acc_linear:
-                        zx, zy = way / gravity, -wax / gravity
-                    else:  # exact angle of the unit vector (eq. 4.11 as written), kept for comparison
-                        zx, zy = way, -wax
-                        sn = math.sqrt(zx * zx + zy * zy)
-                        ang = math.atan2(sn, waz)
-                        kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0 / math.sqrt(wax * wax + way * way + waz * waz)
-                        zx *= kk
-                        zy *= kk
-                else:  # eq. 4.12, exact-angle residual of the unit reading
-                    wax, way, waz = _rotate(qw, qx, qy, qz, aux, auy, auz)
-                    zx, zy = way, -wax
-                    sn = math.sqrt(zx * zx + zy * zy)
-                    ang = math.atan2(sn, waz)
-                    kk = ang / max(sn, 1e-12) if sn > 1e-12 else 1.0
-                    zx *= kk
-                    zy *= kk
-                    has_za, cza0, cza1 = True, zx, zy
-                    dens = acc_variance + acc_norm_scale * max(abs(a_norm - gravity) - acc_norm_thr, 0.0)
-                acc_disturbed = dens > acc_variance
-                r = dens / dt
-                s00 = p00 + r
-                s01 = p01
-                s11 = p11 + r
-                det = s00 * s11 - s01 * s01
-                i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-                # K = P[:, :2] S⁻¹ (rows 0..2)
-                k00 = p00 * i00 + p01 * i01
-                k01 = p00 * i01 + p01 * i11
-                k10 = p01 * i00 + p11 * i01
-                k11 = p01 * i01 + p11 * i11
-                k20 = p02 * i00 + p12 * i01
-                k21 = p02 * i01 + p12 * i11
-                d0 = k00 * zx + k01 * zy
-                d1 = k10 * zx + k11 * zy
-                d2 = k20 * zx + k21 * zy
-                # (I − K H) P, H = [I2 0]; symmetrised
-                a00 = p00 - (k00 * p00 + k01 * p01)
-                a01 = p01 - (k00 * p01 + k01 * p11)
-                a10 = p01 - (k10 * p00 + k11 * p01)
-                a02 = p02 - (k00 * p02 + k01 * p12)
-                a20 = p02 - (k20 * p00 + k21 * p01)
-                a11 = p11 - (k10 * p01 + k11 * p11)
-                a12 = p12 - (k10 * p02 + k11 * p12)
-                a21 = p12 - (k20 * p01 + k21 * p11)
-                a22 = p22 - (k20 * p02 + k21 * p12)
-                a01 = 0.5 * (a01 + a10)
-                a02 = 0.5 * (a02 + a20)
-                a12 = 0.5 * (a12 + a21)
+                zx, zy, r, aux, auy, auz, acc_disturbed, has_za = _acc_step(
+                    X, s, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt_var, converged, al_nom, pv
+                )
+                if has_za:
+                    cza0, cza1 = zx, zy
+                d0, d1, d2, a00, a01, a02, a11, a12, a22 = _tilt_update(p00, p01, p02, p11, p12, p22, zx, zy, r)
             else:
                 flags |= _F_ACC_INV
-                if X[s, ROW.acc_lp_ok] > 0.5:
-                    lpx, lpy, lpz = _rotate(
-                        dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2]
-                    )
-                    X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
+                _acc_carry(X, s, dw, dx, dy, dz)
             if acc_disturbed:
                 flags |= _F_ACC_D
-            # ---- 5. magnetometer
+            # ---- 5. magnetometer (eq. 4.19–4.21): reference gate and evidence, heading update, on m − b_m
             heading_from_mag = False
             m_use = False
             cmx, cmy, cmz = 0.0, 0.0, 0.0
             if mag_ok:
                 cmx, cmy, cmz = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
                 m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= pv[_PI.mag_min_norm]
-            if m_use and ekf1:
-                # EKF#1: full 3-D update against the reference reset from the previous field (thesis)
+            if m_use:
                 X[s, ROW.mag_seen] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[s, ROW.mr_smooth_ok] < 0.5:
-                    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
-                    X[s, ROW.mr_smooth_ok] = 1.0
-                vx, vy, vz = _rotate(
-                    qw, qx, qy, qz, X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2]
-                )
-                rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
-                uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
-                has_zm, czm = True, math.atan2(uxw, uyw)
-                rm = mag_variance / dt_m
-                for row in range(3):
-                    if row == 0:
-                        h0, h1, h2_, yv = 0.0, -rz, ry, uxw - rx
-                    elif row == 1:
-                        h0, h1, h2_, yv = rz, 0.0, -rx, uyw - ry
-                    else:
-                        h0, h1, h2_, yv = -ry, rx, 0.0, uzw - rz
-                    innov = yv - (h0 * d0 + h1 * d1 + h2_ * d2)
-                    ph0 = a00 * h0 + a01 * h1 + a02 * h2_
-                    ph1 = a01 * h0 + a11 * h1 + a12 * h2_
-                    ph2 = a02 * h0 + a12 * h1 + a22 * h2_
-                    sm = h0 * ph0 + h1 * ph1 + h2_ * ph2 + rm
-                    km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
-                    d0 += km0 * innov
-                    d1 += km1 * innov
-                    d2 += km2 * innov
-                    b00 = a00 - km0 * ph0
-                    b11 = a11 - km1 * ph1
-                    b22 = a22 - km2 * ph2
-                    b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
-                    b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
-                    b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
-                    a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
-                X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
-                heading_from_mag = True
-            elif m_use:
-                X[s, ROW.mag_seen] = 1.0
-                n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
-                mux, muy, muz = cmx / n, cmy / n, cmz / n
-                if X[s, ROW.mr_smooth_ok] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
-                    bx, by, bz = _rotate(dw, dx, dy, dz, mux, muy, muz)
-                    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = bx, by, bz
-                    X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = bx, by, bz
-                    X[s, ROW.mr_n_fast] = n
-                    X[s, ROW.mr_incl_slow] = _angle_vec(upx, upy, upz, mux, muy, muz)
-                    X[s, ROW.mr_smooth_ok] = 1.0
-                a_fast = _alpha(dt_m, dt_nom, mag_fast_tau, al_nom, s, 4)
-                a_slow = _alpha(dt_m, dt_nom, mag_slow_tau, al_nom, s, 5)
-                # fast: carry by eq. 4.19 then blend the sample
-                fx, fy, fz = _rotate(
-                    dw, -dx, -dy, -dz, X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2]
-                )
-                fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
-                fn = math.sqrt(fx * fx + fy * fy + fz * fz)
-                fx, fy, fz = fx / fn, fy / fn, fz / fn
-                X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = fx, fy, fz
-                # slow: prediction of the previous field (eq. 4.19) and its residual
-                sx, sy, sz = _rotate(
-                    dw, -dx, -dy, -dz, X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2]
-                )
-                sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
-                # 4.19 residual angle; below its threshold only comparisons use it, so the
-                # sine (|a × b|, same order) stands in and the atan2 is skipped
-                psx, psy, psz = sx / sn_, sy / sn_, sz / sn_
-                rcx = fy * psz - fz * psy
-                rcy = fz * psx - fx * psz
-                rcz = fx * psy - fy * psx
-                rsin = math.sqrt(rcx * rcx + rcy * rcy + rcz * rcz)
-                rcos = fx * psx + fy * psy + fz * psz
-                if rcos > 0.0 and rsin < sin_innov_thr:
-                    residual = rsin
-                else:
-                    residual = math.atan2(rsin, rcos)
-                sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
-                sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
-                X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = sx / sn_, sy / sn_, sz / sn_
-                X[s, ROW.mr_n_fast] += a_fast * (n - X[s, ROW.mr_n_fast])
-                incl = _angle_vec(upx, upy, upz, fx, fy, fz)
-                incl_change = abs(incl - X[s, ROW.mr_incl_slow])
-                X[s, ROW.mr_incl_slow] += a_slow * (incl - X[s, ROW.mr_incl_slow])
-                dip = 0.5 * math.pi - incl
-                use = True
-                ref_reset = False
-                if X[s, ROW.mr_ready] < 0.5:
-                    if acc_ok:
-                        dotp = aux * mux + auy * muy + auz * muz
-                    else:
-                        dotp = upx * mux + upy * muy + upz * muz
-                    X[s, ROW.mr_init_norm_sum] += n
-                    X[s, ROW.mr_init_dip_sum] += math.asin(min(max(dotp, -1.0), 1.0))
-                    X[s, ROW.mr_init_count] += 1.0
-                    X[s, ROW.mr_init_time] += dt_m
-                    if X[s, ROW.mr_init_time] >= mag_init_s:
-                        X[s, ROW.mr_n_ref] = X[s, ROW.mr_init_norm_sum] / X[s, ROW.mr_init_count]
-                        X[s, ROW.mr_dip_ref] = X[s, ROW.mr_init_dip_sum] / X[s, ROW.mr_init_count]
-                        X[s, ROW.mr_ready] = 1.0
-                    mdens = mag_variance
-                else:
-                    if omega_norm <= mag_mu:
-                        mdens = mag_variance + mag_innov_scale * max(residual - mag_innov_thr, 0.0)
-                    else:
-                        mdens = mag_variance + mag_incl_scale * max(incl_change - mag_incl_thr, 0.0)
-                    gated = (
-                        abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_n_ref] - 1.0) > norm_gate
-                        or abs(dip - X[s, ROW.mr_dip_ref]) > dip_gate
+                if pv[_PI.ekf1_mode] > 0.5:
+                    d0, d1, d2, a00, a01, a02, a11, a12, a22, czm = _field_update_3d_step(
+                        X, s, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, a01, a02, a11, a12, a22, dt_m, pv
                     )
-                    if not gated:
-                        X[s, ROW.mr_reject_time] = 0.0
-                        X[s, ROW.mr_cand_time] = 0.0
-                        if converged:  # accepted against an unconverged up says nothing of the reference
-                            X[s, ROW.mr_confirm_time] += dt_m
-                        if mdens <= 2.0 * mag_variance:
-                            a_ref = _alpha(dt_m, dt_nom, ref_tau, al_nom, s, 6)
-                            X[s, ROW.mr_n_ref] += a_ref * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_n_ref])
-                            X[s, ROW.mr_dip_ref] += a_ref * (dip - X[s, ROW.mr_dip_ref])
-                        if mdens > 2.0 * mag_variance:
-                            flags |= _F_MAG_D
-                    else:
+                    has_zm = True
+                    heading_from_mag = True
+                else:
+                    residual, incl_change, dip, a_slow = _mag_evidence_step(
+                        X, s, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx, upy, upz, sin_innov_thr, al_nom, pv
+                    )
+                    use, ref_reset, mdens, mag_disturbed = _mag_gate_step(
+                        X, s, dt_m, dt_nom, mux, muy, muz, n, aux, auy, auz, acc_ok, upx, upy, upz, residual,
+                        incl_change, dip, a_slow, omega_norm, converged, al_nom, pv,
+                    )  # fmt: skip
+                    if mag_disturbed:
                         flags |= _F_MAG_D
-                        X[s, ROW.mr_reject_time] += dt_m
-                        stable = (
-                            X[s, ROW.mr_cand_time] > 0.0
-                            and abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_cand_norm] - 1.0) < 0.5 * norm_gate
-                            and abs(dip - X[s, ROW.mr_cand_dip]) < 0.5 * dip_gate
-                            and residual < mag_innov_thr
-                        )
-                        if stable:
-                            X[s, ROW.mr_cand_norm] += a_slow * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_cand_norm])
-                            X[s, ROW.mr_cand_dip] += a_slow * (dip - X[s, ROW.mr_cand_dip])
-                            X[s, ROW.mr_cand_time] += dt_m
-                        else:
-                            X[s, ROW.mr_cand_norm] = X[s, ROW.mr_n_fast]
-                            X[s, ROW.mr_cand_dip] = dip
-                            X[s, ROW.mr_cand_time] = dt_m
-                        new_field = X[s, ROW.mr_reject_time] >= max_reject and X[s, ROW.mr_cand_time] >= new_field_s
-                        # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
-                        reseat = (
-                            converged and X[s, ROW.mr_confirm_time] < confirm_s and X[s, ROW.mr_cand_time] >= reseat_s
-                        )
-                        if new_field or reseat:
-                            X[s, ROW.mr_n_ref] = X[s, ROW.mr_cand_norm]
-                            X[s, ROW.mr_dip_ref] = X[s, ROW.mr_cand_dip]
-                            X[s, ROW.mr_reject_time] = 0.0
-                            X[s, ROW.mr_cand_time] = 0.0
-                            ref_reset = new_field
-                        else:
-                            use = False
-                if use:
-                    uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
-                    h2 = uxw * uxw + uyw * uyw
-                    psi = X[s, ROW.mr_psi_ref]
-                    if psi == 0.0:
-                        zm = math.atan2(uxw, uyw)
-                    else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
-                        cp, sp = math.cos(psi), math.sin(psi)
-                        zm = math.atan2(uxw * cp - uyw * sp, uyw * cp + uxw * sp)
-                    if mag_heading_only:
-                        hx, hy = 0.0, 0.0
-                    else:
-                        hx = -uzw * uxw / h2
-                        hy = -uzw * uyw / h2
-                    if ref_reset:  # the smoothed field's current heading becomes the reference
-                        fwx, fwy, _ = _rotate(
-                            qw, qx, qy, qz, X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2]
-                        )
-                        X[s, ROW.mr_psi_ref] = math.atan2(fwx, fwy)
-                        zm = 0.0
-                        flags |= _F_RESET
-                    has_zm, czm = True, zm
-                    if h2 > 1e-2:
-                        rm = mdens / (dt_m * h2)
-                        # sequential form: residual relative to the acc correction, on the acc posterior
-                        innov = zm - (hx * d0 + hy * d1 + d2)
-                        # PHᵀ with H = [hx, hy, 1]
-                        ph0 = a00 * hx + a01 * hy + a02
-                        ph1 = a01 * hx + a11 * hy + a12
-                        ph2 = a02 * hx + a12 * hy + a22
-                        sm = hx * ph0 + hy * ph1 + ph2 + rm
-                        km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
-                        d0 += km0 * innov
-                        d1 += km1 * innov
-                        d2 += km2 * innov
-                        # (I − K H) P_a, symmetrised
-                        b00 = a00 - km0 * ph0
-                        b11 = a11 - km1 * ph1
-                        b22 = a22 - km2 * ph2
-                        b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
-                        b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
-                        b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
-                        a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
-                        heading_from_mag = True
+                    if use:
+                        zm, hx, hy, h2 = _heading_residual_step(X, s, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv)
+                        if ref_reset:
+                            flags |= _F_RESET
+                        has_zm, czm = True, zm
+                        if h2 > 1e-2:
+                            d0, d1, d2, a00, a01, a02, a11, a12, a22 = _heading_update(
+                                d0, d1, d2, a00, a01, a02, a11, a12, a22, hx, hy, zm, mdens / (dt_m * h2)
+                            )
+                            heading_from_mag = True
             else:
                 flags |= _F_MAG_INV
-                if long_absent or X[s, ROW.mr_smooth_ok] < 0.5:
-                    X[s, ROW.mr_smooth_ok] = 0.0
-                else:  # a short absence: carry the smoothed fields by the gyroscope (eq. 4.19)
-                    for o in (ROW.mr_m_fast, ROW.mr_m_slow):
-                        vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[s, o], X[s, o + 1], X[s, o + 2])
-                        vn = math.sqrt(vx * vx + vy * vy + vz * vz)
-                        X[s, o], X[s, o + 1], X[s, o + 2] = vx / vn, vy / vn, vz / vn
+                _mag_carry(X, s, dw, dx, dy, dz, long_absent)
             if not heading_from_mag:
                 flags |= _F_GYRO_ONLY
             # ---- 6. apply the fused correction and renormalise
