@@ -11,6 +11,16 @@ the two equal sample by sample. What differs is only how it is computed:
   which is algebraically identical to the corrected information fusion of eq. 4.22–4.23 but
   needs no 3×3 inverses;
 - 3×3 algebra is written out in scalars (no allocation per sample);
+- the loop in ``_run_block`` is the reference's ``step`` cut into its steps, one inlined function
+  each (numba ``inline="always"``), in its order: inputs and time (``_time_step``,
+  ``_gyro_input_step``, ``_field_interval_step``), the throughput window (``_window_*``), node side
+  (``_quasi_static_step``, ``_gyro_bias_step``), prediction (``_strapdown``, ``_predict_step``),
+  magnetometer lag (``_mag_lag_step``), accelerometer (``_acc_step``, ``_tilt_update``),
+  magnetometer (``_mag_evidence_step``, ``_mag_gate_step``, ``_heading_residual_step``,
+  ``_heading_update``; EKF#1: ``_field_update_3d_step``), apply (``_apply_step``,
+  ``_convergence_step``) and online calibration (``_acc_calib_update``, ``_mag_calib_update``).
+  Each step reads its own parameters from the params vector (positions ``_PI``) and its state from
+  X (rows ``state.ROW``, one name per quantity, the names of state.FIELDS);
 - rare events (solving a quasi-static interval, a Gauss–Newton calibration step) call small
   helper functions;
 - in throughput mode (correction_window.py) a sample of an open window takes a short path —
@@ -1157,39 +1167,130 @@ def _mag_carry(X, s, dw, dx, dy, dz, long_absent):
             X[s, o], X[s, o + 1], X[s, o + 2] = vx / vn, vy / vn, vz / vn
 
 
+@nb.njit(inline="always", **_JIT)
+def _apply_step(X, s, qw, qx, qy, qz, d0, d1, d2, a00, a01, a02, a11, a12, a22):
+    """6. apply the fused correction d rad to the prediction q⁻ multiplicatively, renormalise, and
+    store q and the posterior covariance A (upper triangle). Returns the new q."""
+    ew, ex, ey, ez = _expmap(d0, d1, d2)
+    qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
+    qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
+    X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3] = qw, qx, qy, qz
+    X[s, ROW.P], X[s, ROW.P + 1], X[s, ROW.P + 2] = a00, a01, a02
+    X[s, ROW.P + 3], X[s, ROW.P + 4], X[s, ROW.P + 5] = a01, a11, a12
+    X[s, ROW.P + 6], X[s, ROW.P + 7], X[s, ROW.P + 8] = a02, a12, a22
+    return qw, qx, qy, qz
+
+
+@nb.njit(inline="always", **_JIT)
+def _convergence_step(X, s, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, al_nom, pv):
+    """6. initial convergence: converged once the low-passed tilt (cza, if has_za) and heading (czm,
+    if has_zm) residuals seen while converging are below converge_sigma (or after converge_max_s);
+    converge again when the posterior tilt σ grows past 3·converge_sigma (e.g. a long gap)."""
+    conv_sigma = pv[_PI.converge_sigma]
+    conv_s = pv[_PI.converge_s]
+    tilt_sigma = math.sqrt(max(X[s, ROW.P], X[s, ROW.P + 4]))
+    if not converged:  # converged once the low-passed residuals are small
+        a_c = _alpha(dt, dt_nom, conv_s, al_nom, s, 7)
+        first = X[s, ROW.conv_age] == 0.0
+        if has_za:
+            if first:
+                X[s, ROW.conv_za], X[s, ROW.conv_za + 1] = cza0, cza1
+            else:
+                X[s, ROW.conv_za] += a_c * (cza0 - X[s, ROW.conv_za])
+                X[s, ROW.conv_za + 1] += a_c * (cza1 - X[s, ROW.conv_za + 1])
+        if has_zm:  # heading residuals come once per field sample (dt_m apart)
+            a_m = _alpha(dt_m, dt_nom, conv_s, al_nom, s, 7)
+            X[s, ROW.conv_zm] = czm if first else X[s, ROW.conv_zm] + a_m * (czm - X[s, ROW.conv_zm])
+        X[s, ROW.conv_age] += dt
+        small = (
+            max(abs(X[s, ROW.conv_za]), abs(X[s, ROW.conv_za + 1])) < conv_sigma and abs(X[s, ROW.conv_zm]) < conv_sigma
+        )
+        if (small and X[s, ROW.conv_age] >= 2.0 * conv_s) or X[s, ROW.conv_age] >= pv[_PI.converge_max_s]:
+            X[s, ROW.converged] = 1.0
+    elif tilt_sigma > 3.0 * conv_sigma:  # lost (e.g. a long gap): converge again
+        X[s, ROW.converged] = 0.0
+        X[s, ROW.conv_age] = 0.0
+
+
+@nb.njit(inline="always", **_JIT)
+def _acc_calib_update(X, s, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv):
+    """7. accelerometer bias (online_calibration.AccBiasEstimator, eq. 4.18): one Gauss–Newton step
+    per acc_calib_interval_s of undisturbed quasi-static time, against the corrected up."""
+    if pv[_PI.acc_calib] > 0.5 and quasi_static and not acc_disturbed:
+        X[s, ROW.ba_qs_time] += dt
+        if X[s, ROW.ba_qs_time] >= pv[_PI.acc_calib_interval_s]:
+            step_time = X[s, ROW.ba_qs_time]
+            X[s, ROW.ba_qs_time] = 0.0
+            gx2, gy2, gz2 = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
+            _acc_calib_step(X, s, step_time, gx2, gy2, gz2, tilt_var, pv)
+    else:
+        X[s, ROW.ba_qs_time] = 0.0
+
+
+@nb.njit(inline="always", **_JIT)
+def _set_mag_anchor(X, s, mx, my, mz):
+    """The hard-iron estimator's new anchor: this field sample m µT, no rotation since."""
+    X[s, ROW.bm_anchor_m], X[s, ROW.bm_anchor_m + 1], X[s, ROW.bm_anchor_m + 2] = mx, my, mz
+    _set4(X, s, ROW.bm_anchor_q, 1.0, 0.0, 0.0, 0.0)
+    X[s, ROW.bm_anchor_time] = 0.0
+
+
+@nb.njit(inline="always", **_JIT)
+def _mag_calib_update(X, s, dt, dt_m, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, tan_half, tan_quarter, pv):
+    """7. magnetometer hard iron (online_calibration.MagBiasEstimator, eq. 4.18): the field m µT
+    (lag-compensated) against the anchor sample turned by the gyro; a Gauss–Newton step once the
+    sensor turned mag_bias_angle (tan_half = tan(θ/2), tan_quarter = tan(θ/4)) or after
+    mag_bias_max_s. A changed applied offset restarts the field smoothing."""
+    if not mag_ok:
+        if long_absent:
+            X[s, ROW.bm_has_anchor] = 0.0
+        elif X[s, ROW.bm_has_anchor] > 0.5:  # keep turning the anchor until the next field sample
+            _turn_anchor(X, s, ROW.bm_anchor_q, ROW.bm_anchor_time, dw, dx, dy, dz, dt)
+    elif X[s, ROW.bm_has_anchor] < 0.5:
+        _set_mag_anchor(X, s, mx, my, mz)
+        X[s, ROW.bm_has_anchor] = 1.0
+    else:
+        cw, cx, cy, cz = _turn_anchor(X, s, ROW.bm_anchor_q, ROW.bm_anchor_time, dw, dx, dy, dz, dt)
+        vn = math.sqrt(cx * cx + cy * cy + cz * cz)
+        # turn ≥ θ  ⇔  |v| ≥ tan(θ/2)·|w|  (no atan2 per sample)
+        if vn >= tan_half * abs(cw) or X[s, ROW.bm_anchor_time] >= pv[_PI.mag_bias_max_s]:
+            turn = 2.0 * math.atan2(vn, abs(cw))
+            if vn >= tan_quarter * abs(cw):
+                if _mag_calib_step(X, s, mx, my, mz, turn, dt_m, pv):
+                    X[s, ROW.mr_smooth_ok] = 0.0
+            _set_mag_anchor(X, s, mx, my, mz)
+
+
+@nb.njit(inline="always", **_JIT)
+def _blend_factors(X, pv):
+    """Low-pass blend factors 1 − exp(−dt/τ) [S, 2·_N_AL] of the 8 time constants (see _alpha) at each
+    sensor's nominal correction period and at twice it (computed once per block)."""
+    S = X.shape[0]
+    al_nom = np.empty((S, 2 * _N_AL))
+    taus = (
+        pv[_PI.qs_tau], pv[_PI.gravity_tau], pv[_PI.bias_vec_tau], max(pv[_PI.acc_prefilter_tau], 1e-300),
+        pv[_PI.mag_fast_tau], pv[_PI.mag_slow_tau], pv[_PI.mag_ref_tau], pv[_PI.converge_s],
+    )  # fmt: skip
+    for s in range(S):
+        for i in range(_N_AL):
+            al_nom[s, i] = 1.0 - math.exp(-X[s, ROW.dt_nom] * X[s, ROW.win_k] / taus[i])
+            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, ROW.dt_nom] * X[s, ROW.win_k] / taus[i])
+    return al_nom
+
+
 @nb.njit(**_JIT)
 def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
     t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
-    gravity_tau = pv[_PI.gravity_tau]
-    conv_sigma = pv[_PI.converge_sigma]
-    conv_s = pv[_PI.converge_s]
-    conv_max_s = pv[_PI.converge_max_s]
-    acc_pre_tau = pv[_PI.acc_prefilter_tau]
-    mag_innov_thr = pv[_PI.mag_innov_threshold]
-    mag_fast_tau = pv[_PI.mag_fast_tau]
-    mag_slow_tau = pv[_PI.mag_slow_tau]
-    ref_tau = pv[_PI.mag_ref_tau]
-    qs_tau = pv[_PI.qs_tau]
-    vec_tau = pv[_PI.bias_vec_tau]
-    acc_calib = pv[_PI.acc_calib] > 0.5
-    acc_cal_int = pv[_PI.acc_calib_interval_s]
-    mag_calib = pv[_PI.mag_calib] > 0.5
-    mb_angle = pv[_PI.mag_bias_angle]
-    mb_max_s = pv[_PI.mag_bias_max_s]
 
     # blend factors at each sensor's nominal correction period (recomputed only for an off-nominal one)
-    al_nom = np.empty((S, 2 * _N_AL))
-    taus = (qs_tau, gravity_tau, vec_tau, max(acc_pre_tau, 1e-300), mag_fast_tau, mag_slow_tau, ref_tau, conv_s)
-    for s in range(S):
-        for i in range(_N_AL):
-            al_nom[s, i] = 1.0 - math.exp(-X[s, ROW.dt_nom] * X[s, ROW.win_k] / taus[i])
-            al_nom[s, _N_AL + i] = 1.0 - math.exp(-2.0 * X[s, ROW.dt_nom] * X[s, ROW.win_k] / taus[i])
-    sin_innov_thr = math.sin(mag_innov_thr)
-    tan_half = math.tan(0.5 * mb_angle)
-    tan_quarter = math.tan(0.25 * mb_angle)
+    al_nom = _blend_factors(X, pv)
+    # constants of the 4.19 residual and the hard-iron turn test (not per sample)
+    sin_innov_thr = math.sin(pv[_PI.mag_innov_threshold])
+    tan_half = math.tan(0.5 * pv[_PI.mag_bias_angle])
+    tan_quarter = math.tan(0.25 * pv[_PI.mag_bias_angle])
     for t in range(T):
         for s in range(S):
             # ---- 1. inputs and time
@@ -1303,125 +1404,42 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                 _mag_carry(X, s, dw, dx, dy, dz, long_absent)
             if not heading_from_mag:
                 flags |= _F_GYRO_ONLY
-            # ---- 6. apply the fused correction and renormalise
-            ew, ex, ey, ez = _expmap(d0, d1, d2)
-            qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
-            qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-            X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3] = qw, qx, qy, qz
-            X[s, ROW.P], X[s, ROW.P + 1], X[s, ROW.P + 2] = a00, a01, a02
-            X[s, ROW.P + 3], X[s, ROW.P + 4], X[s, ROW.P + 5] = a01, a11, a12
-            X[s, ROW.P + 6], X[s, ROW.P + 7], X[s, ROW.P + 8] = a02, a12, a22
-            tilt_sigma = math.sqrt(max(a00, a11))
-            if not converged:  # converged once the low-passed residuals are small
-                a_c = _alpha(dt, dt_nom, conv_s, al_nom, s, 7)
-                first = X[s, ROW.conv_age] == 0.0
-                if has_za:
-                    if first:
-                        X[s, ROW.conv_za], X[s, ROW.conv_za + 1] = cza0, cza1
-                    else:
-                        X[s, ROW.conv_za] += a_c * (cza0 - X[s, ROW.conv_za])
-                        X[s, ROW.conv_za + 1] += a_c * (cza1 - X[s, ROW.conv_za + 1])
-                if has_zm:  # heading residuals come once per field sample (dt_m apart)
-                    a_m = _alpha(dt_m, dt_nom, conv_s, al_nom, s, 7)
-                    X[s, ROW.conv_zm] = czm if first else X[s, ROW.conv_zm] + a_m * (czm - X[s, ROW.conv_zm])
-                X[s, ROW.conv_age] += dt
-                small = (
-                    max(abs(X[s, ROW.conv_za]), abs(X[s, ROW.conv_za + 1])) < conv_sigma
-                    and abs(X[s, ROW.conv_zm]) < conv_sigma
-                )
-                if (small and X[s, ROW.conv_age] >= 2.0 * conv_s) or X[s, ROW.conv_age] >= conv_max_s:
-                    X[s, ROW.converged] = 1.0
-            elif tilt_sigma > 3.0 * conv_sigma:  # lost (e.g. a long gap): converge again
-                X[s, ROW.converged] = 0.0
-                X[s, ROW.conv_age] = 0.0
+            # ---- 6. apply the fused correction and renormalise; initial convergence
+            qw, qx, qy, qz = _apply_step(X, s, qw, qx, qy, qz, d0, d1, d2, a00, a01, a02, a11, a12, a22)
+            _convergence_step(X, s, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, al_nom, pv)
             if X[s, ROW.converged] < 0.5:
                 flags |= _F_CONV
             # ---- 7. online calibration (eq. 4.18)
-            if acc_calib and quasi_static and not acc_disturbed:
-                X[s, ROW.ba_qs_time] += dt
-                if X[s, ROW.ba_qs_time] >= acc_cal_int:
-                    step_time = X[s, ROW.ba_qs_time]
-                    X[s, ROW.ba_qs_time] = 0.0
-                    gx2, gy2, gz2 = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
-                    _acc_calib_step(X, s, step_time, gx2, gy2, gz2, tilt_var, pv)
-            else:
-                X[s, ROW.ba_qs_time] = 0.0
-            if mag_calib:
-                if not mag_ok:
-                    if long_absent:
-                        X[s, ROW.bm_has_anchor] = 0.0
-                    elif X[s, ROW.bm_has_anchor] > 0.5:  # keep turning the anchor until the next field sample
-                        cw, cx, cy, cz = _qmul(
-                            X[s, ROW.bm_anchor_q],
-                            X[s, ROW.bm_anchor_q + 1],
-                            X[s, ROW.bm_anchor_q + 2],
-                            X[s, ROW.bm_anchor_q + 3],
-                            dw,
-                            dx,
-                            dy,
-                            dz,
-                        )
-                        cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                        (
-                            X[s, ROW.bm_anchor_q],
-                            X[s, ROW.bm_anchor_q + 1],
-                            X[s, ROW.bm_anchor_q + 2],
-                            X[s, ROW.bm_anchor_q + 3],
-                        ) = cw, cx, cy, cz
-                        X[s, ROW.bm_anchor_time] += dt
-                elif X[s, ROW.bm_has_anchor] < 0.5:
-                    X[s, ROW.bm_anchor_m], X[s, ROW.bm_anchor_m + 1], X[s, ROW.bm_anchor_m + 2] = mx, my, mz
-                    (
-                        X[s, ROW.bm_anchor_q],
-                        X[s, ROW.bm_anchor_q + 1],
-                        X[s, ROW.bm_anchor_q + 2],
-                        X[s, ROW.bm_anchor_q + 3],
-                    ) = 1.0, 0.0, 0.0, 0.0
-                    X[s, ROW.bm_anchor_time] = 0.0
-                    X[s, ROW.bm_has_anchor] = 1.0
-                else:
-                    cw, cx, cy, cz = _qmul(
-                        X[s, ROW.bm_anchor_q],
-                        X[s, ROW.bm_anchor_q + 1],
-                        X[s, ROW.bm_anchor_q + 2],
-                        X[s, ROW.bm_anchor_q + 3],
-                        dw,
-                        dx,
-                        dy,
-                        dz,
-                    )
-                    cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-                    (
-                        X[s, ROW.bm_anchor_q],
-                        X[s, ROW.bm_anchor_q + 1],
-                        X[s, ROW.bm_anchor_q + 2],
-                        X[s, ROW.bm_anchor_q + 3],
-                    ) = cw, cx, cy, cz
-                    X[s, ROW.bm_anchor_time] += dt
-                    vn = math.sqrt(cx * cx + cy * cy + cz * cz)
-                    # turn ≥ θ  ⇔  |v| ≥ tan(θ/2)·|w|  (no atan2 per sample)
-                    if vn >= tan_half * abs(cw) or X[s, ROW.bm_anchor_time] >= mb_max_s:
-                        turn = 2.0 * math.atan2(vn, abs(cw))
-                        if vn >= tan_quarter * abs(cw):
-                            if _mag_calib_step(X, s, mx, my, mz, turn, dt_m, pv):
-                                X[s, ROW.mr_smooth_ok] = 0.0
-                        X[s, ROW.bm_anchor_m], X[s, ROW.bm_anchor_m + 1], X[s, ROW.bm_anchor_m + 2] = mx, my, mz
-                        (
-                            X[s, ROW.bm_anchor_q],
-                            X[s, ROW.bm_anchor_q + 1],
-                            X[s, ROW.bm_anchor_q + 2],
-                            X[s, ROW.bm_anchor_q + 3],
-                        ) = 1.0, 0.0, 0.0, 0.0
-                        X[s, ROW.bm_anchor_time] = 0.0
+            _acc_calib_update(X, s, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv)
+            if pv[_PI.mag_calib] > 0.5:
+                _mag_calib_update(
+                    X, s, dt, dt_m, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, tan_half, tan_quarter, pv
+                )
             # ---- outputs
-            out_q[t, s, 0], out_q[t, s, 1], out_q[t, s, 2], out_q[t, s, 3] = qw, qx, qy, qz
-            for i in range(9):
-                out_P[t, s, i] = X[s, ROW.P + i]
-            out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
+            _output_state(X, s, t, out_q, out_P, out_b)
             if windowed:
                 X[s, ROW.win_flags] = flags & _F_STATE
                 flags = sample_flags | (flags & (_F_STATE | _F_RESET))
             out_flags[t, s] = flags
+
+
+def _run_packed(X, t_prev, gyr, acc, mag, t_ns, pv) -> dict[str, np.ndarray]:
+    """Run the compiled block on packed X [S, N_ROWS] and t_prev [S] int64 (both in place);
+    gyr/acc/mag [T, S, 3] C-contiguous float64, t_ns [T, S] C-contiguous int64 or None."""
+    T, S = gyr.shape[:2]
+    has_time = t_ns is not None
+    tt = t_ns if has_time else np.zeros((1, S), dtype=np.int64)
+    out_q = np.empty((T, S, 4))
+    out_P = np.empty((T, S, 9))
+    out_b = np.empty((T, S, 3))
+    out_flags = np.empty((T, S), dtype=np.uint16)
+    _run_block(X, t_prev, gyr, acc, mag, tt, has_time, pv, out_q, out_P, out_b, out_flags)
+    return {
+        "q_world_from_sensor": out_q,
+        "cov": out_P.reshape(T, S, 3, 3),
+        "gyro_bias": out_b,
+        "flags": out_flags,
+    }
 
 
 def step_packed(
@@ -1442,21 +1460,9 @@ def step_packed(
     :func:`run_block`. A sample whose time does not advance changes nothing (use it to pad ragged
     blocks: its output repeats the previous one and is flagged TIME_BACKWARDS).
     """
-    T, S = gyr.shape[:2]
-    has_time = t_ns is not None
-    tt = np.ascontiguousarray(t_ns, dtype=np.int64) if has_time else np.zeros((1, S), dtype=np.int64)
+    tt = None if t_ns is None else np.ascontiguousarray(t_ns, dtype=np.int64)
     pv = params_array(params) if params_vector is None else params_vector
-    out_q = np.empty((T, S, 4))
-    out_P = np.empty((T, S, 9))
-    out_b = np.empty((T, S, 3))
-    out_flags = np.empty((T, S), dtype=np.uint16)
-    _run_block(X, t_prev_ns, gyr, acc, mag, tt, has_time, pv, out_q, out_P, out_b, out_flags)
-    return {
-        "q_world_from_sensor": out_q,
-        "cov": out_P.reshape(T, S, 3, 3),
-        "gyro_bias": out_b,
-        "flags": out_flags,
-    }
+    return _run_packed(X, t_prev_ns, gyr, acc, mag, tt, pv)
 
 
 def run_block(
@@ -1481,23 +1487,11 @@ def run_block(
     g = np.ascontiguousarray(gyr)
     a = np.ascontiguousarray(acc, dtype=np.float64)
     m = np.ascontiguousarray(mag, dtype=np.float64)
-    has_time = t_ns is not None
-    if has_time:
+    tt = None
+    if t_ns is not None:
         tt = np.asarray(t_ns, dtype=np.int64)
         tt = np.ascontiguousarray(np.broadcast_to(tt[:, None] if tt.ndim == 1 else tt, (T, S)))
-    else:
-        tt = np.zeros((1, S), dtype=np.int64)
     X = state.pack()
     t_prev = state.t_prev_ns.copy()
-    out_q = np.empty((T, S, 4))
-    out_P = np.empty((T, S, 9))
-    out_b = np.empty((T, S, 3))
-    out_flags = np.empty((T, S), dtype=np.uint16)
-    _run_block(X, t_prev, g, a, m, tt, has_time, params_array(params), out_q, out_P, out_b, out_flags)
-    outputs = {
-        "q_world_from_sensor": out_q,
-        "cov": out_P.reshape(T, S, 3, 3),
-        "gyro_bias": out_b,
-        "flags": out_flags,
-    }
+    outputs = _run_packed(X, t_prev, g, a, m, tt, params_array(params))
     return Ekf2State.unpack(X, t_prev), outputs
