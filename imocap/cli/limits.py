@@ -135,5 +135,49 @@ def check_cmd(
     )
 
 
+@limits_app.command("report")
+def report_cmd(
+    input_file: Path = typer.Option(..., "--input", help="Pose file (npz with joint_rotvec [T, 24, 3] rad)."),
+    json_out: Path = typer.Option(Path("limits_report.json"), "--json", help="Report to write (JSON)."),
+    png: Path = typer.Option(Path("limits_report.png"), help="Swing maps with the session's trajectory (PNG)."),
+    tolerance_deg: float = typer.Option(None, help="Tolerance of the normal range (°; default 5)."),
+) -> None:
+    """Range of motion per predicted joint (degrees, named components) and the fraction of frames
+    outside the learned normal range, as JSON, plus a PNG of each joint's swing map and trajectory.
+
+    Example: imocap limits report --input pose.npz --json rom.json --png rom.png
+    """
+    import json
+
+    import numpy as np
+
+    from imocap.core.body.joints import MAJOR_JOINTS
+    from imocap.core.limits.maps import DEFAULT_TOLERANCE_DEG, LimitMaps
+    from imocap.core.limits.rom import range_of_motion
+    from imocap.viz.limits import swing_maps_png
+
+    if not input_file.is_file():
+        raise CliError(f"--input {input_file} not found")
+    try:
+        with np.load(input_file) as z:
+            poses = z["joint_rotvec"]
+    except (OSError, ValueError, KeyError) as e:
+        raise CliError(f"{input_file} is not a pose file with joint_rotvec ({e})") from e
+    tol = DEFAULT_TOLERANCE_DEG if tolerance_deg is None else tolerance_deg
+    maps = LimitMaps.load()
+    joints = tuple(MAJOR_JOINTS)
+    try:
+        rom = range_of_motion(poses, maps, joints, tol)
+    except ValueError as e:
+        raise CliError(f"{input_file}: {e}") from e
+    json_out.write_text(json.dumps({"frames": len(poses), "tolerance_deg": tol, "joints": rom}, indent=2))
+    swing_maps_png(poses, maps, joints, png)
+    worst = max(rom, key=lambda n: rom[n]["fraction_outside_normal_range"])
+    typer.echo(
+        f"{len(poses)} frames: most outside the normal range: {worst} "
+        f"{100 * rom[worst]['fraction_outside_normal_range']:.1f} % -> {json_out}, {png}"
+    )
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(limits_app, name="limits")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from imocap.cli.main import main
 from imocap.core.limits.maps import LimitMaps
@@ -56,3 +57,22 @@ def test_check_reports_a_normal_walk_valid_and_corrupted_joints_invalid(tmp_path
 def test_check_explains_a_folder_without_mocap(tmp_path, capsys):
     assert main(["limits", "check", "--data", str(tmp_path), "--json", str(tmp_path / "r.json")]) == 2
     assert "no .amc or .bvh files" in capsys.readouterr().err
+
+
+def test_report_gives_named_ranges_and_flags_a_hyperextended_knee(tmp_path):
+    import json
+
+    from imocap.core.body.joints import JOINT_INDEX
+
+    poses = generate("walk", 3.0, seed=9).joint_rotvec.copy()
+    poses[:18, JOINT_INDEX["left_knee"]] = [np.radians(-30.0), 0.0, 0.0]  # 10 % of the frames
+    np.savez(tmp_path / "pose.npz", joint_rotvec=poses)
+    out, png = tmp_path / "rom.json", tmp_path / "rom.png"
+    assert main(["limits", "report", "--input", str(tmp_path / "pose.npz"), "--json", str(out), "--png", str(png)]) == 0
+    rom = json.loads(out.read_text())["joints"]
+    knee = rom["left_knee"]
+    assert knee["flexion_extension"][0] == pytest.approx(-30.0, abs=1e-6)
+    assert knee["fraction_outside_normal_range"] == pytest.approx(0.1)
+    assert rom["right_knee"]["fraction_outside_normal_range"] == 0.0
+    assert set(rom["left_shoulder"]) >= {"horizontal_flexion_extension", "elevation_depression", "axial_rotation"}
+    assert png.stat().st_size > 10_000
