@@ -48,6 +48,8 @@ def test_check_reports_a_normal_walk_valid_and_corrupted_joints_invalid(tmp_path
     assert ok["files"] == 1 and ok["frames"] == 240 and ok["tolerance_deg"] == 5.0
     assert ok["joints"]["left_knee"]["valid_fraction_map"] == 1.0
     assert ok["all"]["valid_fraction_map"] > 0.99
+    assert set(ok["all"]) >= {"valid_fraction_net", "frames_all_joints_valid"}  # the shipped discriminators
+    assert ok["joints"]["left_knee"]["valid_fraction_net"] > 0.9
     args = ["limits", "check", "--data", str(folder), "--json", str(tmp_path / "bad.json"), "--corrupt-deg", "90"]
     assert main(args) == 0
     bad = json.loads((tmp_path / "bad.json").read_text())
