@@ -35,6 +35,11 @@ def build_cmd(
     limit: int = typer.Option(None, help="At most this many real clips per split (quick builds)."),
     splits: str = typer.Option("train,val,test", help="Comma-separated splits to build."),
     no_mirror: bool = typer.Option(False, "--no-mirror", help="Do not mirror left/right in the variants."),
+    prune_invalid: bool = typer.Option(
+        False,
+        "--prune-invalid",
+        help="Cut out frames the joint-limit discriminators judge invalid (counts in the manifest).",
+    ),
 ) -> None:
     """Turn real mocap plus procedural motion into train/val/test sequence sets with augmentations.
 
@@ -49,6 +54,7 @@ def build_cmd(
         variants=variants,
         mirror=not no_mirror,
         limit=limit,
+        prune_invalid=prune_invalid,
         procedural_minutes={"train": procedural_train, "val": procedural_val, "test": 0.0},
     )
     with Progress() as bar:
@@ -65,6 +71,10 @@ def build_cmd(
         typer.echo("note: no shared mocap data found (set IMOCAP_DATA); built from procedural motion only")
     for split, entry in manifest["splits"].items():
         typer.echo(f"{split:5s} {entry['sequences']:5d} sequences {entry['minutes']:8.2f} min -> {out / entry['file']}")
+        for source, c in entry.get("pruned", {}).items():
+            typer.echo(
+                f"      pruned {source}: {c['dropped_frames']} of {c['frames']} frames ({c['invalid_frames']} invalid)"
+            )
     typer.echo(f"manifest: {out / 'manifest.json'}")
 
 

@@ -56,7 +56,8 @@ class BuildConfig:
     height_m: (min, max) stature of the retargeted body (m); procedural_minutes: minutes of
     procedural ``mixed`` sessions added per split; procedural_chunk_s: length of one such session
     (s); limit: at most this many real clips per split (None: all; for quick builds);
-    sensor: sizes of the sensor augmentations.
+    sensor: sizes of the sensor augmentations; prune_invalid: cut out frames whose predicted joints
+    the joint-limit discriminators judge invalid (:mod:`imocap.core.dataset.prune`).
     """
 
     seed: int = 0
@@ -68,6 +69,7 @@ class BuildConfig:
     procedural_chunk_s: float = 60.0
     limit: int | None = None
     sensor: SensorAugmentParams = SensorAugmentParams()
+    prune_invalid: bool = False
 
 
 @dataclass
@@ -203,6 +205,13 @@ def build(
         if split not in SPLITS:
             raise ValueError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
         seqs = list(real_sequences(split, config, progress)) + list(procedural_sequences(split, config))
+        pruned = None
+        if config.prune_invalid:
+            from imocap.core.dataset.prune import nets_judge, prune_sequences
+
+            seqs, pruned = prune_sequences(seqs, nets_judge())
         manifest["splits"][split] = write_split(out / f"{split}.npz", seqs)
+        if pruned is not None:
+            manifest["splits"][split]["pruned"] = pruned
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
     return manifest
