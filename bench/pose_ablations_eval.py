@@ -9,7 +9,7 @@ MPJAE per thesis group, σ coverage, Spearman (``imocap.train.ship.mc_predict``,
 measured in the same run as the peer. Writes ``--json`` and prints a Markdown table.
 
     nice .venv/bin/python bench/pose_ablations_eval.py --json runs/ablations_eval.json [--kinds 6param 6d dip]
-        [--no-shipped] [--dip-statures 1.55 1.90]
+        [--no-shipped] [--dip-statures 1.55 1.90] [--dip-zero-acc]
 """
 
 from __future__ import annotations
@@ -28,11 +28,16 @@ DATA = Path("data_build/full")
 SHIPPED = Path("models/birae-6param")
 
 
-def evaluate(onnx: Path, kind: str, hidden: int, p: float, split: str, m: int, threads: int, height=None) -> dict:
+def evaluate(
+    onnx: Path, kind: str, hidden: int, p: float, split: str, m: int, threads: int, height=None, zero_acc=False
+) -> dict:
     """Deterministic and (m > 0) MC-m metrics of one ONNX model on one split's augmented inputs;
-    height: kind dip only, the stature (m) of the body whose sensor sites give the accelerations."""
+    kind dip only: height, the stature (m) of the body whose sensor sites give the accelerations;
+    zero_acc: feed zero accelerations (how much the model uses them)."""
     data = load_split(DATA / f"{split}.npz", kind, "aug", acc_height_m=height)
     x, y, w = fixed_windows(data, 300)
+    if zero_acc:
+        x[..., 45:] = 0.0
     sess = ort_session(onnx, threads=threads)
     out = {"split": split, "minutes": data.summary()["minutes"]}
     out["deterministic"] = pose_metrics(*mc_predict(sess, x, hidden, p, 0), y, w)
@@ -77,7 +82,7 @@ def table(results: dict[str, dict], m: int) -> str:
     rows = ["| model | set | mode | distal | tracking | other | all 15 | within 1σ | Spearman |", "|" + "---|" * 9]
     for name, r in results.items():
         for split in ("val", "test"):
-            for mode in ("deterministic", f"mc{m}"):
+            for mode in [k for k in ("deterministic", f"mc{m}") if k in r[split]]:
                 g = r[split][mode]["mpjae_deg"]
                 s = r[split][mode]["sigma"]
                 rows.append(
@@ -94,6 +99,9 @@ def main() -> None:
     ap.add_argument("--mc", type=int, default=8, help="MC-dropout masks M (default 8)")
     ap.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
     ap.add_argument("--no-shipped", action="store_true", help="skip the shipped models/birae-6param peer")
+    ap.add_argument(
+        "--dip-zero-acc", action="store_true", help="also evaluate the DIP-style run on test with zero accelerations"
+    )
     ap.add_argument(
         "--dip-statures",
         nargs="*",
@@ -118,6 +126,11 @@ def main() -> None:
                     f"{name} test, accelerations of a {h:.2f} m body: "
                     + ", ".join(f"{k} {v:.2f}" for k, v in g.items())
                 )
+            if args.dip_zero_acc:
+                ev = evaluate(spec["onnx"], "dip", spec["hidden"], spec["p"], "test", 0, args.threads, zero_acc=True)
+                res["test_zero_acc"] = ev
+                g = ev["deterministic"]["mpjae_deg"]
+                print(f"{name} test, zero accelerations: " + ", ".join(f"{k} {v:.2f}" for k, v in g.items()))
         res["eval_wall_s"], res["eval_cpu_s"] = time.monotonic() - t0, time.process_time() - c0
         results[name] = res
         print(f"{name}: evaluated in {res['eval_wall_s']:.0f} s wall, {res['eval_cpu_s']:.0f} s CPU", flush=True)
