@@ -202,7 +202,8 @@ def model_card(out: str | Path, test: dict | None = None, reading: str = "") -> 
             f"{'shipped as model.int8.onnx' if int8['shipped'] else 'not shipped'}"
         )
     )
-    kind_name = {"6param": "6-parameter", "3param_rate": "3-parameter + angular-rate", "6d": "6D"}[meta["input_kind"]]
+    names = {"6param": "6-parameter", "3param_rate": "3-parameter + angular-rate", "6d": "6D", "dip": "DIP-style"}
+    kind_name = names.get(meta["input_kind"], meta["input_kind"])
     golden = " --golden tests/golden/pose_model_io.npz" if meta["input_kind"] == "6param" else ""
     text = f"""# {meta["model_id"]}: BiRAE, {kind_name} input
 
