@@ -1,6 +1,6 @@
 """Per-sensor checkpoints of the filter state, and the rule that decides whether to resume from one.
 
-One file per sensor, ``<state_dir>/<site>/<person>/<sensor>.npz``, so that replicas sharing a
+One file per sensor, ``<state_dir>/<site>/<person>/<sensor>.ckpt``, so that replicas sharing a
 directory (a compose volume) never write the same file, and a sensor that moves to another
 replica when the number of shards changes is resumed there. A file holds the sensor's full
 ``Ekf2State`` (``to_dict``: orientation, covariance, biases, magnetic reference, detectors) plus
@@ -12,12 +12,19 @@ replica when the number of shards changes is resumed there. A file holds the sen
 
 Written atomically (a temporary file, then ``os.replace``), so a replica killed mid-write leaves
 the previous checkpoint. See services/fusion/README.md, "Restart and resume", for the rule.
+
+File layout (format 2): the line ``IMOCAP-CKPT\n``, a little-endian uint32 header length, the header
+(UTF-8 JSON: the fields above and ``arrays``, a list of ``[name, dtype, shape, offset]``), then the
+arrays' bytes. One write of a few kB: a replica saves every sensor once a second, and the format 1
+``.npz`` (a zip member per state field, ~90 of them) cost ~7 ms of CPU per sensor and save, 8 % of a
+core for 12 sensors. A format 1 ``<sensor>.npz`` is still read when no ``.ckpt`` exists.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +33,9 @@ import numpy as np
 
 from imocap.core.fusion.state import Ekf2State
 
-FORMAT = 1
+FORMAT = 2
+MAGIC = b"IMOCAP-CKPT\n"
+_LEN = struct.Struct("<I")
 
 
 class CheckpointError(ValueError):
@@ -75,7 +84,7 @@ class Checkpoint:
 
 def path_for(state_dir: Path, subject: str, sensor: str) -> Path:
     site, person = subject.split("/")
-    return Path(state_dir) / site / person / f"{sensor}.npz"
+    return Path(state_dir) / site / person / f"{sensor}.ckpt"
 
 
 def save(state_dir: Path, ck: Checkpoint) -> Path:
@@ -83,19 +92,28 @@ def save(state_dir: Path, ck: Checkpoint) -> Path:
     path = path_for(state_dir, ck.subject, ck.sensor)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    arrays = {f"state.{k}": v for k, v in ck.state.to_dict().items()}
-    meta = {
-        "format": FORMAT,
-        "subject": ck.subject,
-        "sensor": ck.sensor,
-        "t_last_ns": int(ck.t_last_ns),
-        "rx_last_ns": int(ck.rx_last_ns),
-        "wall_ns": int(ck.wall_ns),
-        "filter": ck.filter,
-        "writer": ck.writer,
-    }
+    index, blobs, offset = [], [], 0
+    for name, a in ck.state.to_dict().items():
+        a = np.ascontiguousarray(a)
+        index.append([name, a.dtype.str, list(a.shape), offset])
+        blobs.append(a.tobytes())
+        offset += a.nbytes
+    header = json.dumps(
+        {
+            "format": FORMAT,
+            "subject": ck.subject,
+            "sensor": ck.sensor,
+            "t_last_ns": int(ck.t_last_ns),
+            "rx_last_ns": int(ck.rx_last_ns),
+            "wall_ns": int(ck.wall_ns),
+            "filter": ck.filter,
+            "writer": ck.writer,
+            "params_json": ck.params_json,
+            "arrays": index,
+        }
+    ).encode()
     with open(tmp, "wb") as f:
-        np.savez(f, meta=np.array(json.dumps(meta)), params_json=np.array(ck.params_json), **arrays)
+        f.write(b"".join([MAGIC, _LEN.pack(len(header)), header, *blobs]))
     os.replace(tmp, path)
     return path
 
@@ -103,17 +121,17 @@ def save(state_dir: Path, ck: Checkpoint) -> Path:
 def load(state_dir: Path, subject: str, sensor: str) -> Checkpoint | None:
     """The checkpoint of one sensor, None when there is none; CheckpointError when it is unusable."""
     path = path_for(state_dir, subject, sensor)
+    old = path.with_suffix(".npz")
     if not path.exists():
-        return None
+        if not old.exists():
+            return None
+        path = old
     try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            params_json = str(z["params_json"])
-            d = {k.removeprefix("state."): z[k] for k in z.files if k.startswith("state.")}
+        meta, d = _read_npz(path) if path.suffix == ".npz" else _read(path)
     except Exception as e:  # noqa: BLE001 - any unreadable file is reported, not raised through
         raise CheckpointError(f"saved state {path} is unreadable ({type(e).__name__}: {e})") from None
-    if meta.get("format") != FORMAT:
-        raise CheckpointError(f"saved state {path} has format {meta.get('format')!r}, this version reads {FORMAT}")
+    if meta.get("format") not in (1, FORMAT):
+        raise CheckpointError(f"saved state {path} has format {meta.get('format')!r}, this version reads 1 and 2")
     try:
         state = Ekf2State.from_dict(d)
     except ValueError as e:
@@ -128,9 +146,34 @@ def load(state_dir: Path, subject: str, sensor: str) -> Checkpoint | None:
         rx_last_ns=int(meta.get("rx_last_ns", 0)),
         wall_ns=int(meta["wall_ns"]),
         filter=str(meta.get("filter", "")),
-        params_json=params_json,
+        params_json=str(meta["params_json"]),
         writer=str(meta.get("writer", "")),
     )
+
+
+def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """Format 2: the header and the state arrays of a ``.ckpt`` file."""
+    data = path.read_bytes()
+    if not data.startswith(MAGIC):
+        raise ValueError("not an imocap checkpoint (no IMOCAP-CKPT line)")
+    start = len(MAGIC) + _LEN.size
+    (n,) = _LEN.unpack_from(data, len(MAGIC))
+    meta = json.loads(data[start : start + n])
+    body = memoryview(data)[start + n :]
+    arrays = {}
+    for name, dtype, shape, offset in meta["arrays"]:
+        dt = np.dtype(dtype)
+        count = int(np.prod(shape)) if shape else 1
+        arrays[name] = np.frombuffer(body, dtype=dt, count=count, offset=int(offset)).reshape(shape).copy()
+    return meta, arrays
+
+
+def _read_npz(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """Format 1: the ``.npz`` of earlier versions."""
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        meta["params_json"] = str(z["params_json"])
+        return meta, {k.removeprefix("state."): z[k] for k in z.files if k.startswith("state.")}
 
 
 @dataclass(frozen=True)

@@ -18,46 +18,24 @@ import logging
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from imocap.bus import keys
-from imocap.bus.codec import Event, ImuSamples, Orientations, decode_imu, encode_orientation
+from imocap.bus.codec import ImuSamples, Orientations, decode_imu, encode_orientation
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, StartupError, undeclare_all
-from imocap.core.fusion.state import Ekf2State
 from services.fusion import checkpoint as ckpt
 from services.fusion.bank import Block, SensorBank, SensorKey, warm_up
 from services.fusion.config import FusionConfig
+from services.fusion.resume import Pending, Resume, Start
 
 log = logging.getLogger("imocap.fusion")
 
 #: A sensor that sent nothing for this long is not waited for when a tick is gathered.
 ACTIVE_S = 0.5
-
-
-@dataclass
-class Pending:
-    """One received raw message, waiting for its tick."""
-
-    batch: ImuSamples
-    recv_ns: int  # wall clock when the subscriber got it (hop latency)
-
-
-def estimate_rate_hz(t_ns: np.ndarray) -> float | None:
-    """Nominal rate from a stream's first time stamps: 1 / median positive step; None if there is none."""
-    d = np.diff(np.asarray(t_ns, dtype=np.int64))
-    d = d[d > 0]
-    return float(1e9 / np.median(d)) if d.size else None
-
-
-def _take(b: ImuSamples, keep: np.ndarray) -> ImuSamples:
-    """The samples of ``b`` where ``keep`` is true."""
-
-    arrays = ("t_ns", "acc", "gyr", "mag", "temp", "status", "rx_ns", "seq")
-    return replace(b, **{a: getattr(b, a)[keep] for a in arrays if getattr(b, a) is not None})
 
 
 class Fusion:
@@ -77,10 +55,7 @@ class Fusion:
         self._last_arrival: dict[SensorKey, float] = {}
         self._deferred: dict[SensorKey, list[Pending]] = {}  # waiting for a second time stamp (rate)
         self._pubs: dict[SensorKey, object] = {}
-        self._checkpoints: dict[SensorKey, ckpt.Checkpoint | None] = {}
-        self._marks: dict[SensorKey, ckpt.Mark | None] = {}  # what earlier runs published, per sensor
-        self._saved_t: dict[SensorKey, int] = {}
-        self._rx_last: dict[SensorKey, int] = {}
+        self.resume: Resume | None = None  # made when the service is on the bus (its counters, its name)
         self._hop_ns: deque[int] = deque(maxlen=20_000)
         self._sensor_samples: dict[SensorKey, int] = {}
         self._bad_logged = 0
@@ -114,6 +89,19 @@ class Fusion:
         self._warm_up()
         with Service("fusion", bus=self.bus, instance=self.instance) as svc:
             self.svc = svc
+            self.resume = Resume(
+                cfg.state_dir,
+                filter=cfg.filter,
+                filter_id=cfg.filter_id,
+                params=cfg.params,
+                params_json=self.params_json,
+                rate_hz=cfg.rate_hz,
+                max_age_s=cfg.resume_max_age_s,
+                max_gap_s=cfg.resume_max_gap_s,
+                counters=svc.counters,
+                error=svc.error,
+                writer=svc.who,
+            )
             svc.info.update(
                 {
                     "shard": cfg.shard_text,
@@ -144,7 +132,7 @@ class Fusion:
                 try:
                     self._process(self._drain())
                 finally:
-                    self._checkpoint_all()
+                    self.resume.save_all(self.bank)
                     self._status_hook(svc)
                     log.info(
                         "fusion: stopped; %d sample(s) of %d sensor(s) fused",
@@ -170,7 +158,7 @@ class Fusion:
                     log.debug("tick failure", exc_info=True)
             if time.monotonic() >= next_ck:
                 next_ck = time.monotonic() + self.cfg.checkpoint_period_s
-                self._checkpoint_all()
+                self.resume.save_all(self.bank)
 
     # --- receiving (subscriber thread)
 
@@ -248,11 +236,11 @@ class Fusion:
         for k, msgs in batch.items():
             c.inc("messages_in", len(msgs))
             c.inc("samples_in", sum(len(m.batch) for m in msgs))
-            msgs = self._skip_published(k, self._deferred.pop(k, []) + msgs)
+            msgs = self.resume.unpublished(k, self._deferred.pop(k, []) + msgs)
             if not msgs:
                 continue
             if k not in self.bank:
-                ready = self._init_sensor(k, msgs)
+                ready = self._start_sensor(k, msgs)
                 if ready is None:
                     self._deferred[k] = msgs
                     continue
@@ -283,40 +271,32 @@ class Fusion:
             for k, take in parts.items():
                 self._publish(k, take, outs[k])
 
-    def _skip_published(self, k: SensorKey, msgs: list[Pending]) -> list[Pending]:
-        """Drop samples whose orientation a previous run already published (raw history replayed after a
-        restart, or delivered twice): those at or before the sensor's mark (checkpoint.Mark)."""
-        if k not in self._marks:
-            ck = self._checkpoint_for(k)
-            self._marks[k] = ck.mark if ck is not None else None
-        mark = self._marks[k]
-        if mark is None:
-            return msgs
-        out = []
-        for m in msgs:
-            old = mark.covers(m.batch.t_ns, m.batch.rx_ns)
-            if old.any():
-                self.svc.counters.inc("samples_skipped_already_published", int(old.sum()))
-                if old.all():
-                    continue
-                m = Pending(_take(m.batch, ~old), m.recv_ns)
-            out.append(m)
-        return out
+    def _start_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
+        """Add ``k`` to the bank, resumed or initialised (services/fusion/resume.py), with its publisher, and say
+        which; returns the messages to fuse (a gap since its checkpoint first), None while its rate is unknown."""
+        st = self.resume.start(k, msgs, self._fetch_gap)
+        if st is None:
+            return None
+        self.bank.add(k, st.state)
+        self._pubs[k] = declare_lossless_publisher(
+            self.svc.session, keys.imu_orientation(*k), cache_samples=self.cfg.cache_messages
+        )
+        self._announce(st)
+        return st.msgs
 
-    def _checkpoint_for(self, k: SensorKey) -> ckpt.Checkpoint | None:
-        if k in self._checkpoints:
-            return self._checkpoints[k]
-        ck = None
-        if self.cfg.state_dir is not None:
-            try:
-                ck = ckpt.load(self.cfg.state_dir, *k)
-            except ckpt.CheckpointError as e:
-                self.svc.error(f"fusion: {e}; {k[0]} {k[1]} starts afresh")
-        self._checkpoints[k] = ck
-        return ck
+    def _announce(self, st: Start) -> None:
+        self.svc.publish_event(
+            st.key[0],
+            st.event_kind,
+            st.text,
+            sensor=st.key[1],
+            t_ns=int(st.msgs[0].batch.t_ns[0]),
+            values=st.values,
+            labels={"fusion": st.action, "reason": st.decision.reason, "shard": self.cfg.shard_text},
+        )
 
-    def _fetch_gap(self, k: SensorKey, mark: ckpt.Mark, before_t: int) -> list[Pending]:
-        """Raw samples after ``mark`` and before ``before_t`` from the ingest's recovery cache, in time order.
+    def _fetch_gap(self, k: SensorKey, mark: ckpt.Mark, before_t: int) -> list[ImuSamples]:
+        """Every raw message of ``k`` the ingest's recovery cache holds (resume.after_mark keeps the gap's).
 
         A restarted replica normally gets them as the subscriber's history; measured here, that history
         is sometimes lost when the replica starts within a second or two of its predecessor's exit
@@ -326,11 +306,10 @@ class Fusion:
         """
         import zenoh
 
-        key = keys.imu_raw(*k)
         got: list[ImuSamples] = []
         try:
             replies = self.svc.session.get(
-                f"{key}/@adv/**",
+                f"{keys.imu_raw(*k)}/@adv/**",
                 consolidation=zenoh.ConsolidationMode.NONE,
                 accept_replies=zenoh.ReplyKeyExpr.ANY,
                 timeout=2.0,
@@ -339,100 +318,12 @@ class Fusion:
                 if r.ok is None:
                     continue
                 try:
-                    b = decode_imu(r.ok.payload.to_bytes())
+                    got.append(decode_imu(r.ok.payload.to_bytes()))
                 except Exception:  # noqa: BLE001 - a bad cached message is skipped like a live one
                     continue
-                keep = ~mark.covers(b.t_ns, b.rx_ns) & (b.t_ns < before_t)
-                if keep.any():
-                    got.append(b if keep.all() else _take(b, keep))
         except Exception as e:  # noqa: BLE001 - the fill is best effort; the filter handles a gap
             self.svc.error(f"fusion: could not query the raw cache of {k[0]} {k[1]} ({e})")
-        got.sort(key=lambda b: int(b.t_ns[0]))
-        out, last = [], mark.t_ns
-        now = time.time_ns()
-        for b in got:  # strictly increasing hub time across messages (two caches may overlap)
-            keep = b.t_ns > last
-            if keep.any():
-                b = b if keep.all() else _take(b, keep)
-                out.append(Pending(b, now))
-                last = int(b.t_ns[-1])
-        return out
-
-    def _init_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
-        """Resume ``k`` from its checkpoint or initialise it; returns the messages to fuse (a gap since the
-        checkpoint filled from the raw cache first), or None while its rate is not known yet."""
-        subject, sensor = k
-        ck = self._checkpoint_for(k)
-        if ck is not None:
-            first_t = int(msgs[0].batch.t_ns[0])
-            dt_ns = float(ck.state.dt_nom[0]) * 1e9
-            if first_t - ck.t_last_ns > 1.5 * dt_ns:
-                filled = self._fetch_gap(k, ck.mark, first_t)
-                n = sum(len(m.batch) for m in filled)
-                left = (first_t - (int(filled[-1].batch.t_ns[-1]) if filled else ck.t_last_ns)) * 1e-9
-                log.info(
-                    "fusion: %s %s: %d sample(s) since the saved state fetched from the raw cache%s",
-                    subject,
-                    sensor,
-                    n,
-                    f"; {left * 1e3:.0f} ms of samples before the next one are not there"
-                    if left * 1e9 > 1.5 * dt_ns
-                    else "",
-                )
-                self.svc.counters.inc("samples_fetched_from_cache", n)
-                if filled:
-                    msgs = filled + msgs
-                    last = filled[-1].batch
-                    rx = int(last.rx_ns.max()) if last.rx_ns is not None and len(last.rx_ns) else 0
-                    self._marks[k] = ckpt.Mark(int(last.t_ns[-1]), max(rx, ck.rx_last_ns))
-        first_t = int(msgs[0].batch.t_ns[0])
-        d = ckpt.decide(
-            ck,
-            first_t,
-            filter=self.cfg.filter,
-            params_json=self.params_json,
-            max_age_s=self.cfg.resume_max_age_s,
-            max_gap_s=self.cfg.resume_max_gap_s,
-        )
-        if d.resume:
-            state = ck.state
-            rate = 1.0 / float(state.dt_nom[0])
-        else:
-            rate = self.cfg.rate_hz or (1.0 / float(ck.state.dt_nom[0]) if ck is not None else None)
-            if rate is None:
-                rate = estimate_rate_hz(np.concatenate([m.batch.t_ns for m in msgs]))
-                if rate is None:
-                    return None  # one sample so far: wait for the next message
-            state = Ekf2State.initial(1, rate, self.cfg.params)
-        self.bank.add(k, state)
-        self._pubs[k] = declare_lossless_publisher(
-            self.svc.session, keys.imu_orientation(subject, sensor), cache_samples=self.cfg.cache_messages
-        )
-        c = self.svc.counters
-        if d.resume:
-            c.inc("sensors_resumed")
-            action, text = "resumed", f"fusion: resumed {subject} {sensor} from the {d.reason}"
-        else:
-            c.inc("sensors_initialised")
-            action = "initialised" if ck is None else "reinitialised"
-            verb = "initialised" if ck is None else "re-initialised"
-            text = f"fusion: {verb} {subject} {sensor} at {rate:g} Hz ({d.reason})"
-        values = {"rate_hz": rate}
-        if ck is not None:
-            values.update({"state_age_s": d.age_s, "hub_gap_s": d.gap_s})
-        kind = {"resumed": Event.FILTER_RESUMED, "initialised": Event.FILTER_INITIALISED}.get(
-            action, Event.FILTER_REINITIALISED
-        )
-        self.svc.publish_event(
-            subject,
-            kind,
-            text,
-            sensor=sensor,
-            t_ns=first_t,
-            values=values,
-            labels={"fusion": action, "reason": d.reason, "shard": self.cfg.shard_text},
-        )
-        return msgs
+        return got
 
     def _calibrated(self, k: SensorKey, m: Pending) -> Pending:
         cal = self.calibration.get(k[1])
@@ -472,42 +363,12 @@ class Fusion:
             pub.put(encode_orientation(o))
             i += n
             self._hop_ns.append(time.time_ns() - m.recv_ns)
-            if b.rx_ns is not None and len(b.rx_ns):
-                self._rx_last[k] = max(self._rx_last.get(k, 0), int(b.rx_ns.max()))
+            self.resume.published(k, b.rx_ns)
         c.inc("messages_published", len(take))
         c.inc("samples_published", i)
         self._sensor_samples[k] = self._sensor_samples.get(k, 0) + i
 
-    # --- checkpoints and health
-
-    def _checkpoint_all(self) -> None:
-        sd = self.cfg.state_dir
-        if sd is None or self.svc is None:
-            return
-        for k in self.bank.keys:
-            t = int(self.bank.t_prev[self.bank.index[k]])
-            if self._saved_t.get(k) == t:
-                continue
-            try:
-                ckpt.save(
-                    sd,
-                    ckpt.Checkpoint(
-                        subject=k[0],
-                        sensor=k[1],
-                        state=self.bank.state(k),
-                        t_last_ns=t,
-                        rx_last_ns=self._rx_last.get(k, 0),
-                        wall_ns=time.time_ns(),
-                        filter=self.cfg.filter_id,
-                        params_json=self.params_json,
-                        writer=self.svc.who,
-                    ),
-                )
-            except OSError as e:
-                self.svc.error(f"fusion: cannot save the state of {k[0]} {k[1]} in {sd} ({e}); resume will be lost")
-                continue
-            self._saved_t[k] = t
-            self.svc.counters.inc("checkpoints_written")
+    # --- health
 
     def _status_hook(self, svc: Service) -> None:
         svc.counters.update({f"sensor.{s}/{n}.samples": v for (s, n), v in self._sensor_samples.items()})

@@ -47,7 +47,7 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
     assert ori.wait(lambda c: c.n_samples() >= 6 * 4000, timeout=20)
     assert first.terminate() == 0
     assert "fusion: stopped" in first.output
-    assert len(list((state / "demo" / "s01").glob("*.npz"))) == 6
+    assert len(list((state / "demo" / "s01").glob("*.ckpt"))) == 6
     # B starts at once: every sensor resumed from its checkpoint, the raw history of the gap replayed
     second = start_fusion(processes, router, state, "fusion-b")
     for s in SENSORS:

@@ -120,7 +120,7 @@ def test_checkpointed_state_continues_exactly_where_it_stopped(rec, tmp_path):
     bank2.add(k, back.state)
     rest = bank2.step({k: Block(gyr[cut:, 0], acc[cut:, 0], mag[cut:, 0], t[cut:, 0])})[k]
     assert np.array_equal(np.concatenate([first.q_world_from_sensor, rest.q_world_from_sensor]), whole)
-    assert back.t_last_ns == int(t[cut - 1, 0]) and (tmp_path / "demo" / "s01" / f"{k[1]}.npz").exists()
+    assert back.t_last_ns == int(t[cut - 1, 0]) and (tmp_path / "demo" / "s01" / f"{k[1]}.ckpt").exists()
 
 
 def test_a_sensor_is_added_once_and_a_bank_without_blocks_does_nothing():

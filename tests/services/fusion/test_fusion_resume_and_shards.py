@@ -13,7 +13,7 @@ from imocap.bus.config import ConfigError
 from imocap.core.fusion.state import Ekf2State
 from services.fusion import checkpoint as ckpt
 from services.fusion.config import load_fusion_config
-from services.fusion.service import estimate_rate_hz
+from services.fusion.resume import estimate_rate_hz
 
 SITES = ("demo", "clinicA", "clinicB", "home-3")
 SENSORS = ("left_wrist", "right_wrist", "left_lower_leg", "right_lower_leg", "head", "pelvis")

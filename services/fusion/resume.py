@@ -1,0 +1,275 @@
+"""What a fusion replica knows of earlier runs, sensor by sensor: where to resume, what not to publish twice,
+and the saving of new checkpoints. No bus here: the service hands in the raw messages and, for a gap after a
+checkpoint, a function that fetches the raw cache (services/fusion/README.md, "Restart and resume").
+
+For each sensor the replica meets:
+
+1. :meth:`Resume.unpublished` drops the samples at or before the sensor's mark (what an earlier run
+   published: the raw history replayed after a restart, or a message delivered twice);
+2. :meth:`Resume.start` fills a gap after the checkpoint from the raw cache, decides (checkpoint.decide)
+   whether to resume the saved state or initialise one, and returns the state, the messages to fuse and
+   the event that says which;
+3. after publishing, :meth:`Resume.published` keeps the newest receive time, and :meth:`Resume.save_all`
+   writes the checkpoint of every sensor whose state moved (about once a second, and at SIGTERM).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from imocap.bus.codec import Event, ImuSamples
+from imocap.bus.service import Counters
+from imocap.core.fusion.params import Ekf2Params
+from imocap.core.fusion.state import Ekf2State
+from services.fusion import checkpoint as ckpt
+from services.fusion.bank import SensorBank, SensorKey
+
+log = logging.getLogger("imocap.fusion")
+
+#: fetch(key, mark, before_t_ns) → raw batches of the sensor from the ingest's recovery cache, any order.
+FetchGap = Callable[[SensorKey, ckpt.Mark, int], list[ImuSamples]]
+
+
+@dataclass
+class Pending:
+    """One received raw message, waiting for its tick."""
+
+    batch: ImuSamples
+    recv_ns: int  # wall clock when the subscriber got it (hop latency)
+
+
+def take_samples(b: ImuSamples, keep: np.ndarray) -> ImuSamples:
+    """The samples of ``b`` where ``keep`` [T] is true."""
+    arrays = ("t_ns", "acc", "gyr", "mag", "temp", "status", "rx_ns", "seq")
+    return replace(b, **{a: getattr(b, a)[keep] for a in arrays if getattr(b, a) is not None})
+
+
+def estimate_rate_hz(t_ns: np.ndarray) -> float | None:
+    """Nominal rate from a stream's first time stamps: 1 / median positive step; None if there is none."""
+    d = np.diff(np.asarray(t_ns, dtype=np.int64))
+    d = d[d > 0]
+    return float(1e9 / np.median(d)) if d.size else None
+
+
+def after_mark(batches: list[ImuSamples], mark: ckpt.Mark, before_t_ns: int) -> list[ImuSamples]:
+    """The samples of ``batches`` (a cache's answer: any order, caches may overlap) after ``mark`` and before
+    ``before_t_ns``, in strictly increasing hub time."""
+    kept = []
+    for b in batches:
+        keep = ~mark.covers(b.t_ns, b.rx_ns) & (b.t_ns < before_t_ns)
+        if keep.any():
+            kept.append(b if keep.all() else take_samples(b, keep))
+    kept.sort(key=lambda b: int(b.t_ns[0]))
+    out, last = [], mark.t_ns
+    for b in kept:
+        keep = b.t_ns > last
+        if keep.any():
+            b = b if keep.all() else take_samples(b, keep)
+            out.append(b)
+            last = int(b.t_ns[-1])
+    return out
+
+
+@dataclass(frozen=True)
+class Start:
+    """How one sensor's filter starts: its state, the messages to fuse first, and what to say about it."""
+
+    key: SensorKey
+    state: Ekf2State
+    msgs: list[Pending]
+    rate_hz: float
+    action: str  # "resumed", "initialised" or "reinitialised"
+    decision: ckpt.Decision
+    had_checkpoint: bool
+
+    @property
+    def event_kind(self) -> int:
+        return {"resumed": Event.FILTER_RESUMED, "initialised": Event.FILTER_INITIALISED}.get(
+            self.action, Event.FILTER_REINITIALISED
+        )
+
+    @property
+    def text(self) -> str:
+        subject, sensor = self.key
+        if self.action == "resumed":
+            return f"fusion: resumed {subject} {sensor} from the {self.decision.reason}"
+        verb = "initialised" if self.action == "initialised" else "re-initialised"
+        return f"fusion: {verb} {subject} {sensor} at {self.rate_hz:g} Hz ({self.decision.reason})"
+
+    @property
+    def values(self) -> dict[str, float]:
+        v = {"rate_hz": self.rate_hz}
+        if self.had_checkpoint:
+            v.update({"state_age_s": self.decision.age_s, "hub_gap_s": self.decision.gap_s})
+        return v
+
+
+class Resume:
+    """Checkpoints and marks of one replica's sensors; see the module docstring.
+
+    ``state_dir`` None: no checkpoints (every sensor initialised, nothing saved). ``counters`` gets
+    samples_skipped_already_published, samples_fetched_from_cache, sensors_resumed, sensors_initialised and
+    checkpoints_written; ``error(message)`` is told what could not be read or written.
+    """
+
+    def __init__(
+        self,
+        state_dir: Path | None,
+        *,
+        filter: str,
+        filter_id: str,
+        params: Ekf2Params,
+        params_json: str,
+        rate_hz: float | None,
+        max_age_s: float,
+        max_gap_s: float,
+        counters: Counters,
+        error: Callable[[str], None],
+        writer: str = "",
+    ) -> None:
+        self.state_dir = state_dir
+        self.filter, self.filter_id = filter, filter_id
+        self.params, self.params_json = params, params_json
+        self.rate_hz = rate_hz
+        self.max_age_s, self.max_gap_s = max_age_s, max_gap_s
+        self.counters = counters
+        self.error = error
+        self.writer = writer
+        self._checkpoints: dict[SensorKey, ckpt.Checkpoint | None] = {}
+        self._marks: dict[SensorKey, ckpt.Mark | None] = {}  # what earlier runs published, per sensor
+        self._saved_t: dict[SensorKey, int] = {}
+        self._rx_last: dict[SensorKey, int] = {}
+
+    # --- meeting a sensor
+
+    def checkpoint(self, k: SensorKey) -> ckpt.Checkpoint | None:
+        """The sensor's saved state (read once), None when there is none or it is unreadable (said once)."""
+        if k in self._checkpoints:
+            return self._checkpoints[k]
+        ck = None
+        if self.state_dir is not None:
+            try:
+                ck = ckpt.load(self.state_dir, *k)
+            except ckpt.CheckpointError as e:
+                self.error(f"fusion: {e}; {k[0]} {k[1]} starts afresh")
+        self._checkpoints[k] = ck
+        return ck
+
+    def unpublished(self, k: SensorKey, msgs: list[Pending]) -> list[Pending]:
+        """``msgs`` without the samples an earlier run already published (at or before the sensor's mark)."""
+        if k not in self._marks:
+            ck = self.checkpoint(k)
+            self._marks[k] = ck.mark if ck is not None else None
+        mark = self._marks[k]
+        if mark is None:
+            return msgs
+        out = []
+        for m in msgs:
+            old = mark.covers(m.batch.t_ns, m.batch.rx_ns)
+            if old.any():
+                self.counters.inc("samples_skipped_already_published", int(old.sum()))
+                if old.all():
+                    continue
+                m = Pending(take_samples(m.batch, ~old), m.recv_ns)
+            out.append(m)
+        return out
+
+    def start(self, k: SensorKey, msgs: list[Pending], fetch: FetchGap) -> Start | None:
+        """Resume ``k`` from its checkpoint or initialise it (``msgs``: its first unpublished messages, in
+        order); None while its rate is not known yet (one sample so far: wait for the next message)."""
+        ck = self.checkpoint(k)
+        if ck is not None:
+            msgs = self._fill_gap(k, ck, msgs, fetch)
+        first_t = int(msgs[0].batch.t_ns[0])
+        d = ckpt.decide(
+            ck,
+            first_t,
+            filter=self.filter,
+            params_json=self.params_json,
+            max_age_s=self.max_age_s,
+            max_gap_s=self.max_gap_s,
+        )
+        if d.resume:
+            state = ck.state
+            rate = 1.0 / float(state.dt_nom[0])
+        else:
+            rate = self.rate_hz or (1.0 / float(ck.state.dt_nom[0]) if ck is not None else None)
+            if rate is None:
+                rate = estimate_rate_hz(np.concatenate([m.batch.t_ns for m in msgs]))
+                if rate is None:
+                    return None
+            state = Ekf2State.initial(1, rate, self.params)
+        action = "resumed" if d.resume else "initialised" if ck is None else "reinitialised"
+        self.counters.inc("sensors_resumed" if d.resume else "sensors_initialised")
+        return Start(k, state, msgs, rate, action, d, ck is not None)
+
+    def _fill_gap(self, k: SensorKey, ck: ckpt.Checkpoint, msgs: list[Pending], fetch: FetchGap) -> list[Pending]:
+        """``msgs`` preceded by the samples between the checkpoint and them, fetched from the raw cache."""
+        first_t = int(msgs[0].batch.t_ns[0])
+        dt_ns = float(ck.state.dt_nom[0]) * 1e9
+        if first_t - ck.t_last_ns <= 1.5 * dt_ns:
+            return msgs
+        filled = after_mark(fetch(k, ck.mark, first_t), ck.mark, first_t)
+        n = sum(len(b) for b in filled)
+        left_ns = first_t - (int(filled[-1].t_ns[-1]) if filled else ck.t_last_ns)
+        log.info(
+            "fusion: %s %s: %d sample(s) since the saved state fetched from the raw cache%s",
+            *k,
+            n,
+            f"; {left_ns * 1e-6:.0f} ms of samples before the next one are not there" if left_ns > 1.5 * dt_ns else "",
+        )
+        self.counters.inc("samples_fetched_from_cache", n)
+        if not filled:
+            return msgs
+        last = filled[-1]
+        rx = int(last.rx_ns.max()) if last.rx_ns is not None and len(last.rx_ns) else 0
+        self._marks[k] = ckpt.Mark(int(last.t_ns[-1]), max(rx, ck.rx_last_ns))
+        now = time.time_ns()
+        return [Pending(b, now) for b in filled] + msgs
+
+    # --- after publishing
+
+    def published(self, k: SensorKey, rx_ns: np.ndarray | None) -> None:
+        """Note the receive times of samples whose orientations were just published."""
+        if rx_ns is not None and len(rx_ns):
+            rx = int(rx_ns.max())
+            if rx > self._rx_last.get(k, 0):
+                self._rx_last[k] = rx
+
+    def save_all(self, bank: SensorBank) -> None:
+        """Save the checkpoint of every sensor of ``bank`` whose state moved since its last save. Call only after
+        publishing the orientations the states cover."""
+        if self.state_dir is None:
+            return
+        for k in bank.keys:
+            t = int(bank.t_prev[bank.index[k]])
+            if self._saved_t.get(k) == t:
+                continue
+            try:
+                ckpt.save(
+                    self.state_dir,
+                    ckpt.Checkpoint(
+                        subject=k[0],
+                        sensor=k[1],
+                        state=bank.state(k),
+                        t_last_ns=t,
+                        rx_last_ns=self._rx_last.get(k, 0),
+                        wall_ns=time.time_ns(),
+                        filter=self.filter_id,
+                        params_json=self.params_json,
+                        writer=self.writer,
+                    ),
+                )
+            except OSError as e:
+                self.error(
+                    f"fusion: cannot save the state of {k[0]} {k[1]} in {self.state_dir} ({e}); resume will be lost"
+                )
+                continue
+            self._saved_t[k] = t
+            self.counters.inc("checkpoints_written")
