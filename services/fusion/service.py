@@ -53,6 +53,7 @@ class Fusion:
         self._pending: dict[SensorKey, deque[Pending]] = {}
         self._first_pending: float | None = None
         self._last_arrival: dict[SensorKey, float] = {}
+        self._n_active = 0  # sensors that sent within ACTIVE_S, as the gatherer last counted them
         self._deferred: dict[SensorKey, list[Pending]] = {}  # waiting for a second time stamp (rate)
         self._pubs: dict[SensorKey, object] = {}
         self.resume: Resume | None = None  # made when the service is on the bus (its counters, its name)
@@ -183,12 +184,18 @@ class Fusion:
             return
         k = (p.subject, p.sensor)
         with self._cond:
-            self._pending.setdefault(k, deque()).append(Pending(b, recv))
+            q = self._pending.get(k)
+            if q is None:
+                q = self._pending[k] = deque()
+            q.append(Pending(b, recv))
             now = time.monotonic()
             self._last_arrival[k] = now
             if self._first_pending is None:
                 self._first_pending = now
-            self._cond.notify()
+            # wake the gatherer only when it has something to decide: the tick's first message, or one from
+            # each recently active sensor (a wake-up per message cost a thread switch per message)
+            if len(q) == 1 and (len(self._pending) == 1 or len(self._pending) >= self._n_active):
+                self._cond.notify()
 
     def _on_miss(self, miss) -> None:
         self.svc.counters.inc("raw_messages_missed", miss.nb)
@@ -213,6 +220,7 @@ class Fusion:
             while True:
                 now = time.monotonic()
                 active = [k for k, t in self._last_arrival.items() if now - t < ACTIVE_S]
+                self._n_active = len(active)
                 if all(self._pending.get(k) for k in active) or now >= wait_until or self.svc.stopping:
                     break
                 self._cond.wait(wait_until - now)
