@@ -4,10 +4,16 @@ Each array message has a dataclass here with arrays in their natural shapes (bat
 units, see docs/conventions.md) and an ``encode_*``/``decode_*`` pair; ``decode(key, payload)``
 picks the decoder from the key (see :mod:`imocap.bus.keys`), which is what ``imocap echo`` uses.
 Event and Status have no arrays: their protobuf classes are used as they are.
+
+ImuBatch and OrientationBatch, the live path's messages (~100 a second per sensor), are written in array
+layout 2: each array one ``bytes`` field of packed little-endian values, so that encoding and decoding are a
+``tobytes`` and a ``frombuffer`` per array instead of a Python list of every value (proto/imocap/imu.proto,
+docs/keys.md "Array layout"). Their decoders also read layout 0, the repeated fields of earlier writers.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,6 +32,9 @@ Event = event_pb2.Event
 Status = status_pb2.Status
 
 N_SMPL_JOINTS = 24
+
+#: The array layout written in ImuBatch and OrientationBatch (0: repeated fields, read only).
+LAYOUT = 2
 
 
 class CodecError(ValueError):
@@ -47,6 +56,37 @@ def _flat(a: np.ndarray | None, dtype, shape: tuple[int, ...], what: str) -> lis
     if a.shape != shape:
         raise CodecError(f"{what}: shape {a.shape}, expected {shape}")
     return a.ravel().tolist()
+
+
+def _le(a: np.ndarray | None, dtype: str, shape: tuple[int, ...], what: str) -> bytes:
+    """``a`` as packed little-endian ``dtype`` values (layout 2); empty bytes for None."""
+    if a is None:
+        return b""
+    a = np.asarray(a)
+    if a.shape != shape:
+        raise CodecError(f"{what}: shape {a.shape}, expected {shape}")
+    return np.ascontiguousarray(a, dtype=dtype).tobytes()
+
+
+def _from_le(data: bytes, dtype: str, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """A writable array of ``shape`` from packed little-endian ``dtype`` bytes (layout 2)."""
+    dt = np.dtype(dtype)
+    n = math.prod(shape)
+    if len(data) != n * dt.itemsize:
+        raise CodecError(f"{what}: {len(data)} bytes do not make shape {shape} of {dt.itemsize}-byte values")
+    return np.frombuffer(data, dtype=dt, count=n).reshape(shape).astype(dt.newbyteorder("="), copy=True)
+
+
+def _check_layout(m, what: str) -> None:
+    if m.layout not in (0, LAYOUT):
+        raise CodecError(f"{what}: array layout {m.layout} is newer than this version reads (0 and {LAYOUT})")
+
+
+def _n_le(data: bytes, what: str) -> int:
+    """T from a packed int64 time field."""
+    if len(data) % 8:
+        raise CodecError(f"{what}: {len(data)} bytes are not whole int64 values")
+    return len(data) // 8
 
 
 @dataclass
@@ -74,43 +114,60 @@ class ImuSamples:
 
 def encode_imu(s: ImuSamples) -> bytes:
     T = len(s)
-    m = ImuBatch(
+    return ImuBatch(
         subject=s.subject,
         sensor=s.sensor,
         node_id=s.node_id,
         hub_id=s.hub_id,
         part=s.part,
         calibrated=s.calibrated,
-        t_ns=_flat(s.t_ns, np.int64, (T,), "ImuBatch.t_ns"),
-        rx_ns=_flat(s.rx_ns, np.int64, (T,), "ImuBatch.rx_ns"),
-        seq=_flat(s.seq, np.uint64, (T,), "ImuBatch.seq"),
-        acc=_flat(s.acc, float, (T, 3), "ImuBatch.acc"),
-        gyr=_flat(s.gyr, float, (T, 3), "ImuBatch.gyr"),
-        mag=_flat(s.mag, float, (T, 3), "ImuBatch.mag"),
-        temp=_flat(s.temp, float, (T,), "ImuBatch.temp"),
-        status=_flat(s.status, np.uint32, (T,), "ImuBatch.status"),
-    )
-    return m.SerializeToString()
+        layout=LAYOUT,
+        t_ns_le=_le(s.t_ns, "<i8", (T,), "ImuBatch.t_ns"),
+        rx_ns_le=_le(s.rx_ns, "<i8", (T,), "ImuBatch.rx_ns"),
+        seq_le=_le(s.seq, "<u8", (T,), "ImuBatch.seq"),
+        acc_le=_le(s.acc, "<f8", (T, 3), "ImuBatch.acc"),
+        gyr_le=_le(s.gyr, "<f8", (T, 3), "ImuBatch.gyr"),
+        mag_le=_le(s.mag, "<f8", (T, 3), "ImuBatch.mag"),
+        temp_le=_le(s.temp, "<f8", (T,), "ImuBatch.temp"),
+        status_le=_le(s.status, "<u4", (T,), "ImuBatch.status"),
+    ).SerializeToString()
 
 
 def decode_imu(payload: bytes) -> ImuSamples:
     m = ImuBatch.FromString(bytes(payload))
-    T = len(m.t_ns)
+    _check_layout(m, "ImuBatch")
+    if m.layout == LAYOUT:
+        T = _n_le(m.t_ns_le, "ImuBatch.t_ns")
+        arrays = dict(
+            t_ns=_from_le(m.t_ns_le, "<i8", (T,), "ImuBatch.t_ns"),
+            acc=_from_le(m.acc_le, "<f8", (T, 3), "ImuBatch.acc"),
+            gyr=_from_le(m.gyr_le, "<f8", (T, 3), "ImuBatch.gyr"),
+            mag=_from_le(m.mag_le, "<f8", (T, 3), "ImuBatch.mag") if m.mag_le else np.full((T, 3), np.nan),
+            temp=_from_le(m.temp_le, "<f8", (T,), "ImuBatch.temp") if m.temp_le else np.full(T, np.nan),
+            status=_from_le(m.status_le, "<u4", (T,), "ImuBatch.status") if m.status_le else np.zeros(T, np.uint32),
+            rx_ns=_from_le(m.rx_ns_le, "<i8", (T,), "ImuBatch.rx_ns") if m.rx_ns_le else None,
+            seq=_from_le(m.seq_le, "<u8", (T,), "ImuBatch.seq") if m.seq_le else None,
+        )
+    else:
+        T = len(m.t_ns)
+        arrays = dict(
+            t_ns=np.array(m.t_ns, dtype=np.int64),
+            acc=_arr(m.acc, float, (T, 3), "ImuBatch.acc"),
+            gyr=_arr(m.gyr, float, (T, 3), "ImuBatch.gyr"),
+            mag=_arr(m.mag, float, (T, 3), "ImuBatch.mag") if len(m.mag) else np.full((T, 3), np.nan),
+            temp=_arr(m.temp, float, (T,), "ImuBatch.temp") if len(m.temp) else np.full(T, np.nan),
+            status=_arr(m.status, np.uint32, (T,), "ImuBatch.status") if len(m.status) else np.zeros(T, np.uint32),
+            rx_ns=_arr(m.rx_ns, np.int64, (T,), "ImuBatch.rx_ns") if len(m.rx_ns) else None,
+            seq=_arr(m.seq, np.uint64, (T,), "ImuBatch.seq") if len(m.seq) else None,
+        )
     return ImuSamples(
         subject=m.subject,
         sensor=m.sensor,
-        t_ns=np.array(m.t_ns, dtype=np.int64),
-        acc=_arr(m.acc, float, (T, 3), "ImuBatch.acc"),
-        gyr=_arr(m.gyr, float, (T, 3), "ImuBatch.gyr"),
-        mag=_arr(m.mag, float, (T, 3), "ImuBatch.mag") if len(m.mag) else np.full((T, 3), np.nan),
-        temp=_arr(m.temp, float, (T,), "ImuBatch.temp") if len(m.temp) else np.full(T, np.nan),
-        status=_arr(m.status, np.uint32, (T,), "ImuBatch.status") if len(m.status) else np.zeros(T, np.uint32),
-        rx_ns=_arr(m.rx_ns, np.int64, (T,), "ImuBatch.rx_ns") if len(m.rx_ns) else None,
-        seq=_arr(m.seq, np.uint64, (T,), "ImuBatch.seq") if len(m.seq) else None,
         node_id=m.node_id,
         hub_id=m.hub_id,
         part=m.part,
         calibrated=m.calibrated,
+        **arrays,
     )
 
 
@@ -141,29 +198,49 @@ def encode_orientation(o: Orientations) -> bytes:
         subject=o.subject,
         sensor=o.sensor,
         filter=o.filter,
-        t_ns=_flat(o.t_ns, np.int64, (T,), "OrientationBatch.t_ns"),
-        q_world_from_sensor=_flat(o.q_world_from_sensor, float, (T, 4), "OrientationBatch.q_world_from_sensor"),
-        cov=_flat(o.cov, float, (T, 3, 3), "OrientationBatch.cov"),
-        gyr_bias=_flat(o.gyr_bias, float, (T, 3), "OrientationBatch.gyr_bias"),
-        flags=_flat(o.flags, np.uint32, (T,), "OrientationBatch.flags"),
-        rx_ns=_flat(o.rx_ns, np.int64, (T,), "OrientationBatch.rx_ns"),
+        layout=LAYOUT,
+        t_ns_le=_le(o.t_ns, "<i8", (T,), "OrientationBatch.t_ns"),
+        q_world_from_sensor_le=_le(o.q_world_from_sensor, "<f8", (T, 4), "OrientationBatch.q_world_from_sensor"),
+        cov_le=_le(o.cov, "<f8", (T, 3, 3), "OrientationBatch.cov"),
+        gyr_bias_le=_le(o.gyr_bias, "<f8", (T, 3), "OrientationBatch.gyr_bias"),
+        flags_le=_le(o.flags, "<u4", (T,), "OrientationBatch.flags"),
+        rx_ns_le=_le(o.rx_ns, "<i8", (T,), "OrientationBatch.rx_ns"),
     ).SerializeToString()
 
 
 def decode_orientation(payload: bytes) -> Orientations:
     m = OrientationBatch.FromString(bytes(payload))
-    T = len(m.t_ns)
-    return Orientations(
-        subject=m.subject,
-        sensor=m.sensor,
-        filter=m.filter,
-        t_ns=np.array(m.t_ns, dtype=np.int64),
-        q_world_from_sensor=_arr(m.q_world_from_sensor, float, (T, 4), "OrientationBatch.q_world_from_sensor"),
-        cov=_arr(m.cov, float, (T, 3, 3), "OrientationBatch.cov") if len(m.cov) else None,
-        gyr_bias=_arr(m.gyr_bias, float, (T, 3), "OrientationBatch.gyr_bias") if len(m.gyr_bias) else None,
-        flags=_arr(m.flags, np.uint32, (T,), "OrientationBatch.flags") if len(m.flags) else np.zeros(T, np.uint32),
-        rx_ns=_arr(m.rx_ns, np.int64, (T,), "OrientationBatch.rx_ns") if len(m.rx_ns) else None,
-    )
+    _check_layout(m, "OrientationBatch")
+    w = "OrientationBatch."
+    if m.layout == LAYOUT:
+        T = _n_le(m.t_ns_le, w + "t_ns")
+        arrays = dict(
+            t_ns=_from_le(m.t_ns_le, "<i8", (T,), w + "t_ns"),
+            q_world_from_sensor=_from_le(m.q_world_from_sensor_le, "<f8", (T, 4), w + "q_world_from_sensor"),
+            cov=_from_le(m.cov_le, "<f8", (T, 3, 3), w + "cov") if m.cov_le else None,
+            gyr_bias=_from_le(m.gyr_bias_le, "<f8", (T, 3), w + "gyr_bias") if m.gyr_bias_le else None,
+            flags=_from_le(m.flags_le, "<u4", (T,), w + "flags") if m.flags_le else np.zeros(T, np.uint32),
+            rx_ns=_from_le(m.rx_ns_le, "<i8", (T,), w + "rx_ns") if m.rx_ns_le else None,
+        )
+    else:
+        T = len(m.t_ns)
+        arrays = dict(
+            t_ns=np.array(m.t_ns, dtype=np.int64),
+            q_world_from_sensor=_arr(m.q_world_from_sensor, float, (T, 4), w + "q_world_from_sensor"),
+            cov=_arr(m.cov, float, (T, 3, 3), w + "cov") if len(m.cov) else None,
+            gyr_bias=_arr(m.gyr_bias, float, (T, 3), w + "gyr_bias") if len(m.gyr_bias) else None,
+            flags=_arr(m.flags, np.uint32, (T,), w + "flags") if len(m.flags) else np.zeros(T, np.uint32),
+            rx_ns=_arr(m.rx_ns, np.int64, (T,), w + "rx_ns") if len(m.rx_ns) else None,
+        )
+    return Orientations(subject=m.subject, sensor=m.sensor, filter=m.filter, **arrays)
+
+
+def first_hub_time(msg) -> int | None:
+    """Hub time of the first sample of an ImuBatch or OrientationBatch protobuf message (either layout), or None
+    when it has no samples (the store stamps a batch with it)."""
+    if getattr(msg, "layout", 0) == LAYOUT:
+        return int(np.frombuffer(msg.t_ns_le[:8], "<i8")[0]) if len(msg.t_ns_le) >= 8 else None
+    return int(msg.t_ns[0]) if len(msg.t_ns) else None
 
 
 @dataclass
@@ -385,13 +462,33 @@ def decode(key: str, payload: bytes) -> Any:
         raise CodecError(f"{key}: payload is not a valid {name} ({e})") from e
 
 
+#: The packed (layout 2) arrays of each message: field name without ``_le`` → little-endian dtype.
+PACKED: dict[str, dict[str, str]] = {
+    "ImuBatch": {
+        "t_ns": "<i8", "rx_ns": "<i8", "seq": "<u8", "acc": "<f8", "gyr": "<f8", "mag": "<f8", "temp": "<f8",
+        "status": "<u4",
+    },
+    "OrientationBatch": {
+        "t_ns": "<i8", "q_world_from_sensor": "<f8", "cov": "<f8", "gyr_bias": "<f8", "flags": "<u4", "rx_ns": "<i8",
+    },
+}  # fmt: skip
+
+
 def decode_message(key: str, payload: bytes) -> Any:
-    """The raw protobuf message for a key (no numpy conversion); for text printing."""
+    """The protobuf message for a key (no numpy conversion), for text printing: packed arrays (layout 2) are
+    turned into the repeated fields of layout 0, so that text and JSON show the values."""
     name = keys.message_for_key(str(key))
     if name is None:
         raise CodecError(f"no message is defined for key {key!r} (see docs/keys.md)")
     cls = DECODERS[name][1]
     try:
-        return cls.FromString(bytes(payload))
+        m = cls.FromString(bytes(payload))
+        if name in PACKED and m.layout == LAYOUT:
+            for f, dtype in PACKED[name].items():
+                data = getattr(m, f + "_le")
+                getattr(m, f).extend(np.frombuffer(data, dtype=dtype).tolist())
+                m.ClearField(f + "_le")
+            m.layout = 0
+        return m
     except Exception as e:
         raise CodecError(f"{key}: payload is not a valid {name} ({e})") from e

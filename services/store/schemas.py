@@ -7,7 +7,7 @@ from functools import cache
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from imocap.bus import keys
-from imocap.bus.codec import DECODERS
+from imocap.bus.codec import DECODERS, first_hub_time
 from imocap.core.store import foxglove as fox
 from imocap.core.store.mcap_file import SchemaSpec
 
@@ -38,7 +38,9 @@ def hub_time(name: str, msg) -> int | None:
     A batch is stamped with its first sample, so a message's log time is when its data begins.
     Events carry hub time only when known (``t_ns`` ≠ 0); Status has none.
     """
-    if name in ("ImuBatch", "OrientationBatch", "SegmentFrames", "JointAngles"):
+    if name in ("ImuBatch", "OrientationBatch"):
+        return first_hub_time(msg)  # either array layout
+    if name in ("SegmentFrames", "JointAngles"):
         return int(msg.t_ns[0]) if len(msg.t_ns) else None
     if name == "PoseFrame":
         return int(msg.t_ns)

@@ -96,3 +96,38 @@ def test_wrong_shapes_and_bad_payloads_raise_codec_errors_that_name_the_field():
         codec.decode(keys.imu_raw("a/b", "x"), b"\xff\xff\xff")
     with pytest.raises(codec.CodecError, match="no message"):
         codec.decode("some/other/key", b"")
+
+
+def test_raw_and_orientation_are_written_packed_and_messages_of_earlier_writers_are_still_read():
+    key, okey = keys.imu_raw("a/b", "x"), keys.imu_orientation("a/b", "x")
+    acc, gyr = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    s = codec.ImuSamples("a/b", "x", np.arange(3) + 5, acc, gyr, np.ones((3, 3)))
+    m = codec.ImuBatch.FromString(codec.encode(s))
+    assert m.layout == codec.LAYOUT and len(m.acc_le) == 3 * 3 * 8 and len(m.acc) == 0
+    back = codec.decode(key, codec.encode(s))
+    back.acc[0, 0] = 1.0  # decoded arrays are the caller's own
+    assert codec.first_hub_time(m) == 5 and np.isnan(back.temp).all() and back.rx_ns is None
+    # layout 0: the repeated fields, as recordings made before the packed layout hold them
+    old = codec.ImuBatch(subject="a/b", sensor="x", t_ns=[5, 6], acc=[1.0] * 6, gyr=[2.0] * 6, rx_ns=[7, 8])
+    b0 = codec.decode(key, old.SerializeToString())
+    assert np.array_equal(b0.acc, np.ones((2, 3))) and np.array_equal(b0.rx_ns, [7, 8]) and np.isnan(b0.mag).all()
+    assert codec.first_hub_time(old) == 5
+    o = codec.Orientations("a/b", "x", np.arange(2), np.tile([1.0, 0, 0, 0], (2, 1)), flags=np.array([3, 4]))
+    o0 = codec.OrientationBatch(subject="a/b", sensor="x", t_ns=[0, 1], q_world_from_sensor=[1.0, 0, 0, 0] * 2)
+    for payload in (codec.encode(o), o0.SerializeToString()):
+        ob = codec.decode(okey, payload)
+        assert np.array_equal(ob.q_world_from_sensor, o.q_world_from_sensor) and ob.cov is None
+    # printing shows values, not bytes
+    text = codec.decode_message(key, codec.encode(s))
+    assert list(text.t_ns) == [5, 6, 7] and len(text.acc) == 9 and text.acc_le == b"" and text.layout == 0
+
+
+def test_a_packed_array_of_the_wrong_size_or_a_newer_layout_is_refused_by_name():
+    key = keys.imu_raw("a/b", "x")
+    bad = codec.ImuBatch(layout=codec.LAYOUT, t_ns_le=np.arange(2, dtype="<i8").tobytes(), acc_le=b"\0" * 40)
+    with pytest.raises(codec.CodecError, match="ImuBatch.acc: 40 bytes"):
+        codec.decode(key, bad.SerializeToString())
+    with pytest.raises(codec.CodecError, match="ImuBatch.t_ns: 7 bytes"):
+        codec.decode(key, codec.ImuBatch(layout=codec.LAYOUT, t_ns_le=b"\0" * 7).SerializeToString())
+    with pytest.raises(codec.CodecError, match="layout 3 is newer"):
+        codec.decode(keys.imu_orientation("a/b", "x"), codec.OrientationBatch(layout=3).SerializeToString())

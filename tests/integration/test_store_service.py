@@ -104,7 +104,9 @@ def test_every_message_type_round_trips_through_mcap(router, processes, tmp_path
     for _topic, name, msg, pt, lt in rows:
         assert t_start <= pt <= time.time_ns(), "publish time is the receive time"
         if name == "imocap.v1.ImuBatch":
-            assert len(msg.t_ns) == 10 and msg.t_ns[0] == lt and len(msg.acc) == 30
+            # array layout 2: packed little-endian bytes, the embedded schema describes them (docs/keys.md)
+            assert msg.layout == 2 and len(msg.t_ns_le) == 10 * 8 and len(msg.acc_le) == 30 * 8
+            assert int.from_bytes(msg.t_ns_le[:8], "little", signed=True) == lt
         if name == "imocap.v1.PoseFrame":
             assert msg.subject == SUBJECT and len(msg.sigma_epistemic) == 72 and msg.t_ns == lt
     status = [m for t, n, m, *_ in rows if n == "imocap.v1.Status"]
