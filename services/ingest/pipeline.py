@@ -125,6 +125,10 @@ class IngestPipeline:
         due = present & (self._n >= self.cfg.batch_samples)
         return self._emit(due, whole_only=True) if due.any() else []
 
+    def records_to_next_batch(self) -> int:
+        """How many more records the nodes nearest a whole batch need (frames, when every frame holds every node)."""
+        return int(self.cfg.batch_samples - (self._n.max() if self._n.size else 0))
+
     def flush_due(self, now_ns: int) -> list[ImuSamples]:
         """Partial batches whose oldest sample has waited longer than max_batch_latency_ms."""
         limit = int(self.cfg.max_batch_latency_ms * 1e6)

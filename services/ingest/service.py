@@ -17,7 +17,7 @@ from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher
 from imocap.bus.service import DEGRADED, RUNNING, Service, StartupError
 from imocap.core.hub.decoder import HubDecoder
-from imocap.core.hub.protocol import Command, encode_command
+from imocap.core.hub.protocol import HEADER_SIZE, RECORD_SIZE, Command, encode_command
 from services.ingest.config import IngestConfig
 from services.ingest.pipeline import IngestPipeline
 from services.ingest.port import PortError, SerialPort, check_port_url
@@ -26,6 +26,8 @@ log = logging.getLogger("imocap.ingest")
 
 #: Unknown nodes seen within this long after the first frame stop the start-up.
 STARTUP_S = 1.0
+#: Reads wait at most this long to be decoded (the reads of a batch are decoded together, see Ingest._loop).
+DECODE_WAIT_NS = 5_000_000
 
 
 def load_calibrations(cfg: IngestConfig):
@@ -64,6 +66,9 @@ class Ingest:
         self._lost = [False] * len(self.pipeline.nodes)
         self._last_frame_rx = 0
         self._next_check = 0.0
+        self._unread: list[tuple[bytes, int]] = []  # reads not decoded yet: (bytes, receive time ns)
+        self._unread_bytes = 0
+        self._frame_bytes = 0  # size of the last decoded frames (0: none yet)
         self.ble = None
 
     # --- start-up
@@ -114,6 +119,7 @@ class Ingest:
             try:
                 self._loop(deadline)
             finally:
+                self._decode()
                 for b in self.pipeline.flush_all():
                     self._publish(b)
                 if self.port is not None:
@@ -135,8 +141,10 @@ class Ingest:
                         return
                     continue
                 if data:
-                    now = time.time_ns()
-                    self._handle(self.decoder.feed(data, now))
+                    self._unread.append((data, time.time_ns()))
+                    self._unread_bytes += len(data)
+                if self._unread and self._decode_due():
+                    self._decode()
             if self.ble is not None:
                 fr = self.ble.drain(wait_s=0.01 if self.port is None else 0.0)
                 if fr.n_frames:
@@ -147,6 +155,27 @@ class Ingest:
             if time.monotonic() >= self._next_check:
                 self._next_check = time.monotonic() + 0.1
                 self._check_nodes(now)
+
+    def _decode_due(self) -> bool:
+        """Whether to decode the reads kept so far. The hub writes a frame a millisecond and the port wakes for
+        each, but a batch completes only every ``batch_samples`` frames: decoding every read cost ~40 array
+        operations a read. So reads wait until they hold the frames that complete the next batch (by the size of
+        the last frames), DECODE_WAIT_NS at most; the first reads are decoded at once (unknown nodes stop the
+        start-up). Each frame keeps the receive time of the read that brought it (HubDecoder.feed_reads)."""
+        wait_ns = min(DECODE_WAIT_NS, int(self.cfg.max_batch_latency_ms * 1e6))  # 0: decode every read
+        if not self._frame_bytes or wait_ns == 0:
+            return True
+        need = self._frame_bytes * self.pipeline.records_to_next_batch() - self.decoder.buffered
+        return self._unread_bytes >= need or time.time_ns() - self._unread[0][1] >= wait_ns
+
+    def _decode(self) -> None:
+        if not self._unread:
+            return
+        fr = self.decoder.feed_reads(self._unread)
+        self._unread, self._unread_bytes = [], 0
+        if fr.n_frames:
+            self._frame_bytes = HEADER_SIZE + 2 + RECORD_SIZE * fr.n_records // fr.n_frames
+        self._handle(fr)
 
     def _handle(self, fr) -> None:
         if fr.n_frames == 0:
@@ -187,6 +216,7 @@ class Ingest:
         svc.counters.inc("port_lost")
         svc.info["port_state"] = "lost"
         svc.set_state(DEGRADED)
+        self._decode()  # what was read before the loss is the hub's data
         for b in self.pipeline.flush_all():
             self._publish(b)
         self.port.close()

@@ -105,6 +105,26 @@ class DecodedFrames:
         return DecodedFrames(**out)
 
 
+@dataclass(frozen=True)
+class _ReadTimes:
+    """Receive times of several reads in one buffer: read i's bytes end at buffer offset ``ends[i]``."""
+
+    ends: np.ndarray
+    times: np.ndarray
+
+    def at(self, frame_ends: np.ndarray) -> np.ndarray:
+        """[F] receive time of the read holding each frame's last byte (``frame_ends``: exclusive offsets)."""
+        i = np.searchsorted(self.ends, frame_ends, side="left")
+        return self.times[np.minimum(i, self.times.shape[0] - 1)]
+
+
+def _rx(rx_ns, frame_ends: np.ndarray) -> np.ndarray:
+    """[F] receive times: one for all frames (an int) or per frame from their reads (_ReadTimes)."""
+    if isinstance(rx_ns, _ReadTimes):
+        return rx_ns.at(frame_ends)
+    return np.full(frame_ends.shape[0], rx_ns, np.int64)
+
+
 def _plausible(version: int, n: int, flags: int, max_nodes: int) -> bool:
     return version == VERSION and n <= max_nodes and flags == 0
 
@@ -143,11 +163,29 @@ class _Base:
         self._buf += data
         return self._scan(rx_ns, final=False)
 
+    def feed_reads(self, reads: list[tuple[bytes, int]]) -> DecodedFrames:
+        """Several reads at once, each ``(bytes, receive time ns)`` in order: the frames now complete, each
+        stamped with the receive time of the read that brought its last byte (as if fed one read at a time)."""
+        ends, times = [], []
+        for data, rx_ns in reads:
+            self.stats.bytes += len(data)
+            self._buf += data
+            ends.append(len(self._buf))
+            times.append(rx_ns)
+        if not ends:
+            return DecodedFrames()
+        return self._scan(_ReadTimes(np.asarray(ends, np.int64), np.asarray(times, np.int64)), final=False)
+
+    @property
+    def buffered(self) -> int:
+        """Bytes received and not yet part of a decoded or skipped frame (a partial frame)."""
+        return len(self._buf)
+
     def flush(self, rx_ns: int = 0) -> DecodedFrames:
         """End of stream: decode what is left in the buffer."""
         return self._scan(rx_ns, final=True)
 
-    def _scan(self, rx_ns: int, final: bool) -> DecodedFrames:
+    def _scan(self, rx_ns: int | _ReadTimes, final: bool) -> DecodedFrames:
         raise NotImplementedError
 
 
@@ -233,7 +271,7 @@ class HubDecoder(_Base):
             wrong = hub != self.hub_id
             self.stats.wrong_hub += int(wrong.sum())
             keep &= ~wrong
-        rx = np.full(F, rx_ns, np.int64)
+        rx = _rx(rx_ns, P + HEADER_SIZE + RECORD_SIZE * N + 2)
         idx = np.flatnonzero(keep)
         k2, useq, t_ns = self.timeline.process(seq[idx], t[idx], rx[idx])
         idx = idx[k2]
@@ -316,7 +354,7 @@ class ReferenceHubDecoder(_Base):
             self._accept_at(j, pos)
             st.frames += 1
             records = [_RECORD.unpack_from(buf, j + HEADER_SIZE + RECORD_SIZE * r) for r in range(count)]
-            frames.append((hub, seq, t, records))
+            frames.append((hub, seq, t, records, j + L))
             pos = i = j + L
         if keep_from is None:
             keep_from = n if final or n == 0 or buf[n - 1] != SYNC0 else max(pos, n - 1)
@@ -326,20 +364,21 @@ class ReferenceHubDecoder(_Base):
         self._buf = bytearray(buf[keep_from:])
         return self._build(frames, rx_ns)
 
-    def _build(self, frames, rx_ns: int) -> DecodedFrames:
+    def _build(self, frames, rx_ns: int | _ReadTimes) -> DecodedFrames:
         cols: dict[str, list] = {k: [] for k in DecodedFrames.__dataclass_fields__}
         f_out = 0
-        for hub, seq, t, records in frames:
+        for hub, seq, t, records, end in frames:
             if self.hub_id is not None and hub != self.hub_id:
                 self.stats.wrong_hub += 1
                 continue
-            keep, useq, t_ns = self.timeline.step(seq, t, rx_ns)
+            rx = int(_rx(rx_ns, np.array([end]))[0])
+            keep, useq, t_ns = self.timeline.step(seq, t, rx)
             if not keep:
                 continue
             cols["hub_id"].append(hub)
             cols["seq"].append(useq)
             cols["t_ns"].append(t_ns)
-            cols["rx_ns"].append(rx_ns)
+            cols["rx_ns"].append(rx)
             for r in records:
                 cols["frame"].append(f_out)
                 cols["node_id"].append(r[0])

@@ -165,3 +165,21 @@ def test_fuzz_random_bytes_never_raise_and_match_the_reference(data, chunks):
     ref, ref_stats = decode_all(data, tuple(chunks), ReferenceHubDecoder)
     assert got.equals(ref) and stats == ref_stats
     assert stats.skipped_bytes + stats.frames * 0 <= len(data)
+
+
+@settings(max_examples=30, deadline=None)
+@given(chunks=st.lists(st.integers(1, 900), min_size=1, max_size=12), group=st.integers(1, 7))
+def test_reads_fed_together_give_each_frame_the_receive_time_of_the_read_that_completed_it(chunks, group):
+    _, data = frames(F=40, N=3)
+    reads, i, k = [], 0, 0
+    while i < len(data):
+        n = chunks[k % len(chunks)]
+        reads.append((data[i : i + n], 1000 + k))  # receive time: the read's number
+        i += n
+        k += 1
+    for cls in (HubDecoder, ReferenceHubDecoder):
+        one, together = cls(), cls()
+        a = DecodedFrames.concat([one.feed(d, rx) for d, rx in reads])
+        b = DecodedFrames.concat([together.feed_reads(reads[j : j + group]) for j in range(0, len(reads), group)])
+        assert a.equals(b) and a.n_frames == 40, cls.__name__
+        assert together.buffered == one.buffered == 0
