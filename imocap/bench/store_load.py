@@ -30,30 +30,36 @@ JOINTS = ("left_knee", "right_knee", "left_elbow", "right_elbow")
 
 def _templates(subject: str, batch: int):
     """One protobuf message per stream kind, filled with plausible values; t_ns set per message."""
-    from imocap.bus.codec import Event, ImuBatch, JointAngles, OrientationBatch, PoseFrame, SegmentFrames
+    from imocap.bus.codec import LAYOUT, Event, ImuBatch, JointAngles, OrientationBatch, PoseFrame, SegmentFrames
 
     rng = np.random.default_rng(abs(hash(subject)) % 2**32)
-    raw = ImuBatch(
+
+    def le(values, dtype: str = "<f8") -> bytes:
+        return np.asarray(values, dtype=dtype).tobytes()
+
+    raw = ImuBatch(  # array layout 2, as ingest writes it (docs/keys.md)
         subject=subject,
         node_id=1,
         part="icm20602_mmc3416",
         calibrated=True,
-        acc=rng.normal(0, 3, batch * 3).tolist(),
-        gyr=rng.normal(0, 1, batch * 3).tolist(),
-        mag=rng.normal(20, 5, batch * 3).tolist(),
-        temp=[30.0] * batch,
-        status=[0] * batch,
-        seq=list(range(batch)),
+        layout=LAYOUT,
+        acc_le=le(rng.normal(0, 3, batch * 3)),
+        gyr_le=le(rng.normal(0, 1, batch * 3)),
+        mag_le=le(rng.normal(20, 5, batch * 3)),
+        temp_le=le([30.0] * batch),
+        status_le=le([0] * batch, "<u4"),
+        seq_le=le(range(batch), "<u8"),
     )
     q = rng.normal(0, 1, (batch, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    ori = OrientationBatch(
+    ori = OrientationBatch(  # array layout 2, as fusion writes it
         subject=subject,
         filter="ekf2/1",
-        q_world_from_sensor=q.ravel().tolist(),
-        cov=(np.eye(3).ravel() * 1e-3).tolist() * batch,
-        gyr_bias=[0.001] * (3 * batch),
-        flags=[0] * batch,
+        layout=LAYOUT,
+        q_world_from_sensor_le=le(q),
+        cov_le=le(np.tile(np.eye(3).ravel() * 1e-3, batch)),
+        gyr_bias_le=le([0.001] * (3 * batch)),
+        flags_le=le([0] * batch, "<u4"),
     )
     seg = SegmentFrames(
         subject=subject,
@@ -145,8 +151,7 @@ def run(
                 period, t, key, m, kind = st
                 while t <= hub_now:
                     if kind in ("raw", "o"):
-                        del m.t_ns[:]
-                        m.t_ns.extend(range(t, t + batch * sample_dt, sample_dt))
+                        m.t_ns_le = np.arange(t, t + batch * sample_dt, sample_dt, dtype="<i8").tobytes()
                     elif kind == "b":
                         del m.t_ns[:]
                         m.t_ns.append(t)
