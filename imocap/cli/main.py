@@ -44,7 +44,7 @@ app = typer.Typer(
     help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
     epilog=(
         "Planned, not here yet: offline sensor "
-        "calibration (thesis ch. 3; #18), joint limits (ch. 6; #19), secure multi-site deployment (#20) and "
+        "calibration (thesis ch. 3; #18), secure multi-site deployment (#20) and "
         "the dashboard (#21)."
     ),
     no_args_is_help=True,
