@@ -6,12 +6,14 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
-from imocap.cli.main import main
-from imocap.train.birae import BiRAE
-from imocap.train.export import export_onnx, sidecar
-from imocap.train.finetune import FinetuneError, activity_of, split_clips
+torch = pytest.importorskip("torch")
+pytest.importorskip("onnx")
+
+from imocap.cli.main import main  # noqa: E402
+from imocap.train.birae import BiRAE  # noqa: E402
+from imocap.train.export import export_onnx, sidecar  # noqa: E402
+from imocap.train.finetune import FinetuneError, activity_of, split_clips  # noqa: E402
 
 #: a few steps on tiny windows: the pipeline end to end in seconds, nothing learnt.
 TINY_CONFIG = """{

@@ -6,11 +6,13 @@ import json
 from pathlib import Path
 
 import pytest
-import torch
 
-from imocap.train.birae import BiRAE
-from imocap.train.export import agreement, export_onnx, sidecar
-from imocap.train.from_onnx import ModelFolderError, load_model_folder, state_dict_from_onnx, torch_gates
+torch = pytest.importorskip("torch")
+pytest.importorskip("onnx")
+
+from imocap.train.birae import BiRAE  # noqa: E402
+from imocap.train.export import agreement, export_onnx, sidecar  # noqa: E402
+from imocap.train.from_onnx import ModelFolderError, load_model_folder, state_dict_from_onnx, torch_gates  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 #: torch eval vs onnxruntime float32 rounding over 2 Bi-LSTM layers (the shipped models' export check: 3.6e-6).
