@@ -8,7 +8,10 @@ import typer
 
 from imocap.cli.errors import CliError
 
-limits_app = typer.Typer(help="Joint limits learned from mocap: build the maps, check mocap against them.")
+limits_app = typer.Typer(
+    help="Joint limits learned from mocap (docs/limits.md): build the maps, check mocap, report range of motion.",
+    no_args_is_help=True,
+)
 
 #: Sequence-name prefixes of the HDM05 test actors, which must never shape the maps.
 TEST_ACTOR_PREFIXES = ("hdm05/mm/", "hdm05/tr/")
