@@ -30,8 +30,9 @@ the two equal sample by sample. What differs is only how it is computed:
 Why numba: a numpy version batched over sensors spends ~1 µs per array operation whatever S is;
 the prediction and accelerometer update alone reach at most 0.4 M sensor-samples/s for 60 sensors
 (measured by ``imocap bench fusion-speed``), against ~4–5 M/s here. Each sensor's step is scalar
-code (not SIMD across sensors; see docs/fusion.md, "Speed"). Compiled with ``cache=True``, the
-first call in a fresh environment takes ~20 s.
+code (not SIMD across sensors; see docs/fusion.md, "Speed"). Compiled with ``cache=True``; the
+first call in a fresh environment compiles for ~90 s of CPU on the 2-core VM
+(bench/fusion_kernel_compile.py).
 """
 
 from __future__ import annotations
