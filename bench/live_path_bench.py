@@ -51,11 +51,10 @@ import json  # noqa: E402
 import os  # noqa: E402
 import subprocess  # noqa: E402
 import tempfile  # noqa: E402
-import threading  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from procs import cpu_seconds, free_port, start  # noqa: E402
+from procs import cpu_seconds, cpu_seconds_by_thread, free_port, start  # noqa: E402
 
 SUBJECT = "bench/s01"
 RATE = 1000.0
@@ -66,69 +65,69 @@ SERVICES = ("router", "hub-sim", "ingest", "fusion", "counter")
 
 
 def counter_main(endpoint: str) -> int:
-    """Count and keep every raw and orientation message of SUBJECT; answer ``mark`` / ``dump PATH`` / ``quit``
-    on stdin with one JSON line each."""
-    from imocap.bus import codec, keys
+    """Keep every raw and orientation payload of SUBJECT with its arrival time (nothing decoded while the
+    window runs, so that this process takes little CPU from the measured ones); answer ``mark`` (messages so
+    far), ``dump PATH`` (decode everything into an .npz) and ``quit`` on stdin, one JSON line each."""
+    from imocap.bus import keys
     from imocap.bus.config import BusConfig
     from imocap.bus.lossless import declare_lossless_subscriber
     from imocap.bus.session import open_session
 
-    lock = threading.Lock()
-    raw: dict[str, list] = {}
-    ori: dict[str, list] = {}
-    raw_arrival: dict[tuple[str, int], int] = {}
-    lat: list[tuple[int, int, int]] = []  # (arrival, raw→orientation, rx→orientation) ns
-    n = {"raw": 0, "orientation": 0}
+    got: dict[str, list[tuple[int, str, bytes]]] = {"raw": [], "orientation": []}
 
-    def on_raw(smp) -> None:
-        now = time.time_ns()
-        m = codec.decode(str(smp.key_expr), smp.payload.to_bytes())
-        with lock:
-            raw.setdefault(m.sensor, []).append(m)
-            raw_arrival[(m.sensor, int(m.t_ns[0]))] = now
-            n["raw"] += len(m)
-
-    def on_ori(smp) -> None:
-        now = time.time_ns()
-        m = codec.decode(str(smp.key_expr), smp.payload.to_bytes())
-        with lock:
-            ori.setdefault(m.sensor, []).append(m)
-            t_raw = raw_arrival.pop((m.sensor, int(m.t_ns[0])), None)
-            rx = int(m.rx_ns.max()) if m.rx_ns is not None and len(m.rx_ns) else 0
-            if t_raw is not None and rx:
-                lat.append((now, now - t_raw, now - rx))
-            n["orientation"] += len(m)
+    def keeper(kind: str):
+        box = got[kind]
+        return lambda smp: box.append((time.time_ns(), str(smp.key_expr), smp.payload.to_bytes()))
 
     session = open_session(BusConfig(connect=(endpoint,), open_timeout_s=10.0), who="counter")
-    subs = [
-        declare_lossless_subscriber(session, keys.pattern("raw", subject=SUBJECT), on_raw),
-        declare_lossless_subscriber(session, keys.pattern("orientation", subject=SUBJECT), on_ori),
-    ]
+    subs = [declare_lossless_subscriber(session, keys.pattern(k, subject=SUBJECT), keeper(k)) for k in got]
     print("counter: ready", flush=True)
     for line in sys.stdin:
         cmd = line.split()
         if not cmd or cmd[0] == "quit":
             break
-        with lock:
-            if cmd[0] == "mark":
-                print(json.dumps({"t_ns": time.time_ns(), **n}), flush=True)
-            elif cmd[0] == "dump":
-                _dump(Path(cmd[1]), raw, ori, lat)
-                print(json.dumps({"dumped": cmd[1]}), flush=True)
+        if cmd[0] == "mark":
+            print(json.dumps({"t_ns": time.time_ns(), **{k: len(v) for k, v in got.items()}}), flush=True)
+        elif cmd[0] == "dump":
+            _dump(Path(cmd[1]), {k: list(v) for k, v in got.items()})
+            print(json.dumps({"dumped": cmd[1]}), flush=True)
     for s, _ in subs:
         s.undeclare()
     session.close()
     return 0
 
 
-def _dump(path: Path, raw: dict, ori: dict, lat: list) -> None:
+def _dump(path: Path, got: dict[str, list[tuple[int, str, bytes]]]) -> None:
     """Each sensor's raw (t_ns, seq, acc, gyr, mag) and orientation (t_ns, q, cov, flags) streams joined in
-    arrival order, and the latency table, into one .npz."""
+    arrival order; per message its arrival time and sample count; and per orientation message its latencies."""
+    from imocap.bus import codec
+
+    raw: dict[str, list] = {}
+    ori: dict[str, list] = {}
+    n = {"raw": [], "orientation": []}
+    raw_arrival: dict[tuple[str, int], int] = {}
+    for t, key, payload in got["raw"]:
+        m = codec.decode(key, payload)
+        raw.setdefault(m.sensor, []).append(m)
+        raw_arrival[(m.sensor, int(m.t_ns[0]))] = t
+        n["raw"].append(len(m))
+    lat = []  # (arrival, raw→orientation, rx→orientation) ns
+    for t, key, payload in got["orientation"]:
+        m = codec.decode(key, payload)
+        ori.setdefault(m.sensor, []).append(m)
+        n["orientation"].append(len(m))
+        t_raw = raw_arrival.get((m.sensor, int(m.t_ns[0])))
+        rx = int(m.rx_ns.max()) if m.rx_ns is not None and len(m.rx_ns) else 0
+        if t_raw is not None and rx:
+            lat.append((t, t - t_raw, t - rx))
 
     def joined(msgs, field):
         return np.concatenate([getattr(m, field) for m in msgs])
 
     arrays = {"latency": np.array(lat, dtype=np.int64).reshape(-1, 3)}
+    for kind, items in got.items():
+        arrays[f"count/{kind}"] = np.array(n[kind], dtype=np.int64)
+        arrays[f"arrival/{kind}"] = np.array([t for t, _, _ in items], dtype=np.int64)
     for s, msgs in raw.items():
         for f in ("t_ns", "seq", "acc", "gyr", "mag"):
             arrays[f"raw/{s}/{f}"] = joined(msgs, f)
@@ -216,9 +215,11 @@ def run(args, tmp: Path) -> dict:
         time.sleep(args.startup)
         pids = {s: p.pid for s, p in procs.items()}
         spies = _profile(pids, args.window, args.profile) if args.profile else []
+        threads0 = {s: cpu_seconds_by_thread(pids[s]) for s in ("ingest", "fusion")}
         cpu0, m0, load0 = {s: cpu_seconds(pid) for s, pid in pids.items()}, counter.ask("mark"), os.getloadavg()
         time.sleep(args.window)
         cpu1, m1 = {s: cpu_seconds(pid) for s, pid in pids.items()}, counter.ask("mark")
+        threads1 = {s: cpu_seconds_by_thread(pids[s]) for s in ("ingest", "fusion")}
         load1 = os.getloadavg()
         for s in spies:
             s.wait(30)
@@ -226,13 +227,13 @@ def run(args, tmp: Path) -> dict:
             raise RuntimeError("hub-sim failed: " + "\n".join(logs["hub-sim"][-10:]))
         report = json.loads((tmp / "hub.json").read_text())
         written = sum(report["records_intact_written"].values())
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
+        deadline, last = time.monotonic() + 60, None
+        while time.monotonic() < deadline:  # until the messages stop coming (the hub has stopped)
             m = counter.ask("mark")
-            if m["raw"] >= written and m["orientation"] >= m["raw"]:
+            if last is not None and (m["raw"], m["orientation"]) == last and m["orientation"] >= m["raw"]:
                 break
-            time.sleep(0.2)
-        time.sleep(0.5)  # anything beyond what was written would show up as a surplus
+            last = (m["raw"], m["orientation"])
+            time.sleep(1.0)
         counter.ask(f"dump {tmp / 'streams.npz'}")
     finally:
         if counter is not None:
@@ -241,7 +242,8 @@ def run(args, tmp: Path) -> dict:
             if name in procs:
                 stop_process(procs[name], 10)
     wall_s = (m1["t_ns"] - m0["t_ns"]) * 1e-9
-    n_raw, n_ori = m1["raw"] - m0["raw"], m1["orientation"] - m0["orientation"]
+    z = np.load(tmp / "streams.npz")
+    n_raw, n_ori = (int(z[f"count/{k}"][m0[k] : m1[k]].sum()) for k in ("raw", "orientation"))
     per = {"ingest": n_raw, "router": n_raw, "fusion": n_ori, "hub-sim": n_raw, "counter": n_raw + n_ori}
     cpu = {s: cpu1[s] - cpu0[s] for s in pids}
     out = {
@@ -252,6 +254,14 @@ def run(args, tmp: Path) -> dict:
         "cpu_s": {s: round(v, 3) for s, v in cpu.items()},
         "us_per_sensor_sample": {s: round(cpu[s] / max(per[s], 1) * 1e6, 2) for s in SERVICES},
         "core_share": {s: round(cpu[s] / wall_s, 3) for s in SERVICES},
+        "us_per_sensor_sample_by_thread": {
+            s: {
+                name: round((t - threads0[s].get(name, 0.0)) / max(per[s], 1) * 1e6, 2)
+                for name, t in sorted(threads1[s].items(), key=lambda x: -x[1])
+                if t - threads0[s].get(name, 0.0) > 0
+            }
+            for s in threads1
+        },
     }
     out.update(check(tmp / "streams.npz", written, m0["t_ns"], m1["t_ns"], args.nodes))
     return out
