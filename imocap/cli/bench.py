@@ -67,12 +67,21 @@ def anatomy_speed(
 def fusion_synthetic(
     plot: Path = typer.Option(None, "--plot", help="Also draw heading error over time to this PNG."),
     seed: int = typer.Option(0, "--seed", help="Seed of the synthetic recordings."),
+    scenario: list[str] = typer.Option(
+        None,
+        "--scenario",
+        help="Run only this scenario (repeatable): indoor_walk, magnet_at_rest, fast_arms, lower_body_walk.",
+    ),
 ) -> None:
-    """Heading error over time on synthetic scenarios (indoor walk, magnet at rest, fast arms): EKF#2, EKF#1, VQF."""
+    """Heading error over time on synthetic scenarios (indoor walk, magnet at rest, fast arms, lower-body walk
+    with the real sensors' conditions): EKF#2, EKF#1, VQF 9D, Madgwick."""
     from imocap.bench import fusion_synthetic as fs
 
+    unknown = sorted(set(scenario or ()) - set(fs.SCENARIOS))
+    if unknown:
+        raise CliError(f"unknown scenario(s) {', '.join(unknown)}; choose from {', '.join(fs.SCENARIOS)}")
     try:
-        fs.main(plot_path=plot, seed=seed)
+        fs.main(plot_path=plot, seed=seed, scenarios=scenario or None)
     except ImportError as e:
         raise CliError(f"{e}: the peer VQF needs the dev extra (pip install -e '.[dev]')") from e
 

@@ -30,7 +30,8 @@ def synth(
         "--environment",
         "-e",
         help="Magnetic environment: homogeneous, indoor (field varies along the walk), magnet (thesis §4.6 exp. 4: "
-        "ferrous block and magnet brought close), or indoor+magnet.",
+        "ferrous block and magnet brought close), indoor+magnet, floor (indoor plus the reinforcement mesh under "
+        "the floor: the field near the feet differs from the pelvis'), or floor+magnet.",
     ),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (motion, errors, environment)."),
     mag_rate: float = typer.Option(

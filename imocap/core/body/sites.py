@@ -66,6 +66,21 @@ DEFAULT_SITES: tuple[SensorSite, ...] = (
 
 SENSOR_NAMES: tuple[str, ...] = tuple(s.name for s in DEFAULT_SITES)
 
+#: Nine lower-body sites (a gait set-up of nine body-worn sensors): pelvis (back), thighs (front,
+#: mid-segment), shanks (front, 45 % down), ankles (outside of the shank just above the ankle, 90 %
+#: down) and feet (on the instep, half-way to the toes). Feet and ankles sit 5–15 cm above the floor.
+LOWER_BODY_SITES: tuple[SensorSite, ...] = (
+    SensorSite("pelvis", "pelvis", None, 0.0, (0.0, 0.0, -0.10)),
+    SensorSite("left_thigh", "left_hip", "left_knee", 0.5, (0.0, 0.0, 0.07)),
+    SensorSite("right_thigh", "right_hip", "right_knee", 0.5, (0.0, 0.0, 0.07)),
+    SensorSite("left_lower_leg", "left_knee", "left_ankle", 0.45, (0.0, 0.0, 0.05)),
+    SensorSite("right_lower_leg", "right_knee", "right_ankle", 0.45, (0.0, 0.0, 0.05)),
+    SensorSite("left_ankle", "left_knee", "left_ankle", 0.9, (0.05, 0.0, 0.0)),
+    SensorSite("right_ankle", "right_knee", "right_ankle", 0.9, (-0.05, 0.0, 0.0)),
+    SensorSite("left_foot", "left_ankle", "left_foot", 0.5, (0.0, 0.04, 0.0)),
+    SensorSite("right_foot", "right_ankle", "right_foot", 0.5, (0.0, 0.04, 0.0)),
+)
+
 
 def site_by_name(name: str, sites: tuple[SensorSite, ...] = DEFAULT_SITES) -> SensorSite:
     """The site called ``name``; ValueError listing the known names otherwise."""

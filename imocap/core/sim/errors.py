@@ -57,6 +57,11 @@ class ErrorConfig:
     on_before_max_s: the node was switched on up to this long before the recording starts (s);
     wander_c, wander_tau_s: slow Gauss–Markov temperature wander (°C, s); temp_noise_c: temperature
     sensor noise (°C, 1-σ).
+    gyr_switch_on_max: largest switch-on gyro bias (rad/s) that the calibration does not know: each
+    sensor gets one of random direction and norm uniform in [0, this] (× severity), constant over the
+    recording and kept as ``truth_gyr_switch_on_bias``. MEMS gyros shift their zero-rate output at every
+    switch-on (a real nine-sensor recording had 0.024–0.034 rad/s on 4 of 9 sensors after the
+    factory calibration); 0 (default) leaves every existing recording unchanged.
     """
 
     calibration: bool = True
@@ -80,6 +85,7 @@ class ErrorConfig:
     wander_c: float = 0.2
     wander_tau_s: float = 120.0
     temp_noise_c: float = 0.05
+    gyr_switch_on_max: float = 0.0
 
     @classmethod
     def none(cls) -> ErrorConfig:
@@ -233,6 +239,16 @@ def bias_trajectory(
         b = b + gauss_markov(n, (n_s, 3), dt_s, sigma, spec.bias_tau_s, rng)
         b = b + random_walk(n, (n_s, 3), dt_s, spec.rate_random_walk * cfg.severity, rng)
     return b
+
+
+def switch_on_bias(n_sensors: int, seed: int, cfg: ErrorConfig) -> np.ndarray:
+    """[S, 3] rad/s: each sensor's switch-on gyro bias (random direction, norm uniform in [0, max]).
+
+    Zeros when ``cfg.gyr_switch_on_max`` is 0; its own stream, so it changes no other draw."""
+    rng = stream(seed, "switch_on/gyr")
+    direction = rng.standard_normal((n_sensors, 3))
+    norm = rng.uniform(0.0, cfg.gyr_switch_on_max * cfg.severity, n_sensors)
+    return direction / np.linalg.norm(direction, axis=-1, keepdims=True) * norm[:, None]
 
 
 def white_noise(shape: tuple[int, ...], sigma: float, seed: int, triad: str, cfg: ErrorConfig) -> np.ndarray:

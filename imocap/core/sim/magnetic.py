@@ -14,8 +14,10 @@ Physics used:
   and gives 100–500 µT at 7–13 cm (thesis: 100–500 µT).
 
 Environments (``make_environment``): ``homogeneous`` (Earth only), ``indoor`` (a building floor
-whose reinforcement steel and furniture make the field vary along any walk), ``magnet`` (Earth plus
-the scripted ferrous-block and magnet approaches of experiment 4), and ``indoor+magnet``.
+whose reinforcement steel and furniture make the field vary along any walk), ``floor`` (``indoor``
+plus a reinforcement mesh just under the floor: near the floor the field varies along the leg),
+``magnet`` (Earth plus the scripted ferrous-block and magnet approaches of experiment 4), and
+``indoor+magnet`` / ``floor+magnet``.
 """
 
 from __future__ import annotations
@@ -361,7 +363,29 @@ class MagneticEnvironment:
         return out
 
 
-ENVIRONMENTS = ("homogeneous", "indoor", "magnet", "indoor+magnet")
+def floor_mesh(seed: int = 0) -> IndoorField:
+    """Reinforcement mesh just under the floor surface: what sensors on shanks and feet see.
+
+    A dipole per 0.4 m cell, 5–15 cm deep, 0.7 A·m² (log-σ 0.6), no furniture. It adds ≲ 0.5 µT at the
+    pelvis (~1 m) but makes the field at 5–25 cm vary along the leg and along the walk: on the
+    lower-body walk (fusion_synthetic ``lower_body_walk``, with the building field of
+    :class:`IndoorField` on top) the feet and ankles see 0.6–1.65× the Earth's norm, a horizontal
+    direction up to 40–55° from the pelvis' and, at moments, reversed. Chosen to reproduce what a
+    real nine-sensor lower-body recording showed (docs/simulation.md, §5); its own cell hash
+    (seed + 7919) keeps it independent of the building's sources.
+    """
+    return IndoorField(
+        seed=seed + 7919,
+        cell_m=0.4,
+        depth_m=(0.05, 0.15),
+        moment_am2=0.7,
+        ferrous_prob=0.0,
+        cutoff_m=1.5,
+        taper_m=0.5,
+    )
+
+
+ENVIRONMENTS = ("homogeneous", "indoor", "magnet", "indoor+magnet", "floor", "floor+magnet")
 
 
 def make_environment(
@@ -372,18 +396,22 @@ def make_environment(
     earth: EarthField | None = None,
     events: Sequence[ApproachEvent] | None = None,
 ) -> MagneticEnvironment:
-    """The named environment ('homogeneous', 'indoor', 'magnet', 'indoor+magnet'), deterministic by seed.
+    """The named environment ('homogeneous', 'indoor', 'magnet', 'indoor+magnet', 'floor', 'floor+magnet'),
+    deterministic by seed. 'floor' is 'indoor' plus the reinforcement mesh under the floor
+    (:func:`floor_mesh`): the field the sensors near the floor see.
 
     events: approach events for the magnet part (default: :func:`experiment4_events`).
     """
     earth = earth or EarthField()
     parts = [p.strip() for p in str(name).lower().split("+") if p.strip()]
-    bad = [p for p in parts if p not in ("homogeneous", "indoor", "magnet")]
+    bad = [p for p in parts if p not in ("homogeneous", "indoor", "magnet", "floor")]
     if not parts or bad:
         raise ValueError(f"unknown magnetic environment '{name}' (choose one of: {', '.join(ENVIRONMENTS)})")
     sources: list = []
-    if "indoor" in parts:
+    if "indoor" in parts or "floor" in parts:
         sources.append(IndoorField(seed=seed))
+    if "floor" in parts:
+        sources.append(floor_mesh(seed))
     if "magnet" in parts:
         sources.extend(events if events is not None else experiment4_events(duration_s, n_sensors, seed))
     return MagneticEnvironment(name="+".join(parts), earth=earth, sources=tuple(sources))

@@ -21,6 +21,7 @@ Truth recorded (``Recording.extras``, saved as ``truth_*``):
 | truth_temp | [T, S] °C | true node temperature (``temp`` holds the sensor's reading) |
 | truth_S_{acc,gyr,mag} | [S, 3, 3] | sensitivity matrices of ``y = S x + b`` |
 | truth_bias_{acc,gyr,mag} | [T, S, 3] | bias trajectories b(t) (m/s², rad/s, µT) |
+| truth_gyr_switch_on_bias | [S, 3] rad/s | switch-on part of truth_bias_gyr (``gyr_switch_on_max`` > 0) |
 | truth_{acc,gyr,mag}_ideal | [T, S, 3] | error-free signals (only with ``ideal_signals=True``) |
 
 ``meta["truth_calibration"]`` holds S and the time-mean of b per sensor and triad in the calibration file
@@ -191,6 +192,9 @@ def synthesize_recording(
         tspec = spec.triad(triad)
         truth = err.draw_triad_truth(tspec, n_s, seed, triad, cfg, magnetometer=triad == "mag")
         bias = err.bias_trajectory(truth, tspec, temp_true, dt, seed, triad, cfg)
+        if triad == "gyr" and cfg.gyr_switch_on_max > 0:
+            extras["truth_gyr_switch_on_bias"] = switch_on = err.switch_on_bias(n_s, seed, cfg)
+            bias = bias + switch_on[None]
         sigma = tspec.noise_sigma(mag_rate if triad == "mag" else rate_hz)
         noise = err.white_noise((n, n_s, 3), sigma, seed, triad, cfg)
         y = err.apply_triad(ideal[triad], truth.S, bias, noise)
