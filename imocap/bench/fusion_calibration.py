@@ -75,9 +75,9 @@ def scale_only_calibration(rec):
     }
 
 
-def evaluate(minutes: float = 30.0, seed: int = 0, offline: str = "scale-only") -> dict:
+def evaluate(minutes: float = 30.0, seed: int = 0, offline: str = "scale-only", base: Ekf2Params = DEFAULT) -> dict:
     """offline: "scale-only" (true S, biases unknown: online calibration must find them) or
-    "switch-on" (true S and the biases at t = 0: only their drift is left)."""
+    "switch-on" (true S and the biases at t = 0: only their drift is left); base: EKF#2's parameters."""
     rec, still = synthesize(minutes, seed)
     cal = scale_only_calibration(rec) if offline == "scale-only" else switch_on_calibration(rec)
     acc, gyr, mag = apply_calibration(rec.acc, rec.gyr, rec.mag, rec.sensors, cal)
@@ -93,8 +93,8 @@ def evaluate(minutes: float = 30.0, seed: int = 0, offline: str = "scale-only") 
     g = 9.81
     skip = int(60 * RATE_HZ)
     variants = {
-        "with online calibration": DEFAULT,
-        "without": DEFAULT.replace(qs_min_s=1e9, acc_calib=False, mag_calib=False),
+        "with online calibration": base,
+        "without": base.replace(qs_min_s=1e9, acc_calib=False, mag_calib=False),
     }
     out = {"minutes": minutes, "sensors": rec.sensors, "offline": offline}
     for name, p in variants.items():

@@ -46,7 +46,7 @@ SCENARIOS = {
     "indoor_walk": ([("rest", 20.0), ("walk", 580.0, {"turn_deg_s": 6.0})], "indoor"),
     "magnet_at_rest": ([("rest", 120.0)], "magnet"),
     "fast_arms": ([("rest", 20.0), ("arm_raise", 60.0, {"period_s": 1.0}), ("rest", 10.0)], "indoor"),
-    "lower_body_walk": ([("rest", 11.0), ("walk", 9.5, {"turn_deg_s": 20.0})], "floor"),
+    "lower_body_walk": ([("rest", 11.0, {"knee_give": 0.0}), ("walk", 9.5, {"turn_deg_s": 20.0})], "floor"),
 }
 #: scenarios with the real body-worn sensors' conditions: nine lower-body sites, 100 Hz parts,
 #: switch-on gyro bias up to 0.05 rad/s the calibration does not know
@@ -164,6 +164,16 @@ def real_sensor_scores(rec: Recording, qs: dict[str, np.ndarray]) -> dict:
     return out
 
 
+def field_spread(rec: Recording) -> dict[str, np.ndarray]:
+    """The field each sensor saw (truth): norm ÷ the Earth's, min and max [S]; largest difference of its
+    horizontal direction from the first sensor's (the pelvis) [S] deg; fraction of samples > 90° off."""
+    B = rec.extras["truth_field_world"]
+    earth = np.linalg.norm(rec.meta["environment"]["earth_vector_ut"])
+    n = np.linalg.norm(B, axis=-1) / earth
+    d = (np.degrees(np.arctan2(B[..., 0], B[..., 1]) - np.arctan2(B[:, :1, 0], B[:, :1, 1])) + 180.0) % 360.0 - 180.0
+    return {"min": n.min(0), "max": n.max(0), "dir_max": np.abs(d).max(0), "reversed": np.mean(np.abs(d) > 90.0, 0)}
+
+
 def evaluate(seed: int = 0, scenarios=None, params=None) -> dict:
     res = {}
     for name in scenarios or SCENARIOS:
@@ -190,6 +200,7 @@ def evaluate(seed: int = 0, scenarios=None, params=None) -> dict:
         if name in REAL_SENSOR:
             res[name]["real_sensor"] = real_sensor_scores(rec, qs)
             res[name]["switch_on_bias"] = np.linalg.norm(rec.extras["truth_gyr_switch_on_bias"], axis=-1)
+            res[name]["field"] = field_spread(rec)
     return res
 
 
@@ -219,7 +230,7 @@ def to_markdown(res: dict) -> str:
 
 def real_sensor_markdown(name: str, r: dict) -> list[str]:
     """Table of :func:`real_sensor_scores` (deg) with ratios to VQF 9D, and the aligned total per sensor."""
-    sc = r["real_sensor"]
+    sc, fld = r["real_sensor"], r["field"]
     ref = sc["vqf9d"]
     lines = [
         f"{name}: RMSE over the {len(r['sensors'])} sensors after the first 2 s (deg; ratio to VQF 9D), "
@@ -240,10 +251,58 @@ def real_sensor_markdown(name: str, r: dict) -> list[str]:
         "| filter | " + " | ".join(r["sensors"]) + " |",
         "|---|" + "---|" * len(r["sensors"]),
         "| bias | " + " | ".join(f"{b:.3f}" for b in r["switch_on_bias"]) + " |",
+        "| field norm ÷ Earth's | "
+        + " | ".join(f"{a:.2f}–{b:.2f}" for a, b in zip(fld["min"], fld["max"], strict=True))
+        + " |",
+        "| field direction vs pelvis, max (deg) | " + " | ".join(f"{v:.0f}" for v in fld["dir_max"]) + " |",
+        "| reversed (> 90°), % of samples | " + " | ".join(f"{100 * v:.1f}" for v in fld["reversed"]) + " |",
     ]
     for f in FILTERS:
         lines.append(f"| {f} | " + " | ".join(f"{v:.1f}" for v in sc[f]["aligned_per_sensor"]) + " |")
     return lines
+
+
+#: EKF#2 variants scored beside the peers on the lower-body walk (docs/fusion.md, issue 14 5b)
+EKF2_VARIANTS = {
+    "ekf2, thesis detector (qs_rate_sigmas 0)": {"qs_rate_sigmas": 0.0},
+    "ekf2, acc bias along gravity only (acc_calib_across 0)": {"acc_calib_across": 0.0},
+    "ekf2, gyro bias during motion (bias_motion_tau 100)": {"bias_motion_tau": 100.0},
+}
+SEEDS = 5  # subjects (seeds) of the lower-body summary
+
+
+def lower_body_summary(seed: int = 0, n_seeds: int = SEEDS, variants=None) -> dict:
+    """{row: mean over seeds of :func:`real_sensor_scores`' total, inclination, heading, aligned and the
+    mean / max inclination at 11 s} for every peer and every EKF#2 variant (EKF2_VARIANTS)."""
+    from imocap.core.fusion.params import Ekf2Params
+
+    variants = EKF2_VARIANTS if variants is None else variants
+    rows: dict[str, list] = {}
+    for k in range(seed, seed + n_seeds):
+        rec = synthesize("lower_body_walk", k)
+        qs = estimates(rec)
+        for name, changes in variants.items():
+            qs[name] = estimates(rec, ("ekf2",), Ekf2Params(**changes))["ekf2"]
+        for name, x in real_sensor_scores(rec, qs).items():
+            inc = x["incl_at_standing_end"]
+            vals = [x["total"], x["inclination"], x["heading"], x["aligned"], inc.mean(), inc.max()]
+            rows.setdefault(name, []).append(vals)
+    return {name: np.mean(v, axis=0) for name, v in rows.items()}
+
+
+def lower_body_summary_markdown(summary: dict, n_seeds: int = SEEDS) -> str:
+    ref = summary["vqf9d"]
+    lines = [
+        f"lower_body_walk, mean over {n_seeds} seeds (subjects, sensor errors, fields): RMSE (deg) over the 9 "
+        "sensors after 2 s, ratio to VQF 9D; inclination at 11 s (end of the standing), mean / max:",
+        "",
+        "| filter | total | inclination | heading | total, aligned | incl. at 11 s mean / max |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, v in summary.items():
+        cells = [f"{v[i]:.2f} ({v[i] / ref[i]:.2f}×)" for i in range(4)]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {v[4]:.2f} / {v[5]:.2f} |")
+    return "\n".join(lines)
 
 
 def plot(res: dict, path: Path) -> Path:
@@ -271,6 +330,8 @@ def plot(res: dict, path: Path) -> Path:
 def main(plot_path: Path | None = None, seed: int = 0, scenarios=None) -> dict:
     res = evaluate(seed, scenarios)
     print(to_markdown(res))
+    if "lower_body_walk" in res:
+        print("\n" + lower_body_summary_markdown(lower_body_summary(seed)))
     if plot_path:
         print(f"\nplot: {plot(res, plot_path)}")
     return res

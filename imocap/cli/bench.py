@@ -86,6 +86,23 @@ def fusion_synthetic(
         raise CliError(f"{e}: the peer VQF needs the dev extra (pip install -e '.[dev]')") from e
 
 
+@bench_app.command("fusion-motion-bias")
+def fusion_motion_bias(
+    tau: float = typer.Option(100.0, "--tau", help="Time constant of the gyro bias during motion (s, > 0)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the synthetic recordings."),
+) -> None:
+    """Gyro bias during motion (option bias_motion_tau) against EKF#2 as is: BROAD per group, the synthetic
+    scenarios, the 30-minute calibration bench."""
+    from imocap.bench import fusion_motion_bias as fm
+
+    if not tau > 0:
+        raise CliError(f"--tau must be positive seconds, got {tau}")
+    try:
+        fm.main(tau_s=tau, seed=seed)
+    except ImportError as e:
+        raise CliError(f"{e}: the peer VQF needs the dev extra (pip install -e '.[dev]')") from e
+
+
 @bench_app.command("fusion-calibration")
 def fusion_calibration(
     minutes: float = typer.Option(30.0, "--minutes", help="Length of the synthetic session (min)."),

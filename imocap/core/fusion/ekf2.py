@@ -242,7 +242,7 @@ def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
     var_along = pv[_PI.acc_noise] ** 2 / (2.0 * pv[_PI.qs_tau])
     var_across = grav**2 * (tilt_var + pv[_PI.acc_variance] / (2.0 * pv[_PI.qs_tau]))
     gg = np.outer(g_pred, g_pred)
-    W = gg / var_along + (np.eye(3) - gg) / var_across
+    W = gg / var_along + pv[_PI.acc_calib_across] * (np.eye(3) - gg) / var_across
     A0 = np.eye(3) / pv[_PI.acc_bias_sigma] ** 2
     f = math.exp(-step_time / pv[_PI.acc_bias_forget_s])
     A = np.empty((3, 3))
@@ -593,7 +593,10 @@ def _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok,
         X[s, ROW.qs_gyr_dev2] += al * (dg - X[s, ROW.qs_gyr_dev2])
         X[s, ROW.qs_acc_dev2] += al * (da - X[s, ROW.qs_acc_dev2])
         rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
-        steady = X[s, ROW.qs_gyr_dev2] < qs_gyr_dev2 and X[s, ROW.qs_acc_dev2] < qs_acc_dev2 and rate < qs_rate
+        # quasi_static.mean_rate_limit: qs_rate plus qs_rate_sigmas of the bias estimate's largest σ
+        bvar = max(X[s, ROW.bg_P], X[s, ROW.bg_P + 4], X[s, ROW.bg_P + 8])
+        slow = rate < qs_rate + pv[_PI.qs_rate_sigmas] * math.sqrt(bvar)
+        steady = X[s, ROW.qs_gyr_dev2] < qs_gyr_dev2 and X[s, ROW.qs_acc_dev2] < qs_acc_dev2 and slow
         X[s, ROW.qs_steady] = X[s, ROW.qs_steady] + dt if steady else 0.0
         quasi_static = X[s, ROW.qs_steady] >= qs_min_s
     else:
@@ -1214,6 +1217,19 @@ def _convergence_step(X, s, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has
 
 
 @nb.njit(inline="always", **_JIT)
+def _motion_bias_step(X, s, qw, qx, qy, qz, d0, d1, quasi_static, pv):
+    """6. option, gyro bias during motion (gyro_bias.motion_bias_step, off while bias_motion_tau is 0):
+    outside quasi-static intervals, once converged, the bias takes back the tilt part (d0, d1 rad,
+    world) of the correction, turned into the sensor frame by q, with time constant bias_motion_tau."""
+    tau = pv[_PI.bias_motion_tau]
+    if tau > 0.0 and X[s, ROW.converged] > 0.5 and not quasi_static:
+        e0, e1, e2 = _rotate(qw, -qx, -qy, -qz, d0, d1, 0.0)
+        X[s, ROW.bg] -= e0 / tau
+        X[s, ROW.bg + 1] -= e1 / tau
+        X[s, ROW.bg + 2] -= e2 / tau
+
+
+@nb.njit(inline="always", **_JIT)
 def _acc_calib_update(X, s, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv):
     """7. accelerometer bias (online_calibration.AccBiasEstimator, eq. 4.18): one Gauss–Newton step
     per acc_calib_interval_s of undisturbed quasi-static time, against the corrected up."""
@@ -1410,6 +1426,7 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             _convergence_step(X, s, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, al_nom, pv)
             if X[s, ROW.converged] < 0.5:
                 flags |= _F_CONV
+            _motion_bias_step(X, s, qw, qx, qy, qz, d0, d1, quasi_static, pv)
             # ---- 7. online calibration (eq. 4.18)
             _acc_calib_update(X, s, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv)
             if pv[_PI.mag_calib] > 0.5:

@@ -41,7 +41,7 @@ from imocap.core.fusion.acc_update import (
 from imocap.core.fusion.adaptive_covariance import acc_density, acc_density_converging
 from imocap.core.fusion.correction_window import CorrectionWindow
 from imocap.core.fusion.flags import STATE, Flag
-from imocap.core.fusion.gyro_bias import GyroBiasEstimator
+from imocap.core.fusion.gyro_bias import GyroBiasEstimator, motion_bias_step
 from imocap.core.fusion.information_fusion import fuse
 from imocap.core.fusion.mag_latency import MagLatency
 from imocap.core.fusion.mag_reference import MagReference
@@ -169,7 +169,7 @@ class Ekf2Reference:
         # 2. node side: quasi-static detection, gravity magnitude, gyro bias (eq. 4.5–4.7)
         quasi_static = False
         if gyr_ok and acc_ok:
-            quasi_static = self.qs.update(w_now, acc, self.bias.b, dt, p)
+            quasi_static = self.qs.update(w_now, acc, self.bias.b, dt, p, float(np.max(np.diag(self.bias.P))))
         else:
             self.qs.reset()
         if quasi_static:
@@ -308,6 +308,8 @@ class Ekf2Reference:
             self.conv_age = 0.0
         if not self.converged:
             flags |= Flag.CONVERGING
+        if p.bias_motion_tau > 0.0 and self.converged and not quasi_static:  # option: bias during motion
+            self.bias.b = motion_bias_step(self.bias.b, self.q, dth, p)
         # 7. online calibration (eq. 4.18)
         self.acc_cal.update(
             self.qs.acc_mean,

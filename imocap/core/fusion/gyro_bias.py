@@ -25,7 +25,8 @@ What we fixed or added, and why (docs/fusion.md):
 - The detector notices motion ~2·qs_tau after it starts; a re-solve closer than
   ``bias_end_guard_s`` to the interval's end has seen the onset's turn and is undone.
 - Between intervals the bias variance grows as a random walk (``bias_random_walk``); the bias
-  itself is never changed during motion (as in the thesis).
+  itself is never changed during motion (as in the thesis) unless ``bias_motion_tau`` > 0
+  (:func:`motion_bias_step`, an option measured in docs/fusion.md).
 """
 
 from __future__ import annotations
@@ -209,3 +210,18 @@ class GyroBiasEstimator:
         omega_post, P_post = interval_rate_update(omega_prior, P_prior, T, vectors, p.qs_angle_sigma, sway_var=sway)
         self.b = self.b0 + (omega_prior - omega_post)
         self.P = P_post
+
+
+def motion_bias_step(b: np.ndarray, q: np.ndarray, dth: np.ndarray, p: Ekf2Params) -> np.ndarray:
+    """Gyro bias during motion (option; VQF estimates it, the thesis forbids it): the new bias [3] rad/s.
+
+    b: [3] rad/s, current bias; q: [4] q_world_from_sensor after the correction; dth: [3] rad, the
+    fused correction of this step (world frame, applied as exp(dth) ⊗ q_pred). A bias error e turns
+    the prediction by R e dt per step and the accelerometer takes it back, so the tilt part of the
+    correction, turned into the sensor frame, is −e dt on average: the bias moves by −Rᵀ dth_tilt / τ
+    (an integral feedback with time constant τ = ``bias_motion_tau``, as Mahony's filter has). Only the
+    tilt (world x, y) part: heading corrections come from a field that may be disturbed. Called only
+    outside quasi-static intervals and once converged; mirrored in the fast path (ekf2.py, step 6).
+    """
+    e = rot.rotate(rot.conj(q), np.array([dth[0], dth[1], 0.0]))
+    return b - e / p.bias_motion_tau

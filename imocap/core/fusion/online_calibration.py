@@ -74,7 +74,7 @@ class AccBiasEstimator:
         var_along = p.acc_noise**2 / (2.0 * p.qs_tau)  # noise of the low-passed reading
         var_across = gravity**2 * (tilt_var + p.acc_variance / (2.0 * p.qs_tau))  # eq. 4.14, scaled to m/s²
         gg = np.outer(g_pred, g_pred)
-        W = gg / var_along + (np.eye(3) - gg) / var_across  # S⁻¹
+        W = gg / var_along + p.acc_calib_across * (np.eye(3) - gg) / var_across  # S⁻¹ (across: weighted)
         A0 = np.eye(3) / p.acc_bias_sigma**2
         f = np.exp(-step_time / p.acc_bias_forget_s)
         self.A = f * (self.A - A0) + A0 + W  # JᵀS⁻¹J with J = −I

@@ -129,6 +129,9 @@ class Ekf2Params:
     qs_gyr_dev: float = 0.015  # rad/s; gyro deviation (RMS of 3 axes) below which steady (noise alone: 0.003)
     qs_acc_dev: float = 0.15  # m/s²; accelerometer deviation below which steady (noise alone: 0.09)
     qs_rate: float = 0.02  # rad/s; bias-corrected mean rate must be below this (slow turns are motion)
+    # …plus this many 1-σ of the bias estimate: a switch-on bias beyond qs_rate is not motion (issue 14, 5b);
+    # 0: the mean-rate test of the thesis' detector as it was
+    qs_rate_sigmas: float = 3.0
     qs_min_s: float = 0.5  # s; steady this long before the interval counts as quasi-static
     bias_vec_tau: float = 0.1  # s; low-pass of gravity and field directions used by eq. 4.6/4.7
     bias_update_s: float = 0.5  # s; the small EKF re-solves the interval this often
@@ -137,12 +140,19 @@ class Ekf2Params:
     bias_random_walk: float = 1.0e-5  # rad/s/√s; bias instability (σ grows 6e-4 rad/s per hour)
     qs_angle_sigma: float = 0.005  # rad; net turn a still sensor may make over a quasi-static interval (0.3°)
     bias_mag_norm_tol: float = 0.03  # relative field-norm change over the interval above which mag is unused
+    # s; gyro bias during motion (VQF does it, the thesis does not): outside quasi-static intervals, once
+    # converged, the bias takes the tilt correction's rate back with this time constant (gyro_bias.py,
+    # motion_bias_step). 0 (default): the bias is never changed during motion, as in the thesis
+    bias_motion_tau: float = 0.0
 
     # --- online calibration, eq. 4.18 (recursive Gauss–Newton on the innovation loss) ----------
     acc_calib: bool = True  # estimate the accelerometer bias in quasi-static intervals
     acc_bias_sigma: float = 0.1  # m/s²; prior 1-σ of the residual accelerometer bias
     acc_bias_forget_s: float = 600.0  # s; memory of the accelerometer bias estimator
     acc_calib_interval_s: float = 0.5  # s; one Gauss–Newton step per this much quasi-static time
+    # weight of the residual across gravity (the tilt innovation) in that step: 1 as eq. 4.18 weights it;
+    # in one still pose it cannot tell a bias from a tilt error, and moved the vertical 1-3° while standing
+    acc_calib_across: float = 1.0
     mag_calib: bool = True  # estimate the magnetometer bias (hard iron) from the 4.19 residual
     mag_bias_sigma: float = 20.0  # µT; prior 1-σ of the hard-iron offset (magnets fixed near the sensor)
     mag_bias_forget_s: float = 20.0  # s; memory of the estimator (tracks a magnet attached or removed)

@@ -8,6 +8,14 @@ bias-corrected mean rate is below ``qs_rate``; it is *quasi-static* once it has 
 is motion; the thesis' point that quasi-static is not "rate zero" (body-worn sensors sway) is kept
 by the bias estimator, which measures the residual turn (gyro_bias.py).
 
+The mean-rate test allows for what the bias estimate does not yet know: its limit is
+``qs_rate + qs_rate_sigmas·σ_b`` with σ_b the largest 1-σ of the bias estimate
+(:func:`mean_rate_limit`). At switch-on σ_b is ``bias_sigma_init`` (0.02 rad/s), so a sensor whose gyro
+bias is 0.05 rad/s is still seen at rest and its bias is learnt; once it is learnt σ_b is ~1e-3
+rad/s and the limit is back at ``qs_rate``. Without it (``qs_rate_sigmas`` = 0) a switch-on bias
+beyond ``qs_rate`` was never seen at rest and so never learnt: on a real nine-sensor recording 4 of 9
+sensors, 0.024–0.034 rad/s, ended 11 s of standing 3.7–6.1° off the vertical (issue 14, 5b).
+
 The thresholds are tight — about twice what sensor noise alone gives at rest — because what
 the bias EKF measures the turn with, the gravity direction, is itself moved by body acceleration:
 0.15 m/s² sideways is 0.9°, as large as the turns it measures. With looser thresholds (0.03 rad/s,
@@ -17,11 +25,18 @@ bias on synthetic standing (docs/fusion.md).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from imocap.core.fusion.params import Ekf2Params
+
+
+def mean_rate_limit(p: Ekf2Params, bias_var_max: float) -> float:
+    """rad/s: the largest bias-corrected mean rate of a steady sensor, given the largest diagonal
+    element bias_var_max ((rad/s)²) of the bias estimate's covariance (mirrored in the fast path)."""
+    return p.qs_rate + p.qs_rate_sigmas * math.sqrt(bias_var_max)
 
 
 @dataclass
@@ -42,8 +57,11 @@ class QuasiStaticDetector:
         self.gyr_dev2 = 1.0
         self.acc_dev2 = 1.0
 
-    def update(self, gyr: np.ndarray, acc: np.ndarray, gyr_bias: np.ndarray, dt: float, p: Ekf2Params) -> bool:
-        """Feed one valid sample (gyr rad/s [3], acc m/s² [3], current bias [3], dt s); True if quasi-static."""
+    def update(
+        self, gyr: np.ndarray, acc: np.ndarray, gyr_bias: np.ndarray, dt: float, p: Ekf2Params, bias_var_max: float
+    ) -> bool:
+        """Feed one valid sample (gyr rad/s [3], acc m/s² [3], current bias [3] rad/s and the largest
+        diagonal element of its covariance, (rad/s)², dt s); True if quasi-static."""
         if not self.started:  # deviations start at twice their thresholds: "not yet known to be steady"
             self.gyr_mean = np.array(gyr, dtype=float)
             self.acc_mean = np.array(acc, dtype=float)
@@ -58,7 +76,7 @@ class QuasiStaticDetector:
         steady = (
             self.gyr_dev2 < p.qs_gyr_dev**2
             and self.acc_dev2 < p.qs_acc_dev**2
-            and float(np.linalg.norm(self.gyr_mean - gyr_bias)) < p.qs_rate
+            and float(np.linalg.norm(self.gyr_mean - gyr_bias)) < mean_rate_limit(p, bias_var_max)
         )
         self.steady_time = self.steady_time + dt if steady else 0.0
         return self.steady_time >= p.qs_min_s

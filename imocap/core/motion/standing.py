@@ -182,15 +182,28 @@ def i_pose(subject: Subject, seconds: float, rate_hz: float, rng: np.random.Gene
     return _swaying("i_pose", subject, rate_hz, n, rng, sway, arms=0.0)
 
 
-def rest(subject: Subject, seconds: float, rate_hz: float, rng: np.random.Generator, *, sway: float = 1.0) -> Motion:
+def rest(
+    subject: Subject,
+    seconds: float,
+    rate_hz: float,
+    rng: np.random.Generator,
+    *,
+    sway: float = 1.0,
+    knee_give: float = 1.0,
+) -> Motion:
     """Relaxed standing: postural sway of the pelvis over planted feet, slow drifts of arms, trunk and head.
 
-    sway: amplitude factor (1 ≈ 5 mm RMS pelvis sway, ~1–2° joint drifts, below 0.5 Hz).
+    sway: amplitude factor (1 ≈ 5 mm RMS pelvis sway, ~1–2° joint drifts, below 0.5 Hz); knee_give:
+    factor of the pelvis' up-down give (1: up to 2 mm). Near straight knees the leg IK turns 2 mm into
+    knee swings of 2.5–12° at up to 16 °/s (p95, sway 1), more than quiet standing shows; 0 keeps the
+    knees still but for the horizontal sway (the lower-body bench's quiet stance).
     """
-    return _swaying("rest", subject, rate_hz, n_frames(seconds, rate_hz), rng, sway, arms=1.0)
+    return _swaying("rest", subject, rate_hz, n_frames(seconds, rate_hz), rng, sway, arms=1.0, knee_give=knee_give)
 
 
-def _swaying(name: str, subject: Subject, rate_hz: float, n: int, rng, sway: float, arms: float) -> Motion:
+def _swaying(
+    name: str, subject: Subject, rate_hz: float, n: int, rng, sway: float, arms: float, knee_give: float = 1.0
+) -> Motion:
     if sway < 0:
         raise ValueError(f"sway must be ≥ 0, got {sway}")
     noise = smooth_noise(n, rate_hz, 0.4, rng, dims=10)
@@ -202,7 +215,7 @@ def _swaying(name: str, subject: Subject, rate_hz: float, n: int, rng, sway: flo
     shift = np.zeros((n, 3))
     shift[:, 0] = 0.003 * k * noise[:, 0]
     shift[:, 2] = 0.005 * k * noise[:, 1]
-    shift[:, 1] = -0.002 * k * np.abs(noise[:, 2])  # tiny knee give, never higher than straight
+    shift[:, 1] = -0.002 * knee_give * k * np.abs(noise[:, 2])  # tiny knee give, never higher than straight
     d = _DEG
     ch = {
         "trunk_flexion": 1.0 * d * k * noise[:, 3],

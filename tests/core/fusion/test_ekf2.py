@@ -67,6 +67,28 @@ def test_fast_path_equals_reference_on_a_real_broad_trial():
     assert np.array_equal(fast[3], ref[3])
 
 
+@pytest.mark.parametrize(
+    "changes",
+    [{}, {"bias_motion_tau": 50.0}, {"acc_calib_across": 0.0}, {"qs_rate_sigmas": 0.0}],
+    ids=["default", "bias-during-motion", "acc-bias-along-gravity", "thesis-detector"],
+)
+def test_fast_path_equals_reference_with_a_switch_on_gyro_bias(changes):
+    """A 0.04 rad/s bias (beyond qs_rate) at rest, then motion: the detector, the bias and each option alike."""
+    p = P.replace(**changes)
+    rate = 100.0
+    d = synth(seconds=14.0, rate=rate, rate_fn=lambda t: wobble(t) * (t > 8.0)[:, None], gyr_bias=0.04, seed=4)
+    ref = _reference(d["gyr"], d["acc"], d["mag"], rate, p)
+    fast = _fast(d["gyr"], d["acc"], d["mag"], rate, p)
+    assert np.max(np.abs(fast[0] - ref[0])) < 1e-9
+    assert np.max(np.abs(fast[2] - ref[2])) < 1e-12
+    assert np.array_equal(fast[3], ref[3])
+    at_rest = ref[3][: int(8 * rate)] & Flag.QUASI_STATIC
+    if changes.get("qs_rate_sigmas") == 0.0:
+        assert not np.any(at_rest)  # the thesis' detector never sees this sensor at rest
+    else:
+        assert np.mean(at_rest != 0) > 0.5 and np.all(np.abs(ref[2][int(8 * rate) - 1] - 0.04) < 2e-3)
+
+
 def test_ekf1_fast_path_equals_reference():
     d, mag, t_ns = _hard_case(seconds=12.0)
     p = Ekf1Params().to_ekf2()

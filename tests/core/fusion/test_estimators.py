@@ -15,23 +15,24 @@ from imocap.core.fusion.params import Ekf2Params
 from imocap.core.fusion.quasi_static import QuasiStaticDetector
 
 P = Ekf2Params()
+V0 = P.bias_sigma_init**2  # (rad/s)², the bias variance before anything is learnt
 
 
 def test_quasi_static_needs_steadiness_for_qs_min_s_and_rejects_motion_and_slow_turns():
     rest = synth(seconds=2.0, rate=200.0)
     det = QuasiStaticDetector()
-    states = [det.update(rest["gyr"][k], rest["acc"][k], np.zeros(3), 1 / 200, P) for k in range(400)]
+    states = [det.update(rest["gyr"][k], rest["acc"][k], np.zeros(3), 1 / 200, P, V0) for k in range(400)]
     first = int(np.argmax(states))
     # steady from the start once the low-passed deviations settle; quasi-static qs_min_s later
     assert 0.5 <= first / 200 <= 1.5
     assert all(states[first:])
     moving = synth(seconds=2.0, rate=200.0, rate_fn=wobble)
     det = QuasiStaticDetector()
-    assert not any(det.update(moving["gyr"][k], moving["acc"][k], np.zeros(3), 1 / 200, P) for k in range(400))
+    assert not any(det.update(moving["gyr"][k], moving["acc"][k], np.zeros(3), 1 / 200, P, V0) for k in range(400))
     # a slow steady turn (0.1 rad/s) has tiny deviations but is motion
     turn = synth(seconds=3.0, rate=200.0, rate_fn=lambda t: np.tile([0.0, 0.0, 0.1], (len(t), 1)))
     det = QuasiStaticDetector()
-    assert not any(det.update(turn["gyr"][k], turn["acc"][k], np.zeros(3), 1 / 200, P) for k in range(600))
+    assert not any(det.update(turn["gyr"][k], turn["acc"][k], np.zeros(3), 1 / 200, P, V0) for k in range(600))
 
 
 def test_interval_ekf_measures_a_slow_true_turn_from_gravity_and_field():
@@ -53,7 +54,7 @@ def test_gyro_bias_converges_at_rest_within_1e_4_rad_s():
     est = GyroBiasEstimator.create(P)
     det = QuasiStaticDetector()
     for k in range(len(d["gyr"])):
-        qs = det.update(d["gyr"][k], d["acc"][k], est.b, 1 / 200, P)
+        qs = det.update(d["gyr"][k], d["acc"][k], est.b, 1 / 200, P, float(np.max(np.diag(est.P))))
         est.update(d["gyr"][k], d["acc"][k], d["mag"][k], qs, 9.81, 1 / 200, P)
     # Table 4.2 reports ±1e-4 rad/s; the axis about gravity is seen by the field only (horizontal
     # part 15.5 of 44 µT at 0.7 µT noise) and the quasi-static prior, so it is ~3× less precise
@@ -82,7 +83,7 @@ def test_a_re_solve_just_before_motion_is_undone(guard):
     est = GyroBiasEstimator.create(P)
     det = QuasiStaticDetector()
     for k in range(len(d["gyr"])):
-        qs = det.update(d["gyr"][k], d["acc"][k], est.b, 1 / 200, p)
+        qs = det.update(d["gyr"][k], d["acc"][k], est.b, 1 / 200, p, float(np.max(np.diag(est.P))))
         est.update(d["gyr"][k], d["acc"][k], d["mag"][k], qs, 9.81, 1 / 200, p)
     error = np.linalg.norm(est.b)  # the true bias is 0
     if guard > 0:
