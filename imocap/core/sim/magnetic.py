@@ -366,11 +366,11 @@ class MagneticEnvironment:
 def floor_mesh(seed: int = 0) -> IndoorField:
     """Reinforcement mesh just under the floor surface: what sensors on shanks and feet see.
 
-    A dipole per 0.4 m cell, 5–15 cm deep, 0.7 A·m² (log-σ 0.6), no furniture. It adds ≲ 0.5 µT at the
+    A dipole per 0.4 m cell, 5–15 cm deep, 0.7 A·m² (log-σ 0.6), no furniture. It adds < 1.5 µT at the
     pelvis (~1 m) but makes the field at 5–25 cm vary along the leg and along the walk: on the
     lower-body walk (fusion_synthetic ``lower_body_walk``, with the building field of
-    :class:`IndoorField` on top) the feet and ankles see 0.6–1.65× the Earth's norm, a horizontal
-    direction up to 40–55° from the pelvis' and, at moments, reversed. Chosen to reproduce what a
+    :class:`IndoorField` on top, seed 0) the feet and ankles see 0.61–1.90× the Earth's norm, a
+    horizontal direction 23–180° (max per sensor) from the pelvis' and, at moments, reversed. Chosen to reproduce what a
     real nine-sensor lower-body recording showed (docs/simulation.md, §5); its own cell hash
     (seed + 7919) keeps it independent of the building's sources.
     """
