@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from imocap.cli.main import main
-from imocap.core.limits.maps import LimitMaps
+from imocap.core.limits.maps import DEFAULT_TOLERANCE_DEG, LimitMaps
 from imocap.core.motion import generate
 
 
@@ -45,7 +45,7 @@ def test_check_reports_a_normal_walk_valid_and_corrupted_joints_invalid(tmp_path
     folder = _bvh_folder(tmp_path)
     assert main(["limits", "check", "--data", str(folder), "--json", str(tmp_path / "ok.json")]) == 0
     ok = json.loads((tmp_path / "ok.json").read_text())
-    assert ok["files"] == 1 and ok["frames"] == 240 and ok["tolerance_deg"] == 5.0
+    assert ok["files"] == 1 and ok["frames"] == 240 and ok["tolerance_deg"] == DEFAULT_TOLERANCE_DEG
     assert ok["joints"]["left_knee"]["valid_fraction_map"] == 1.0
     assert ok["all"]["valid_fraction_map"] > 0.99
     assert set(ok["all"]) >= {"valid_fraction_net", "frames_all_joints_valid"}  # the shipped discriminators

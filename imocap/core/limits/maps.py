@@ -31,9 +31,11 @@ from imocap.core.limits.axes import TWIST_AXIS, swing_twist_of_poses
 #: Bins per swing axis (1° over [−180°, 180°]).
 N_BINS = 360
 
-#: Tolerance (°) the pose flag and ``imocap limits check`` use by default: 5° of swing and twist
-#: beyond the learned region (measured on the HDM05 test actors, docs/benchmarks.md).
-DEFAULT_TOLERANCE_DEG = 5.0
+#: Tolerance (°) the pose flag and ``imocap limits check`` use by default: 10° of swing and twist beyond the
+#: learned region, chosen on the validation actor HDM05 dg (not in the maps' data): 84.2 / 89.8 / 90.6 / 99.8 %
+#: of its joint-frames valid at 0 / 2 / 5 / 10°, the first to reach 99 % (docs/limits.md). Not chosen on the
+#: test actors.
+DEFAULT_TOLERANCE_DEG = 10.0
 
 #: The maps shipped in the repository (rebuilt by ``imocap limits build``).
 DEFAULT_MAPS_PATH = Path(__file__).with_name("maps.npz")
