@@ -216,17 +216,13 @@ def mean_training_pose(path: Path | None) -> np.ndarray | None:
     return out
 
 
-def online_kind(model, engine: str) -> str:
-    """The engine ``engine`` resolves to for ``model``: stream or window."""
-    return "stream" if engine != "window" and model.stream_session is not None else "window"
-
-
 def speed(model, samples: int, frames: int = 60) -> dict:
     """Serving speed of the service's online scheduler (pose_speed.measure, the service's engine: the streaming
     graph when the model has one), hop 5, and the naive reference: the window recomputed every frame."""
     from imocap.bench.pose_speed import measure
+    from imocap.runtime.pose_model import engine_kind
 
-    kind = online_kind(model, "auto")
+    kind = engine_kind(model)
     p5 = WindowParams(past=130, future=30, hop=5, samples=samples)
     hop5 = measure(model, p5, 8, frames, stagger=True, kind=kind)
     hop1 = measure(model, WindowParams(past=130, future=30, hop=1, samples=samples), 8, max(10, frames // 3))
@@ -263,7 +259,7 @@ def run(
     masks: str = "fixed",
 ) -> dict:
     """Run the bench; returns the JSON-able result (module doc). only: score just these clips of ``data``."""
-    from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel
+    from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel, engine_kind
 
     if mode not in ("segments", "pipeline"):
         raise BenchError(f"--mode {mode!r}: choose segments or pipeline")
@@ -322,7 +318,7 @@ def run(
         "inference": (
             "offline (bidirectional, whole sequence)"
             if window is None
-            else f"online {window[0]}/{window[1]} (past/future frames), hop 5, {online_kind(model, engine)} engine"
+            else f"online {window[0]}/{window[1]} (past/future frames), hop 5, {engine_kind(model, engine)} engine"
         )
         + f", {masks} MC masks",
         "samples": samples,

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from imocap.core import rotations as rot
 from imocap.core.pose.features import MAJOR_JOINTS
+from imocap.core.pose.metrics import joint_angle_error_deg
 from imocap.core.pose.online import OnlineScheduler, PoseFrames, WindowParams
 from imocap.runtime.pose_model import DEFAULT_MODEL_DIR, PoseModel, engine
 
@@ -35,8 +35,7 @@ def one_stream(model: PoseModel, kind: str, q: np.ndarray, sensors: list[str], s
 
 def frame_error_deg(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """[T] mean angle (deg) between predicted and true rotations of the 15 predicted joints."""
-    j = list(MAJOR_JOINTS)
-    return np.degrees(rot.angle_between(rot.from_rotvec(pred[:, j]), rot.from_rotvec(truth[:, j]))).mean(axis=1)
+    return joint_angle_error_deg(pred, truth)[:, list(MAJOR_JOINTS)].mean(axis=1)
 
 
 def main(data: Path = DEFAULT_DATA, model_dir: Path | None = None, samples: int = 1, parts: int = 9) -> dict:

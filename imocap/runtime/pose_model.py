@@ -322,6 +322,12 @@ class PoseModel:
 ENGINES = ("auto", "stream", "window")
 
 
+def engine_kind(model: PoseModel, kind: str = "auto") -> str:
+    """What ``kind`` (ENGINES) runs for ``model``: ``stream`` unless ``window`` is asked or the model has no
+    streaming graph."""
+    return "stream" if kind != "window" and model.stream_session is not None else "window"
+
+
 def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fixed", calibrated: bool = True):
     """The estimator :class:`imocap.core.pose.online.OnlineScheduler` takes for ``model`` with M = ``samples``:
     a McStream (``stream``) or ``lambda x, keep: mc_dropout(...)`` (``window``: the masks drawn per call, fixed
@@ -333,7 +339,7 @@ def engine(model: PoseModel, samples: int, kind: str = "auto", masks: str = "fix
         raise ModelError(f"engine {kind!r} is not one of {', '.join(ENGINES)}")
     if kind == "stream" and model.stream_session is None:
         raise ModelError(f"pose model {model.model_id} has no streaming graph (imocap train export-stream adds one)")
-    if kind != "window" and model.stream_session is not None:
+    if engine_kind(model, kind) == "stream":
         return model.streamer(samples, masks, calibrated)
     scale, fixed = model.scale(calibrated), masks == "fixed"
     return lambda x, keep: mc_dropout(lambda xx, st: model.mc_run(xx, st, fixed), x, samples, keep, scale)

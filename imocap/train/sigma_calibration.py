@@ -25,7 +25,7 @@ import numpy as np
 from imocap.core.body.joints import JOINT_NAMES
 from imocap.core.pose.features import MAJOR_JOINTS, N_OUTPUTS
 from imocap.core.pose.online import OnlineScheduler, PoseFrames, WindowParams
-from imocap.runtime.pose_model import PoseModel, engine
+from imocap.runtime.pose_model import PoseModel, engine, engine_kind
 
 TARGET = 0.6827  # fraction of a Gaussian within ±1σ
 
@@ -79,7 +79,7 @@ def calibrate(model_dir: Path, data: Path, samples: int = 8, kind: str = "auto",
         "(imocap/train/sigma_calibration.py); applied to both the aleatoric and the epistemic sigma",
         "fitted_on": {"data": str(data), "frames": int(len(y)), "split": "validation (never the test actors)"},
         "engine": {
-            "kind": "stream" if kind != "window" and model.stream_session is not None else "window",
+            "kind": engine_kind(model, kind),
             "masks": masks,
             "samples": samples,
             "past": window.past,
