@@ -149,14 +149,20 @@ class Layered:
         raise ConfigError(f"{self.where}: {self.section}.{key} must be true or false (got {value!r}){hint}")
 
     def shard(self, flag: str | None, env_var: str) -> tuple[int, int]:
-        """Setting ``shard``: replica i of n as ``"i/n"`` (default "0/1": everything) → (i, n); ConfigError else."""
-        from imocap.core.fusion.sharding import parse_shard
+        """Setting ``shard``: replica i of n as ``"i/n"`` (default "0/1": everything) → (i, n); ConfigError else.
+        ``"ordinal/n"``: i is the number at the end of the host name (``$HOSTNAME``, else the system's), so the
+        pods ``fusion-0`` … ``fusion-<n-1>`` of a Kubernetes StatefulSet share one setting (deploy/k8s)."""
+        import socket
 
-        text = self.pick("shard", flag, env_var, "0/1")
+        from imocap.core.fusion.sharding import parse_shard, resolve_ordinal
+
+        text = str(self.pick("shard", flag, env_var, "0/1"))
+        host = self.env.get("HOSTNAME") or socket.gethostname()
         try:
-            return parse_shard(str(text))
+            return parse_shard(resolve_ordinal(text, host))
         except ValueError as e:
-            raise ConfigError(f"{self.where}: {e}; replica i of n is --shard i/n with 0 ≤ i < n") from None
+            hint = "" if resolve_ordinal(text, "x-0") == text else f" (i from the host name {host!r}: n = replicas)"
+            raise ConfigError(f"{self.where}: {e}{hint}; replica i of n is --shard i/n with 0 ≤ i < n") from None
 
     def subjects(self, flag: str | None = None, env_var: str | None = None) -> tuple[str, ...]:
         """Setting ``subjects``: '<site>/<person>' patterns ('*' for any chunk; '*' alone is '*/*'), from the

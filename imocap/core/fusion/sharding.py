@@ -23,6 +23,27 @@ def parse_shard(text: str) -> tuple[int, int]:
     return i, n
 
 
+#: The word that stands for "this replica's ordinal" in a shard setting, e.g. ``ordinal/3``.
+ORDINAL = "ordinal"
+
+
+def ordinal_of(hostname: str) -> int:
+    """The replica number at the end of a host name: ``fusion-2`` → 2 (a Kubernetes StatefulSet names
+    its pods ``<name>-<ordinal>``); ValueError saying so when the name does not end in ``-<digits>``."""
+    m = re.fullmatch(r".*-(\d+)", hostname.strip())
+    if not m:
+        raise ValueError(f"host name {hostname!r} does not end in -<number> (a StatefulSet pod's name does)")
+    return int(m.group(1))
+
+
+def resolve_ordinal(text: str, hostname: str) -> str:
+    """``"ordinal/n"`` → ``"<the host name's ordinal>/n"``; any other shard text unchanged."""
+    head, sep, tail = text.strip().partition("/")
+    if head.strip().lower() != ORDINAL:
+        return text
+    return f"{ordinal_of(hostname)}{sep}{tail}"
+
+
 def shard_of(subject: str, sensor: str, n_shards: int) -> int:
     """The shard (0 … n_shards − 1) that owns ``subject/sensor``."""
     if n_shards < 1:
