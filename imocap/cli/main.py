@@ -20,6 +20,7 @@ __all__ = ["CliError", "app", "main"]
 SUBCOMMANDS: tuple[str, ...] = (
     "demo",
     "router",
+    "certs",
     "ingest",
     "hubsim",
     "echo",
