@@ -142,6 +142,65 @@ def history(
         typer.echo(f"# more: ask again with --from {rep.more['next_from']} (skip {rep.more['skip']})", err=True)
 
 
+def _files_request(request: dict, dir: str | None, config: str | None, timeout: float) -> None:
+    """Carry out an erasure or a pruning on the store's folder (through the store when one runs there), and
+    print what was removed."""
+    from imocap.bus.config import ConfigError, config_path, read_file
+    from imocap.core.store.erasure import carry_out
+    from services.store.config import load_store_config
+
+    try:
+        path = config_path(config)
+        cfg = load_store_config(read_file(path), dir=dir, source_file=path)
+        removal = carry_out(cfg.dir, request, timeout)
+    except (ConfigError, ValueError, RuntimeError, OSError) as e:
+        raise CliError(str(e)) from None
+    for line in removal.lines():
+        typer.echo(line)
+
+
+_DIR_HELP = "Recordings folder (default IMOCAP_STORE_DIR or ~/.local/share/imocap/recordings)."
+
+
+@store_app.command("delete")
+def delete(
+    subject: str = typer.Option(..., "--subject", help="The person to erase, '<site>/<person>'."),
+    dir: str = typer.Option(None, "--dir", "-d", help=_DIR_HELP),
+    config: str = typer.Option(None, "--config", "-c", help="json5 file with a 'store' section."),
+    timeout: float = typer.Option(10.0, "--timeout", help="Wait this long for a running store to do it, s."),
+) -> None:
+    """Right to erasure: remove every recording of a person (all sessions) and say what was removed.
+
+    With a store running on the folder, the store does it (it also drops the person's open file and what it
+    holds in memory: history answers nothing of them afterwards); else it is done here. Messages the person's
+    devices send afterwards are a new recording: stop their ingest first. Run it where the folder is
+    (kubectl exec imocap-store-0 -- imocap store delete --subject SITE/PERSON).
+    """
+    from imocap.bus import keys
+
+    try:
+        keys.validate_subject(subject)
+    except keys.BadKey as e:
+        raise CliError(str(e)) from None
+    _files_request({"erase": subject}, dir, config, timeout)
+
+
+@store_app.command("prune")
+def prune(
+    older_than_days: float = typer.Option(..., "--older-than-days", help="Remove recordings last written before."),
+    dir: str = typer.Option(None, "--dir", "-d", help=_DIR_HELP),
+    config: str = typer.Option(None, "--config", "-c", help="json5 file with a 'store' section."),
+    timeout: float = typer.Option(10.0, "--timeout", help="Wait this long for a running store to do it, s."),
+) -> None:
+    """Retention: remove the recordings last written more than N days ago (a store's open files stay).
+
+    A store with store.retention_days (or IMOCAP_STORE_RETENTION_DAYS) set does this by itself once a minute.
+    """
+    if not older_than_days > 0:
+        raise CliError(f"--older-than-days must be > 0 (got {older_than_days:g})")
+    _files_request({"prune_s": older_than_days * 86400.0}, dir, config, timeout)
+
+
 @store_app.command("bridge")
 def bridge(
     keys_: str = typer.Option("mocap/**", "--keys", help="Key expressions to show, comma-separated."),

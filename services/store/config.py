@@ -13,9 +13,11 @@
       retry_s: 2,                  // retry a refused disk this often, s
       history_max_replies: 10000,  // most messages one history query answers (the rest: ask again from next_from)
       skeleton_hz: 20,             // foxglove.FrameTransforms of the poses on foxglove/<site>/<person>/skeleton
+      retention_days: 0,           // remove recordings last written longer ago than this (checked each minute; 0: keep)
     }
 
-Environment: IMOCAP_STORE_DIR, IMOCAP_STORE_KEYS (comma-separated), IMOCAP_STORE_FSYNC (true/false).
+Environment: IMOCAP_STORE_DIR, IMOCAP_STORE_KEYS (comma-separated), IMOCAP_STORE_FSYNC (true/false),
+IMOCAP_STORE_RETENTION_DAYS.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ _KNOWN = {
     "retry_s",
     "history_max_replies",
     "skeleton_hz",
+    "retention_days",
 }
 
 
@@ -66,6 +69,7 @@ class StoreConfig:
     retry_s: float = 2.0
     history_max_replies: int = 10_000
     skeleton_hz: float = 20.0
+    retention_s: float = 0.0  # 0: keep every recording
     source_file: str | None = None
 
     def history_keys(self) -> list[str]:
@@ -85,6 +89,7 @@ def load_store_config(
     max_file_s: float | None = None,
     session_gap_s: float | None = None,
     skeleton_hz: float | None = None,
+    retention_days: float | None = None,
     source_file: str | None = None,
 ) -> StoreConfig:
     """Merge the file's ``store`` section, the environment and flags; raise ConfigError saying what to fix."""
@@ -119,5 +124,11 @@ def load_store_config(
         retry_s=layers.number("retry_s", None, 2.0),
         history_max_replies=layers.integer("history_max_replies", None, 10_000, high=1_000_000),
         skeleton_hz=layers.number("skeleton_hz", skeleton_hz, 20.0, allow_zero=True),
+        retention_s=86400.0
+        * layers.positive(
+            "retention_days",
+            layers.pick("retention_days", retention_days, "IMOCAP_STORE_RETENTION_DAYS", 0) or 0,
+            allow_zero=True,
+        ),
         source_file=source_file,
     )

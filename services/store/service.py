@@ -34,6 +34,7 @@ from imocap.bus.lossless import declare_lossless_subscriber
 from imocap.bus.service import DEGRADED, RUNNING, Service
 from imocap.core.store import foxglove as fox
 from imocap.core.store import layout
+from imocap.core.store.erasure import tombstones
 from imocap.core.store.foxglove import SkeletonEncoder
 from imocap.core.store.mcap_file import McapFileWriter, StoredMessage, is_complete, recover, scan
 from services.store.config import StoreConfig
@@ -103,9 +104,11 @@ class Store:
             ]
             threading.Thread(target=self._sweep, name="store-sweep", daemon=True).start()
             threading.Thread(target=self._syncer, name="store-fsync", daemon=True).start()
+            from services.store.erasure import StoreErasure
             from services.store.history import History
 
             history = History(self)
+            erasure = StoreErasure(self)
             queryables = [svc.session.declare_queryable(ke, history.on_query) for ke in cfg.history_keys()]
             log.info(
                 "store: recording %s into %s (flush every %g s%s)",
@@ -125,6 +128,7 @@ class Store:
                         if now >= next_flush:
                             self.flush_all()
                             self.housekeeping(now)
+                            erasure.tick(now)
                             next_flush = now + cfg.flush_s
                     except Exception as e:  # noqa: BLE001 - one bad tick must not stop the archive
                         svc.error(f"store: a write tick failed ({type(e).__name__}: {e}); going on")
@@ -192,6 +196,7 @@ class Store:
             )
         for leftover in self.cfg.dir.rglob("*.mcap.recovering"):
             leftover.unlink(missing_ok=True)
+        self._restored.update(tombstones(self.cfg.dir))  # erased subjects' keys: not archived again from caches
         self._restored.update(layout.last_sources(self.cfg.dir))
 
     # --- receiving (subscriber thread): stamp and queue
