@@ -9,13 +9,15 @@ File (json5; every section optional, services read their own section beside ``bu
         listen: [],                            // endpoints to listen on (routers)
         multicast_scouting: false,
         open_timeout_s: null,                  // give up opening after this long; null: keep retrying
+        tls: {ca: "ca.pem", cert: "client.pem", key: "client.key"},  // TLS / mutual TLS (docs/security.md)
         zenoh: {"transport/link/tx/lease": 2000},  // any other zenoh setting, by insert_json5 path
       },
       ingest: { ... },
     }
 
 Environment: ``IMOCAP_CONFIG`` (the file), ``IMOCAP_ROUTER`` (comma-separated connect endpoints),
-``IMOCAP_LISTEN``, ``IMOCAP_MODE``, ``IMOCAP_INSTANCE`` (a service's instance name).
+``IMOCAP_LISTEN``, ``IMOCAP_MODE``, ``IMOCAP_INSTANCE`` (a service's instance name), ``IMOCAP_TLS_CA``,
+``IMOCAP_TLS_CERT``, ``IMOCAP_TLS_KEY`` (the TLS files).
 A service's own section is layered the same way by :class:`imocap.bus.layered.Layered`.
 """
 
@@ -29,6 +31,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
+
+from imocap.security.tls import TlsFiles
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 MODES = ("client", "peer", "router")
@@ -51,8 +55,14 @@ class BusConfig:
     retry_initial_s: float = 0.2  # first wait between open attempts (then doubled)
     retry_max_s: float = 2.0  # longest wait between open attempts
     zenoh: Mapping[str, Any] = field(default_factory=dict)  # extra settings by insert_json5 path
+    tls: TlsFiles | None = None  # TLS / mutual TLS files (imocap.security.tls)
 
     def __post_init__(self) -> None:
+        if self.tls is not None and self.tls.missing():
+            raise ConfigError(
+                f"bus.tls: no file at {', '.join(self.tls.missing())}; make development certificates with "
+                "'imocap certs' (docs/security.md)"
+            )
         if self.mode not in MODES:
             raise ConfigError(f"bus.mode is {self.mode!r}; use one of {', '.join(MODES)}")
         for what, eps in (("bus.connect", self.connect), ("bus.listen", self.listen)):
@@ -81,6 +91,8 @@ class BusConfig:
         _insert(c, "connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2.0})
         if self.mode == "router":
             _insert(c, "scouting/delay", 0)  # router open in ~3 ms instead of 500 ms (docs/bus-notes.md §1)
+        for path, value in (self.tls.zenoh_settings(self.mode) if self.tls else {}).items():
+            _insert(c, path, value)
         for path, value in self.zenoh.items():
             _insert(c, path, value)
         return c
@@ -141,12 +153,14 @@ def bus_config(
     router: str | list[str] | None = None,
     listen: str | list[str] | None = None,
     defaults: BusConfig | None = None,
+    tls: Mapping[str, str | None] | None = None,
 ) -> BusConfig:
-    """Merge file (``doc['bus']``), environment and flags (the keyword arguments) into a BusConfig."""
+    """Merge file (``doc['bus']``), environment and flags (the keyword arguments) into a BusConfig.
+    ``tls``: flags ``{ca, cert, key}`` (None values are not given)."""
     env = os.environ if env is None else env
     cfg = defaults or BusConfig()
     section = dict((doc or {}).get("bus") or {})
-    known = {"mode", "connect", "router", "listen", "multicast_scouting", "open_timeout_s", "zenoh"}
+    known = {"mode", "connect", "router", "listen", "multicast_scouting", "open_timeout_s", "zenoh", "tls"}
     unknown = set(section) - known
     if unknown:
         raise ConfigError(f"bus section has unknown setting(s) {sorted(unknown)}; known: {', '.join(sorted(known))}")
@@ -168,6 +182,9 @@ def bus_config(
         if not isinstance(section["zenoh"], dict):
             raise ConfigError('bus.zenoh must be an object of zenoh settings, e.g. {"transport/link/tx/lease": 2000}')
         changes["zenoh"] = dict(section["zenoh"])
+    tls = _tls_files(section.get("tls"), env, tls)
+    if tls != cfg.tls:
+        changes["tls"] = tls
     # environment
     if env.get("IMOCAP_MODE"):
         changes["mode"] = env["IMOCAP_MODE"]
@@ -183,6 +200,24 @@ def bus_config(
     if listen:
         changes["listen"] = _split(listen) if isinstance(listen, str) else tuple(listen)
     return replace(cfg, **changes)
+
+
+def _tls_files(section: Any, env: Mapping[str, str], flags: Mapping[str, str | None] | None) -> TlsFiles | None:
+    """bus.tls of the file, then IMOCAP_TLS_{CA,CERT,KEY}, then the flags; None when none is set."""
+    if section is not None and not isinstance(section, dict):
+        raise ConfigError('bus.tls must be an object, e.g. {ca: "ca.pem", cert: "client.pem", key: "client.key"}')
+    files = dict(section or {})
+    for k in ("ca", "cert", "key"):
+        if env.get(f"IMOCAP_TLS_{k.upper()}"):
+            files[k] = env[f"IMOCAP_TLS_{k.upper()}"]
+        if (flags or {}).get(k):
+            files[k] = flags[k]
+    if not any(files.values()):
+        return None
+    try:
+        return TlsFiles.from_mapping(files)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
 
 
 def router_defaults() -> BusConfig:

@@ -60,15 +60,17 @@ def open_session(cfg: BusConfig, *, stop: threading.Event | None = None, who: st
                 raise BusError(
                     f"{who}: no router answered at {eps} within {cfg.open_timeout_s:g} s; start one with "
                     f"'imocap router' or point IMOCAP_ROUTER / --router at a running one (last error: {_short(e)})"
+                    f"{_tls_hint(cfg)}"
                 ) from e
             if attempts == 1:
                 log.warning(
                     "%s: no router at %s yet (%s); retrying with back-off up to %.1f s. Start one with "
-                    "'imocap router', or set IMOCAP_ROUTER / --router.",
+                    "'imocap router', or set IMOCAP_ROUTER / --router.%s",
                     who,
                     eps,
                     _short(e),
                     cfg.retry_max_s,
+                    _tls_hint(cfg),
                 )
             elif attempts % 10 == 0:
                 log.warning("%s: still no router at %s after %.0f s; retrying", who, eps, elapsed)
@@ -78,6 +80,17 @@ def open_session(cfg: BusConfig, *, stop: threading.Event | None = None, who: st
             else:
                 time.sleep(delay)
             delay = min(delay * 2, cfg.retry_max_s)
+
+
+def _tls_hint(cfg: BusConfig) -> str:
+    """Why a TLS open may fail: zenoh says only 'Unable to connect' (docs/bus-notes.md §6)."""
+    if not any(ep.startswith("tls/") for ep in cfg.connect):
+        return ""
+    return (
+        " A TLS endpoint fails the same way when the router refuses this member's certificate (none, or one of "
+        "another CA) or this member does not trust the router's (bus.tls.ca); the router's log says which, and "
+        "RUST_LOG=warn prints it here (docs/security.md)."
+    )
 
 
 def _short(e: Exception) -> str:

@@ -21,6 +21,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "demo",
     "router",
     "certs",
+    "acl",
     "ingest",
     "hubsim",
     "echo",

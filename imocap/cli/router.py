@@ -19,19 +19,36 @@ def router(
     config: str = typer.Option(None, "--config", "-c", help="json5 file with a 'bus' section (deploy/router-*.json5)."),
     instance: str = typer.Option(None, "--instance", help="Instance name on imocap/alive/router/<instance>."),
     seconds: float = typer.Option(None, "--seconds", help="Stop after this long (default: until Ctrl-C / SIGTERM)."),
+    tls_cert: str = typer.Option(
+        None, "--tls-cert", help="Router certificate (PEM) for tls/ endpoints; IMOCAP_TLS_CERT."
+    ),
+    tls_key: str = typer.Option(None, "--tls-key", help="Its private key (PEM); IMOCAP_TLS_KEY."),
+    tls_ca: str = typer.Option(
+        None, "--tls-ca", help="CA of the clients and linked routers: requires their certificates (mutual TLS)."
+    ),
 ) -> None:
-    """Run a router until Ctrl-C or SIGTERM. Services connect to it as clients (IMOCAP_ROUTER)."""
+    """Run a router until Ctrl-C or SIGTERM. Services connect to it as clients (IMOCAP_ROUTER).
+
+    With access control in its configuration (imocap acl), every refusal is logged as 'ACCESS DENIED'
+    (docs/security.md)."""
     from imocap.bus.config import ConfigError, bus_config, load_document, router_defaults
     from imocap.bus.service import Service
     from imocap.bus.session import BusError
     from imocap.cli._proc import setup_logging
 
     setup_logging()
+    _show_zenoh_log()
     env = {k: v for k, v in os.environ.items() if k not in ("IMOCAP_ROUTER", "IMOCAP_MODE")}
     try:
         doc = load_document(config, env)
         cfg = bus_config(
-            doc, env, mode="router", listen=listen or None, router=connect or None, defaults=router_defaults()
+            doc,
+            env,
+            mode="router",
+            listen=listen or None,
+            router=connect or None,
+            defaults=router_defaults(),
+            tls={"ca": tls_ca, "cert": tls_cert, "key": tls_key},
         )
         svc = Service("router", bus=cfg, instance=instance)
         with svc:
@@ -39,6 +56,17 @@ def router(
             svc.wait(seconds)
     except (ConfigError, BusError) as e:
         raise CliError(str(e)) from None
+
+
+def _show_zenoh_log() -> None:
+    """zenoh's warnings (TLS and authentication failures say why only there) and access-control refusals,
+    as clear lines (imocap.security.refusals); RUST_LOG, when set, is used as it is."""
+    import zenoh
+
+    from imocap.security.refusals import RefusalLog, log_directive
+
+    RefusalLog().start()
+    zenoh.init_log_from_env_or(log_directive("warn"))
 
 
 def register(app: typer.Typer) -> None:
