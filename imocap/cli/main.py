@@ -32,6 +32,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "pose",
     "pipeline",
     "store",
+    "dashboard",
     "importers",
     "synth",
     "data",
