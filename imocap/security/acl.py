@@ -269,7 +269,7 @@ def access_control(members: dict[str, list[Grant]], store_ids: set[str]) -> dict
             {
                 "id": "only_store_answers_history",
                 "permission": "deny",
-                "flows": ["ingress", "egress"],
+                "flows": ["ingress"],  # what a member sends; replies to a dashboard (egress) still pass
                 "messages": ["declare_queryable", "reply"],
                 "key_exprs": ["mocap/*/*/history", "mocap/*/*/history/**"],
             }
