@@ -12,7 +12,9 @@ one dynamic segment, classified as
 - ``turns`` (protocol #1) when the raw gyro turns through more than ``min_turn_fraction`` × 2π and the
   magnetometers come back to their start (eq. 3.4) at least once: the ends of full turns are the minima of
   d(t) = Σ_sensors |m(t) − m₀| (m₀: the mean of the rest before), refined between samples by a parabola
-  through d² (d is V-shaped at a minimum);
+  through d² over the raw-gyro angle (d is V-shaped in the angle at a minimum); a set that stops with d
+  still falling ends on a full turn when d is below ``turn_stop_depth`` × its maximum there, else its last
+  turn is incomplete and not counted;
 - ``transition`` (protocol #3, and the tips between faces of #1) otherwise.
 """
 
@@ -39,6 +41,7 @@ class SegmentationParams:
     fall_trim_s: float = 0.03  # s, trimmed from each end of a free-fall window
     min_turn_fraction: float = 0.9  # a 'turns' segment turns through more than this × 2π
     turn_min_depth: float = 0.15  # a full turn's minimum of d(t) is below this × max d over the segment
+    turn_stop_depth: float = 0.02  # a turn set that stops with d below this × max d stopped on a full turn
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,8 @@ def full_turn_ends(
     """Fractional sample indices (absolute) where the board completes a full turn (eq. 3.4, Fig. 3.9).
 
     mag: [L, S, 3] raw µT of a dynamic segment that starts at sample ``start``; m0: [S, 3] the raw field at the
-    rest before it; turned: [L] rad, the angle turned since the segment's start (a rough raw-gyro integral): a
+    rest before it; turned: [L] rad, the angle turned at each sample since the segment's start (a raw-gyro
+    integral, trapezoid rule): the abscissa of the sub-sample minimum; a
     minimum less than π after the previous end is noise near the same minimum and is dropped. NaN samples
     are skipped.
     """
@@ -128,19 +132,31 @@ def full_turn_ends(
         i = a + int(np.argmin(d[a:b]))
         if turned[i] - last < np.pi:
             continue
+        if i < d.shape[0] - 1:
+            ends.append(start + _parabola_minimum(d, turned, i))
+        elif d[i] < params.turn_stop_depth * np.nanmax(d):
+            ends.append(float(start + d.shape[0]))  # stopped on a full turn: it ends in the rest after
+        else:
+            continue  # stopped short of a full turn
         last = turned[i]
-        # Stopped on a full turn: the turn ends in the rest after the segment.
-        ends.append(float(start + b) if b == d.shape[0] else start + i + _parabola_offset(d, i))
     return tuple(ends)
 
 
-def _parabola_offset(d: np.ndarray, i: int) -> float:
-    """Sub-sample offset in [-0.5, 0.5] of the minimum of d² through samples i−1, i, i+1 (0 at an edge)."""
-    if i == 0 or i == d.shape[0] - 1:
-        return 0.0
-    y0, y1, y2 = d[i - 1] ** 2, d[i] ** 2, d[i + 1] ** 2
-    den = y0 - 2 * y1 + y2
-    return float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5)) if den > 0 else 0.0
+def _parabola_minimum(d: np.ndarray, turned: np.ndarray, i: int) -> float:
+    """Fractional sample position of the minimum of d² near sample i, from a parabola in the turned angle
+    through samples i−1, i, i+1 (d² is parabolic in the angle, not in time); i itself at an edge."""
+    if i == 0:
+        return float(i)
+    x, y = turned[i - 1 : i + 2], d[i - 1 : i + 2] ** 2
+    den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
+    a = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2]) + x[0] * (y[2] - y[1])) / den
+    bb = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0]) + x[0] ** 2 * (y[1] - y[2])) / den
+    if not a > 0:
+        return float(i)
+    phi = float(np.clip(-bb / (2 * a), x[0], x[2]))
+    j = i - 1 if phi < x[1] else i
+    step = turned[j + 1] - turned[j]
+    return j + ((phi - turned[j]) / step if step > 0 else 0.0)
 
 
 def segment(
@@ -167,7 +183,8 @@ def _dynamic(before, after, acc, gyr, mag, rate_hz, falls, margin, params) -> Se
         return Segment("fall", start, stop, fall[0])
     dt = 1.0 / rate_hz
     rest_gyr = np.nanmean(gyr[before[0] + margin : before[1] - margin], axis=0)
-    turned = np.cumsum(np.median(np.linalg.norm(gyr[start:stop] - rest_gyr, axis=-1), axis=1)) * dt
+    rate = np.median(np.linalg.norm(gyr[start:stop] - rest_gyr, axis=-1), axis=1)
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]))]) * dt  # trapezoid, at each sample
     if turned[-1] > params.min_turn_fraction * 2 * np.pi:
         m0 = np.nanmean(mag[before[0] + margin : before[1] - margin], axis=0)
         ends = full_turn_ends(mag[start:stop], m0, turned, start, params)
