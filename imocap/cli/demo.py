@@ -2,10 +2,14 @@
 
 router → hub-sim (a virtual hub on a pty) → ingest → fusion → anatomy → pose. Each process is a
 :class:`ProcessSpec` made by one function of ``PIPELINE`` from the shared :class:`DemoContext` (e.g.
-:func:`anatomy_spec`); a later service joins the demo by appending its function.
+:func:`anatomy_spec`); a later service joins the demo by inserting its function before ingest's.
 
 Processes start in order, each once the previous printed its ready line; their output is shown
-prefixed with their name. Ctrl-C (or ``--seconds``) stops them in reverse order with SIGTERM.
+prefixed with their name. hub-sim waits for START, which ingest sends when it starts: ingest starts
+last, so that every service listens from the subject's first sample on. The anatomy service calibrates
+from the I-pose the session starts with (5 s); started after ingest, it missed it on a busy machine
+(a fusion replica's start-up took longer than the I-pose) and took a later still moment instead.
+Ctrl-C (or ``--seconds``) stops them in reverse order with SIGTERM.
 """
 
 from __future__ import annotations
@@ -92,7 +96,8 @@ def ingest_spec(ctx: DemoContext) -> ProcessSpec:
 def fusion_spec(ctx: DemoContext) -> ProcessSpec:
     """One fusion replica for every sensor (``--shard 0/1``), checkpoints in the demo's folder."""
     argv = command_argv("fusion", "serve", "--router", ctx.router, "--state-dir", ctx.workdir / "fusion-state")
-    return ProcessSpec("fusion", argv, ready="fusion: shard")
+    # ready once its filter is loaded: on a cold numba cache it compiles first (~50-90 s of CPU)
+    return ProcessSpec("fusion", argv, ready="fusion: shard", ready_timeout_s=300.0)
 
 
 def anatomy_spec(ctx: DemoContext) -> ProcessSpec:
@@ -113,15 +118,24 @@ def store_spec(ctx: DemoContext) -> ProcessSpec:
     return ProcessSpec("store", argv, ready="store: recording")
 
 
-#: The demo's processes, in start order. Later services append their spec function here.
+def dashboard_spec(ctx: DemoContext) -> ProcessSpec:
+    """The dashboard on loopback (127.0.0.1:8770, or a free port when that one is taken)."""
+    listen = ctx.extra.setdefault("dashboard", _free_endpoint("tcp/127.0.0.1:8770").removeprefix("tcp/"))
+    argv = command_argv("dashboard", "--router", ctx.router, "--listen", listen)
+    return ProcessSpec("dashboard", argv, ready="dashboard: serving")
+
+
+#: The demo's processes, in start order; ingest is last (the hub streams from its START on). Later services
+#: insert their spec function before ``ingest_spec``.
 PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [
     router_spec,
     hubsim_spec,
-    ingest_spec,
     fusion_spec,
     anatomy_spec,
     pose_spec,
     store_spec,
+    dashboard_spec,
+    ingest_spec,
 ]
 
 
@@ -213,6 +227,11 @@ def run_demo(ctx: DemoContext, seconds: float | None, pipeline=None, out=sys.std
                 f"    {cmd} echo 'mocap/**/pose'{at}      # live poses with sigma\n"
                 f"    {cmd} echo 'mocap/**'{at}           # everything\n"
                 f"    {cmd} echo 'imocap/status/**'{at}"
+                + (
+                    f"\ndemo: dashboard at http://{ctx.extra['dashboard']}/ (open it in a browser)"
+                    if "dashboard" in ctx.extra
+                    else ""
+                )
                 + "\n"
                 + ("demo: Ctrl-C stops it" if seconds is None else f"demo: stopping in {seconds:g} s"),
                 file=out,
@@ -252,7 +271,7 @@ def demo(
     ),
     workdir: str = typer.Option(None, "--workdir", help="Folder for the pty link and configs (default: a temp dir)."),
 ) -> None:
-    """Run the live demo as processes: router, hub-sim on a pty, ingest, fusion, anatomy and pose."""
+    """Run the live demo as processes: router, hub-sim on a pty, ingest, fusion, anatomy, pose, store, dashboard."""
     from imocap.bus import keys
 
     try:

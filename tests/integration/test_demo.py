@@ -23,7 +23,8 @@ def test_demo_streams_live_poses_with_sigma_that_echo_shows(processes, tmp_path)
     # every line carries joints with angle ± sigma, and sigma is a real number of degrees, not 0 everywhere
     sigmas = [int(s) for ln in lines for s in re.findall(r"°±(\d+)°", ln)]
     assert len(sigmas) == 30 * 6 and max(sigmas) > 0, lines[:3]
-    assert "calibration accepted" in demo.output
+    # the stream starts with ingest, after anatomy: the I-pose the subject starts with is the calibration, at once
+    assert "calibration accepted" in demo.output and "calibration refused" not in demo.output, demo.output
     assert demo.terminate(timeout=60) == 0  # stops its six processes in turn; fusion saves its states
     assert "demo: stopped" in demo.output
 

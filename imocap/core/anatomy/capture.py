@@ -15,18 +15,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from imocap.core.anatomy.calibration import StaticCalibrationParams
 from imocap.core.anatomy.stillness import spread_deg
 from imocap.core.fusion.flags import Flag
 
 
 @dataclass(frozen=True)
 class CaptureParams:
-    """still_s: s, length of the still window used as the I-pose; max_spread_deg: deg, largest angle of any
-    sample from its sensor's window mean (postural sway in a quiet stance is ~1°); rate_hz: Hz, grid of
-    the returned window; keep_s: s of history kept per sensor."""
+    """still_s: s, length of the still window used as the I-pose; max_spread_deg: deg, largest spread of a
+    sensor's orientations in the window (:func:`~imocap.core.anatomy.stillness.spread_deg`; postural sway in a
+    quiet stance is ~1°), by default the static calibration's own limit, so that a window taken as still is
+    never refused for motion (it was 2.5° against the calibration's 2.0°: a still window of 2.0–2.5° was
+    captured, refused and the buffer cleared); rate_hz: Hz, grid of the returned window; keep_s: s of history
+    kept per sensor."""
 
     still_s: float = 1.5
-    max_spread_deg: float = 2.5
+    max_spread_deg: float = StaticCalibrationParams.max_motion_deg
     rate_hz: float = 60.0
     keep_s: float = 6.0
 
