@@ -20,6 +20,7 @@ from services.dashboard.state import total_sigma
 from services.store.history import query_history
 
 MAX_FRAMES_READ = 60 * 60 * 20  # 20 minutes at 60 Hz
+TIMEOUT_S = 60.0  # the store reads its files to answer: a long recording under load takes tens of seconds
 EXPORT_FORMATS = ("csv", "bvh")
 
 
@@ -30,7 +31,7 @@ class HistoryUnavailable(RuntimeError):
 def sessions(session, subject: str) -> list[dict]:
     """The subject's recorded files as the store lists them (newest last)."""
     keys.validate_subject(subject)
-    r = query_history(session, subject, list_sessions=True, timeout=5.0)
+    r = query_history(session, subject, list_sessions=True, timeout=TIMEOUT_S)
     if r.sessions is None:
         why = "; ".join(r.errors) or "no store answered (is 'imocap store serve' running?)"
         raise HistoryUnavailable(f"history of {subject}: {why}")
@@ -42,7 +43,9 @@ def read_poses(session, subject: str, from_ns: int | None, to_ns: int | None) ->
     keys.validate_subject(subject)
     out, skip, start = [], 0, from_ns
     while len(out) < MAX_FRAMES_READ:
-        r = query_history(session, subject, from_ns=start, to_ns=to_ns, keyexpr=keys.pose(subject), skip=skip)
+        r = query_history(
+            session, subject, from_ns=start, to_ns=to_ns, keyexpr=keys.pose(subject), skip=skip, timeout=TIMEOUT_S
+        )
         if r.errors and not r.items:
             raise HistoryUnavailable(f"history of {subject}: {'; '.join(r.errors)}")
         for it in r.items:

@@ -156,18 +156,22 @@ function showCalibration(r) {
   $("step-functional").className = "na";
   $("step-accept").className = state === "captured" ? "active" : state === "accepted" ? "done" : "";
 }
-let capturing = null;
-$("cal-start").onclick = async () => {
-  const r = await calibrate("start");
-  clearInterval(capturing);
-  if (r.state !== "waiting") return;
-  capturing = setInterval(async () => { // try to capture once a second until the subject has been still
+let capturing = 0; // id of the running capture loop (0: none)
+async function captureUntilStill(id) { // try to capture once a second until the subject has been still
+  while (capturing === id) {
+    await new Promise((r) => setTimeout(r, 1000));
+    if (capturing !== id) return;
     const c = await calibrate("capture");
-    if (c.state !== "waiting") clearInterval(capturing);
-  }, 1000);
+    if (c.state !== "waiting") { if (capturing === id) capturing = 0; return; }
+  }
+}
+$("cal-start").onclick = async () => {
+  capturing = 0;
+  const r = await calibrate("start");
+  if (r.state === "waiting") { capturing = Date.now(); captureUntilStill(capturing); }
 };
-$("cal-accept").onclick = async () => { clearInterval(capturing); await calibrate("accept"); };
-$("cal-cancel").onclick = async () => { clearInterval(capturing); await calibrate("cancel"); };
+$("cal-accept").onclick = async () => { capturing = 0; await calibrate("accept"); };
+$("cal-cancel").onclick = async () => { capturing = 0; await calibrate("cancel"); };
 
 // ---------------------------------------------------------------- exercise view
 async function updateExercise() {
@@ -195,7 +199,7 @@ async function getJSON(url) {
   return body;
 }
 $("hist-refresh").onclick = async () => {
-  $("hist-state").textContent = "asking the store…";
+  $("hist-state").textContent = "asking the store… (it reads its files: a long recording takes a while)";
   try {
     const r = await getJSON(`/api/sessions?subject=${encodeURIComponent(dash.subject)}`);
     $("hist-sessions").innerHTML = r.sessions.map((s, i) => `<option value="${i}">${s.session}-${s.part}${s.active ? " (recording)" : ""} · ${s.messages} msgs</option>`).join("");
@@ -209,7 +213,7 @@ $("hist-open").onclick = async () => {
   if (!s) { $("hist-state").textContent = "list the sessions and pick one first"; return; }
   const range = s.end_ns > s.start_ns ? `&from=${s.start_ns}&to=${s.end_ns + 1}` : "";
   const base = `subject=${encodeURIComponent(dash.subject)}${range}`;
-  $("hist-state").textContent = "loading…";
+  $("hist-state").textContent = "loading the session's poses from the store…";
   try {
     const r = await getJSON(`/api/session?${base}`);
     if (!r.t_s.length) { $("hist-state").textContent = "this session holds no pose frames"; return; }
