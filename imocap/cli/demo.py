@@ -2,10 +2,14 @@
 
 router → hub-sim (a virtual hub on a pty) → ingest → fusion → anatomy → pose. Each process is a
 :class:`ProcessSpec` made by one function of ``PIPELINE`` from the shared :class:`DemoContext` (e.g.
-:func:`anatomy_spec`); a later service joins the demo by appending its function.
+:func:`anatomy_spec`); a later service joins the demo by inserting its function before ingest's.
 
 Processes start in order, each once the previous printed its ready line; their output is shown
-prefixed with their name. Ctrl-C (or ``--seconds``) stops them in reverse order with SIGTERM.
+prefixed with their name. hub-sim waits for START, which ingest sends when it starts: ingest starts
+last, so that every service listens from the subject's first sample on. The anatomy service calibrates
+from the I-pose the session starts with (5 s); started after ingest, it missed it on a busy machine
+(a fusion replica's start-up took longer than the I-pose) and took a later still moment instead.
+Ctrl-C (or ``--seconds``) stops them in reverse order with SIGTERM.
 """
 
 from __future__ import annotations
@@ -92,7 +96,8 @@ def ingest_spec(ctx: DemoContext) -> ProcessSpec:
 def fusion_spec(ctx: DemoContext) -> ProcessSpec:
     """One fusion replica for every sensor (``--shard 0/1``), checkpoints in the demo's folder."""
     argv = command_argv("fusion", "serve", "--router", ctx.router, "--state-dir", ctx.workdir / "fusion-state")
-    return ProcessSpec("fusion", argv, ready="fusion: shard")
+    # ready once its filter is loaded: on a cold numba cache it compiles first (~50-90 s of CPU)
+    return ProcessSpec("fusion", argv, ready="fusion: shard", ready_timeout_s=300.0)
 
 
 def anatomy_spec(ctx: DemoContext) -> ProcessSpec:
@@ -120,16 +125,17 @@ def dashboard_spec(ctx: DemoContext) -> ProcessSpec:
     return ProcessSpec("dashboard", argv, ready="dashboard: serving")
 
 
-#: The demo's processes, in start order. Later services append their spec function here.
+#: The demo's processes, in start order; ingest is last (the hub streams from its START on). Later services
+#: insert their spec function before ``ingest_spec``.
 PIPELINE: list[Callable[[DemoContext], ProcessSpec]] = [
     router_spec,
     hubsim_spec,
-    ingest_spec,
     fusion_spec,
     anatomy_spec,
     pose_spec,
     store_spec,
     dashboard_spec,
+    ingest_spec,
 ]
 
 
