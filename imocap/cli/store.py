@@ -159,15 +159,20 @@ def _files_request(request: dict, dir: str | None, config: str | None, timeout: 
         typer.echo(line)
 
 
-_DIR_HELP = "Recordings folder (default IMOCAP_STORE_DIR or ~/.local/share/imocap/recordings)."
+#: The options 'delete' and 'prune' share (one OptionInfo may serve several commands).
+_DIR = typer.Option(
+    None, "--dir", "-d", help="Recordings folder (default IMOCAP_STORE_DIR or ~/.local/share/imocap/recordings)."
+)
+_CONFIG = typer.Option(None, "--config", "-c", help="json5 file with a 'store' section.")
+_TIMEOUT = typer.Option(10.0, "--timeout", help="Wait this long for a running store to do it, s.")
 
 
 @store_app.command("delete")
 def delete(
     subject: str = typer.Option(..., "--subject", help="The person to erase, '<site>/<person>'."),
-    dir: str = typer.Option(None, "--dir", "-d", help=_DIR_HELP),
-    config: str = typer.Option(None, "--config", "-c", help="json5 file with a 'store' section."),
-    timeout: float = typer.Option(10.0, "--timeout", help="Wait this long for a running store to do it, s."),
+    dir: str = _DIR,
+    config: str = _CONFIG,
+    timeout: float = _TIMEOUT,
 ) -> None:
     """Right to erasure: remove every recording of a person (all sessions) and say what was removed.
 
@@ -188,9 +193,9 @@ def delete(
 @store_app.command("prune")
 def prune(
     older_than_days: float = typer.Option(..., "--older-than-days", help="Remove recordings last written before."),
-    dir: str = typer.Option(None, "--dir", "-d", help=_DIR_HELP),
-    config: str = typer.Option(None, "--config", "-c", help="json5 file with a 'store' section."),
-    timeout: float = typer.Option(10.0, "--timeout", help="Wait this long for a running store to do it, s."),
+    dir: str = _DIR,
+    config: str = _CONFIG,
+    timeout: float = _TIMEOUT,
 ) -> None:
     """Retention: remove the recordings last written more than N days ago (a store's open files stay).
 
