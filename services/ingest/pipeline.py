@@ -79,6 +79,7 @@ class IngestPipeline:
             self._lut[n.node_id] = i
         cal = calibrations or {}
         self._cal = [_triads(cal.get(n.sensor)) for n in self.nodes]
+        self._any_cal = any(c is not None for c in self._cal)
         self._scale = np.array([[n.part.acc_lsb, n.part.gyr_lsb, n.part.mag_lsb] for n in self.nodes])
         self._temp = np.array([[n.part.temp_lsb, n.part.temp_offset] for n in self.nodes])
         K = len(self.nodes)
@@ -140,44 +141,61 @@ class IngestPipeline:
         return self._emit(due, whole_only=False) if due.any() else []
 
     def _emit(self, due: np.ndarray, whole_only: bool) -> list[ImuSamples]:
-        """Batches of the nodes in ``due`` [K] bool: whole ones only, or everything they have waiting."""
+        """Batches of the nodes in ``due`` [K] bool: whole ones only, or everything they have waiting.
+
+        All nodes at once: the waiting records are grouped by node (stable, so each node's stay in stream
+        order), each record's rank in its node says its batch (rank // batch_samples), and scaling and
+        calibration run once over every record taken; only the batch objects are made per batch.
+        """
         rec = _Records.concat(self._waiting)
         B = self.cfg.batch_samples
-        taken = np.zeros(rec.node.shape[0], bool)
-        out = []
-        for k in np.flatnonzero(due).tolist():
-            sel = np.flatnonzero(rec.node == k)
-            n = sel.shape[0]
-            stop = (n // B) * B if whole_only else n
-            if stop == 0:
-                continue
-            sel = sel[:stop]
-            taken[sel] = True
-            cols = self._si(k, rec.take(sel))
-            out.extend(self._batch(k, cols, s, min(s + B, stop)) for s in range(0, stop, B))
-            self._n[k] = n - stop
-        if taken.all():
+        K = len(self.nodes)
+        take_n = np.where(due, (self._n // B) * B if whole_only else self._n, 0)
+        order = np.argsort(rec.node, kind="stable")
+        node = rec.node[order]
+        group_start = np.zeros(K + 1, np.int64)
+        np.cumsum(np.bincount(node, minlength=K), out=group_start[1:])
+        rank = np.arange(node.shape[0]) - group_start[node]
+        picked = rank < take_n[node]
+        if not picked.any():
+            return []
+        pick = order[picked]
+        cols = self._si(rec.take(pick), node[picked])
+        batch_id = node[picked] * (rec.node.shape[0] + 1) + rank[picked] // B
+        cuts = (np.flatnonzero(batch_id[1:] != batch_id[:-1]) + 1).tolist()
+        bounds = zip([0, *cuts], [*cuts, pick.shape[0]], strict=True)
+        out = [self._batch(int(node[picked][s]), cols, s, e) for s, e in bounds]
+        self._n -= take_n
+        if pick.shape[0] == rec.node.shape[0]:
             self._waiting = []
         else:
-            rest = rec.take(~taken)
+            keep = np.ones(rec.node.shape[0], bool)
+            keep[pick] = False
+            rest = rec.take(keep)
             self._waiting = [rest]
             nodes, first = np.unique(rest.node, return_index=True)
             self._oldest_rx[nodes] = rest.rx_ns[first]
         return out
 
-    def _si(self, k: int, r: _Records) -> tuple[np.ndarray, ...]:
-        """One node's records in SI units, calibrated, NaN where absent: t, rx, seq, acc, gyr, mag, temp, status."""
+    def _si(self, r: _Records, node: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Records grouped by node (``node`` [R], each node's records together) in SI units, calibrated, NaN
+        where absent: t, rx, seq, acc, gyr, mag, temp, status. Scaling runs over all nodes at once; a
+        calibration runs per calibrated node on its rows (the same arithmetic as for that node alone)."""
         st = r.status.astype(np.uint32)
-        sa, sg, sm = self._scale[k]
-        acc = r.acc * sa
-        gyr = r.gyr * sg
-        mag = r.mag * sm
-        temp = r.temp * self._temp[k, 0] + self._temp[k, 1]
-        cal = self._cal[k]
-        if cal is not None:
-            acc = (acc - cal[0].b) @ cal[0].S_inv_T
-            gyr = (gyr - cal[1].b) @ cal[1].S_inv_T
-            mag = (mag - cal[2].b) @ cal[2].S_inv_T
+        scale = self._scale[node]
+        acc = r.acc * scale[:, 0:1]
+        gyr = r.gyr * scale[:, 1:2]
+        mag = r.mag * scale[:, 2:3]
+        tc = self._temp[node]
+        temp = r.temp * tc[:, 0] + tc[:, 1]
+        if self._any_cal:
+            starts = np.flatnonzero(np.r_[True, node[1:] != node[:-1]])
+            for s, e in zip(starts.tolist(), [*starts[1:].tolist(), node.shape[0]], strict=True):
+                cal = self._cal[int(node[s])]
+                if cal is not None:
+                    acc[s:e] = (acc[s:e] - cal[0].b) @ cal[0].S_inv_T
+                    gyr[s:e] = (gyr[s:e] - cal[1].b) @ cal[1].S_inv_T
+                    mag[s:e] = (mag[s:e] - cal[2].b) @ cal[2].S_inv_T
         mag[(st & _MAG_VALID) == 0] = np.nan
         temp[(st & _TEMP_VALID) == 0] = np.nan
         err = (st & _NODE_ERROR) != 0
