@@ -28,6 +28,11 @@ log = logging.getLogger("imocap.ingest")
 STARTUP_S = 1.0
 #: Reads wait at most this long to be decoded (the reads of a batch are decoded together, see Ingest._loop).
 DECODE_WAIT_NS = 5_000_000
+#: Between reads, the loop sleeps until the next batch should be complete, at most this long and never long
+#: enough for more than READ_PAUSE_MAX_BYTES to wait in the port's buffer (a read per hub frame cost a wake-up
+#: per millisecond, ~20 % of ingest's CPU at 12 nodes).
+READ_PAUSE_MAX_S = 0.004
+READ_PAUSE_MAX_BYTES = 2048
 
 
 def load_calibrations(cfg: IngestConfig):
@@ -69,6 +74,7 @@ class Ingest:
         self._unread: list[tuple[bytes, int]] = []  # reads not decoded yet: (bytes, receive time ns)
         self._unread_bytes = 0
         self._frame_bytes = 0  # size of the last decoded frames (0: none yet)
+        self._frame_period_ns = 0  # hub time between the last decoded frames (0: not known yet)
         self.ble = None
 
     # --- start-up
@@ -145,6 +151,8 @@ class Ingest:
                     self._unread_bytes += len(data)
                 if self._unread and self._decode_due():
                     self._decode()
+                if data:
+                    self._pause_for_batch()
             if self.ble is not None:
                 fr = self.ble.drain(wait_s=0.01 if self.port is None else 0.0)
                 if fr.n_frames:
@@ -168,6 +176,18 @@ class Ingest:
         need = self._frame_bytes * self.pipeline.records_to_next_batch() - self.decoder.buffered
         return self._unread_bytes >= need or time.time_ns() - self._unread[0][1] >= wait_ns
 
+    def _pause_for_batch(self) -> None:
+        """Sleep until the frames of the next batch should have arrived (READ_PAUSE_MAX_S at most, and no more
+        than READ_PAUSE_MAX_BYTES of hub data left waiting in the port), so that a read brings several frames."""
+        if not self._frame_bytes or not self._frame_period_ns:
+            return
+        waiting = self.decoder.buffered + self._unread_bytes
+        frames = self.pipeline.records_to_next_batch() - waiting / self._frame_bytes
+        cap = min(READ_PAUSE_MAX_S, READ_PAUSE_MAX_BYTES / self._frame_bytes * self._frame_period_ns * 1e-9)
+        pause = min(cap, frames * self._frame_period_ns * 1e-9)
+        if pause >= 5e-4:
+            time.sleep(pause)
+
     def _decode(self) -> None:
         if not self._unread:
             return
@@ -175,6 +195,8 @@ class Ingest:
         self._unread, self._unread_bytes = [], 0
         if fr.n_frames:
             self._frame_bytes = HEADER_SIZE + 2 + RECORD_SIZE * fr.n_records // fr.n_frames
+        if fr.n_frames > 1:
+            self._frame_period_ns = max(0, int(fr.t_ns[-1] - fr.t_ns[0]) // (fr.n_frames - 1))
         self._handle(fr)
 
     def _handle(self, fr) -> None:
