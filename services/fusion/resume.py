@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -145,6 +146,8 @@ class Resume:
         self._marks: dict[SensorKey, ckpt.Mark | None] = {}  # what earlier runs published, per sensor
         self._saved_t: dict[SensorKey, int] = {}
         self._rx_last: dict[SensorKey, int] = {}
+        self._pool: ThreadPoolExecutor | None = None  # the background checkpoint writer, made at first use
+        self._saving: Future | None = None
 
     # --- meeting a sensor
 
@@ -242,34 +245,68 @@ class Resume:
             if rx > self._rx_last.get(k, 0):
                 self._rx_last[k] = rx
 
-    def save_all(self, bank: SensorBank) -> None:
+    def save_all(self, bank: SensorBank, *, background: bool = False) -> None:
         """Save the checkpoint of every sensor of ``bank`` whose state moved since its last save. Call only after
-        publishing the orientations the states cover."""
+        publishing the orientations the states cover.
+
+        The states are taken now; ``background=True`` writes the files on a writer thread (a save is ~0.5 ms
+        CPU but ~3 ms wall per sensor, mostly the atomic rename, which stalled every sensor's tick once a
+        period), skipping this period when the previous one is still being written. Otherwise (at the end)
+        it waits for that writer and writes here."""
         if self.state_dir is None:
             return
-        for k in bank.keys:
-            t = int(bank.t_prev[bank.index[k]])
-            if self._saved_t.get(k) == t:
-                continue
+        todo = [self._checkpoint_of(bank, k) for k in bank.keys if self._saved_t.get(k) != self._t_of(bank, k)]
+        if not todo:
+            return
+        if not background:
+            self.wait_saved()
+            self._write(todo)
+        elif self._saving is not None and not self._saving.done():
+            self.counters.inc("checkpoints_deferred")
+        else:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fusion-checkpoints")
+            self._saving = self._pool.submit(self._write, todo)
+
+    def wait_saved(self) -> None:
+        """Wait until checkpoints being written in the background are on disk."""
+        if self._saving is not None:
+            self._saving.result()
+            self._saving = None
+
+    def close(self) -> None:
+        """Finish background writes and stop the writer thread."""
+        self.wait_saved()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    @staticmethod
+    def _t_of(bank: SensorBank, k: SensorKey) -> int:
+        return int(bank.t_prev[bank.index[k]])
+
+    def _checkpoint_of(self, bank: SensorBank, k: SensorKey) -> ckpt.Checkpoint:
+        return ckpt.Checkpoint(
+            subject=k[0],
+            sensor=k[1],
+            state=bank.state(k),
+            t_last_ns=self._t_of(bank, k),
+            rx_last_ns=self._rx_last.get(k, 0),
+            wall_ns=time.time_ns(),
+            filter=self.filter_id,
+            params_json=self.params_json,
+            writer=self.writer,
+        )
+
+    def _write(self, todo: list[ckpt.Checkpoint]) -> None:
+        for ck in todo:
             try:
-                ckpt.save(
-                    self.state_dir,
-                    ckpt.Checkpoint(
-                        subject=k[0],
-                        sensor=k[1],
-                        state=bank.state(k),
-                        t_last_ns=t,
-                        rx_last_ns=self._rx_last.get(k, 0),
-                        wall_ns=time.time_ns(),
-                        filter=self.filter_id,
-                        params_json=self.params_json,
-                        writer=self.writer,
-                    ),
-                )
+                ckpt.save(self.state_dir, ck)
             except OSError as e:
                 self.error(
-                    f"fusion: cannot save the state of {k[0]} {k[1]} in {self.state_dir} ({e}); resume will be lost"
+                    f"fusion: cannot save the state of {ck.subject} {ck.sensor} in {self.state_dir} ({e}); "
+                    "resume will be lost"
                 )
                 continue
-            self._saved_t[k] = t
+            self._saved_t[(ck.subject, ck.sensor)] = ck.t_last_ns
             self.counters.inc("checkpoints_written")

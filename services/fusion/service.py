@@ -36,6 +36,20 @@ log = logging.getLogger("imocap.fusion")
 
 #: A sensor that sent nothing for this long is not waited for when a tick is gathered.
 ACTIVE_S = 0.5
+_UNROUTED = object()
+
+
+def _block(batches: list[ImuSamples]) -> Block:
+    """One filter block from a sensor's consecutive batches (a single batch's arrays as they are)."""
+    if len(batches) == 1:
+        b = batches[0]
+        return Block(gyr=b.gyr, acc=b.acc, mag=b.mag, t_ns=b.t_ns)
+    return Block(
+        gyr=np.concatenate([b.gyr for b in batches]),
+        acc=np.concatenate([b.acc for b in batches]),
+        mag=np.concatenate([b.mag for b in batches]),
+        t_ns=np.concatenate([b.t_ns for b in batches]),
+    )
 
 
 class Fusion:
@@ -51,6 +65,7 @@ class Fusion:
         self.svc: Service | None = None
         self._cond = threading.Condition()
         self._pending: dict[SensorKey, deque[Pending]] = {}
+        self._routes: dict[str, SensorKey | None] = {}  # raw key → its sensor, None when not this replica's
         self._first_pending: float | None = None
         self._last_arrival: dict[SensorKey, float] = {}
         self._n_active = 0  # sensors that sent within ACTIVE_S, as the gatherer last counted them
@@ -134,6 +149,7 @@ class Fusion:
                     self._process(self._drain())
                 finally:
                     self.resume.save_all(self.bank)
+                    self.resume.close()
                     self._status_hook(svc)
                     log.info(
                         "fusion: stopped; %d sample(s) of %d sensor(s) fused",
@@ -159,17 +175,17 @@ class Fusion:
                     log.debug("tick failure", exc_info=True)
             if time.monotonic() >= next_ck:
                 next_ck = time.monotonic() + self.cfg.checkpoint_period_s
-                self.resume.save_all(self.bank)
+                self.resume.save_all(self.bank, background=True)
 
     # --- receiving (subscriber thread)
 
     def _on_raw(self, sample) -> None:
         svc = self.svc
         key = str(sample.key_expr)
-        p = keys.parse(key)
-        if p is None or p.kind != "raw":
-            return
-        if not self.cfg.owns(p.subject, p.sensor):
+        k = self._routes.get(key, _UNROUTED)
+        if k is _UNROUTED:
+            k = self._routes[key] = self._route(key)
+        if k is None:
             svc.counters.inc("messages_other_shards")
             return
         recv = time.time_ns()
@@ -182,7 +198,6 @@ class Fusion:
         if len(b) == 0:
             svc.counters.inc("messages_empty")
             return
-        k = (p.subject, p.sensor)
         with self._cond:
             q = self._pending.get(k)
             if q is None:
@@ -196,6 +211,14 @@ class Fusion:
             # each recently active sensor (a wake-up per message cost a thread switch per message)
             if len(q) == 1 and (len(self._pending) == 1 or len(self._pending) >= self._n_active):
                 self._cond.notify()
+
+    def _route(self, key: str) -> SensorKey | None:
+        """The sensor a raw key belongs to when this replica owns it, else None (kept per key: parsing and
+        hashing every message's key cost more than its decode)."""
+        p = keys.parse(key)
+        if p is None or p.kind != "raw" or not self.cfg.owns(p.subject, p.sensor):
+            return None
+        return (p.subject, p.sensor)
 
     def _on_miss(self, miss) -> None:
         self.svc.counters.inc("raw_messages_missed", miss.nb)
@@ -267,13 +290,7 @@ class Fusion:
                 if not q:
                     del work[k]
                 parts[k] = take
-                bs = [m.batch for m in take]
-                blocks[k] = Block(
-                    gyr=np.concatenate([b.gyr for b in bs]),
-                    acc=np.concatenate([b.acc for b in bs]),
-                    mag=np.concatenate([b.mag for b in bs]),
-                    t_ns=np.concatenate([b.t_ns for b in bs]),
-                )
+                blocks[k] = _block([m.batch for m in take])
             outs = self.bank.step(blocks)
             c.inc("filter_calls")
             for k, take in parts.items():
