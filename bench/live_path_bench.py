@@ -296,12 +296,23 @@ def check(path: Path, written: int, t0_ns: int, t1_ns: int, n_nodes: int) -> dic
         return {"p50": round(float(np.percentile(v, 50)), 2), "p99": round(float(np.percentile(v, 99)), 2)}
 
     return {
+        "messages_per_burst": {k: _burst_size(z[f"arrival/{k}"], t0_ns, t1_ns) for k in ("raw", "orientation")},
         "samples": {"hub_wrote": written, "raw_received": n_raw, "orientations": n_ori, "raw_seq_gaps": seq_gaps},
         "lossless": bool(n_raw == written and n_ori == n_raw and seq_gaps == 0 and len(sensors) == n_nodes),
         "orientation_times_equal_raw": f"{same_t}/{n_nodes}",
         "live_equals_offline": f"{identical}/{n_nodes}",
         "latency_ms": {"raw_to_orientation": pct(1), "hub_read_to_orientation": pct(2), "messages": int(lat.shape[0])},
     }
+
+
+def _burst_size(arrival_ns: np.ndarray, t0_ns: int, t1_ns: int, gap_ns: int = 1_000_000) -> float:
+    """Mean messages per burst at the subscriber in the window: arrivals closer than ``gap_ns`` form one burst.
+    A message that arrives alone costs a wake-up of every process on its way (measured: ~70 µs CPU of a
+    publisher per put spread out, ~13 µs in a burst), so 12 sensors' batches should travel together."""
+    t = np.sort(arrival_ns[(arrival_ns >= t0_ns) & (arrival_ns < t1_ns)])
+    if t.size == 0:
+        return 0.0
+    return round(float(t.size / (1 + np.count_nonzero(np.diff(t) > gap_ns))), 2)
 
 
 def main(argv=None) -> int:
