@@ -35,6 +35,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "dashboard",
     "importers",
     "synth",
+    "calibrate",
     "data",
     "plot",
     "bench",
@@ -46,8 +47,8 @@ app = typer.Typer(
     name="imocap",
     help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
     epilog=(
-        "Planned, not here yet: offline sensor "
-        "calibration (thesis ch. 3; #18), secure multi-site deployment (#20) and "
+        "Planned, not here yet: "
+        "secure multi-site deployment (#20) and "
         "the dashboard (#21)."
     ),
     no_args_is_help=True,
