@@ -1,0 +1,131 @@
+"""The dashboard end to end: the real demo (hub-sim → ingest → fusion → anatomy → pose → store → dashboard) and
+Debian's chromium, headless, driven by Playwright (executable /usr/bin/chromium; no browser is downloaded).
+
+One demo and one page serve every test of this module, in order: the page lists the demo subject, the skeleton
+moves (two screenshots differ), a joint curve updates, the guided calibration is completed from the page, and a
+recorded session is opened, scrubbed and exported.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import time
+
+import pytest
+from conftest import Processes, free_port
+
+CHROMIUM = os.environ.get("IMOCAP_CHROMIUM", "/usr/bin/chromium")
+
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(
+        not (os.path.exists(CHROMIUM) or shutil.which(CHROMIUM)),
+        reason=f"no chromium at {CHROMIUM} (apt-get install chromium; or set IMOCAP_CHROMIUM)",
+    ),
+]
+
+playwright_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install -e .[dev])")
+
+
+def view_shot(pg) -> bytes:
+    """A screenshot of the 3D view (page clip: no wait for the element to be 'stable' on a loaded machine)."""
+    view = pg.locator("#view3d canvas")
+    view.scroll_into_view_if_needed()
+    box = view.bounding_box()
+    return pg.screenshot(clip=box, animations="allow")
+
+
+def wait_until(predicate, timeout: float, what: str, step: float = 0.25):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step)
+    raise AssertionError(f"not within {timeout:g} s: {what}")
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    ps = Processes()
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    wd = tmp_path_factory.mktemp("dashboard-demo")
+    proc = ps.start("demo", "demo", "--seconds", "600", "--router", endpoint, "--workdir", str(wd))
+    try:
+        proc.wait_for("demo: running", timeout=300)
+        url = proc.wait_for(r"demo: dashboard at (http://\S+/)", timeout=5).group(1)
+        yield proc, url
+    finally:
+        ps.stop_all()
+
+
+@pytest.fixture(scope="module")
+def page(demo):
+    _, url = demo
+    with playwright_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        pg = browser.new_page(viewport={"width": 1100, "height": 900})
+        errors: list[str] = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.goto(url)
+        yield pg
+        assert not errors, errors
+        browser.close()
+
+
+def test_page_lists_the_demo_subject_as_live(page):
+    item = page.locator('[data-subject="demo/s01"]')
+    item.wait_for(timeout=30_000)
+    wait_until(lambda: "live" in item.text_content(), 30, "demo/s01 listed as live")
+    assert page.locator("#bus").text_content() == "bus up"
+    assert "pose/" in page.locator("#services").text_content()
+
+
+def test_the_skeleton_moves(page):
+    wait_until(lambda: page.evaluate("(window.imocapStats || {frames: 0}).frames") > 2, 30, "poses drawn")
+    first = view_shot(page)
+    n0 = page.evaluate("imocapStats.frames")
+    wait_until(lambda: page.evaluate("imocapStats.frames") > n0 + 3, 30, "three more poses drawn")
+    assert view_shot(page) != first
+    assert page.locator("#overlay").is_hidden()
+
+
+def test_a_joint_curve_updates(page):
+    def newest():
+        return page.evaluate("imocapDash.curves[0].t.length ? imocapDash.curves[0].t.at(-1) : null")
+
+    t0 = wait_until(newest, 20, "the first curve has angles")
+    wait_until(lambda: newest() > t0 + 0.5, 20, "the curve got newer angles")
+    sigma = page.evaluate("imocapDash.curves[0].sig.at(-1)")
+    assert len(sigma) == 3 and max(sigma) > 0  # the ±1σ band has a width
+
+
+def test_the_calibration_workflow_is_completed_from_the_page(page):
+    page.click("#cal-start")
+    wait_until(lambda: "waiting" in page.text_content("#cal-state"), 10, "calibration started")
+    # the page captures once a second until the subject stands still (the demo's I-pose or rest, every 30 s)
+    wait_until(lambda: "captured" in page.text_content("#cal-state"), 60, "a still window captured")
+    assert page.is_enabled("#cal-accept")
+    assert page.text_content("#cal-quality").strip()  # the quality figures are shown
+    page.click("#cal-accept")
+    wait_until(lambda: "accepted" in page.text_content("#cal-state"), 10, "calibration accepted")
+    assert "done" in page.get_attribute("#step-accept", "class")
+
+
+def test_a_recorded_session_is_opened_scrubbed_and_exported(page):
+    page.click("#hist-refresh")
+    wait_until(lambda: "session file" in page.text_content("#hist-state"), 90, "sessions listed")
+    page.click("#hist-open")
+    wait_until(lambda: "opened" in page.text_content("#hist-state"), 90, page.text_content("#hist-state"))
+    frames = int(re.search(r"(\d+) pose frames", page.text_content("#hist-state")).group(1))
+    assert frames > 60
+    scrub = page.locator("#hist-scrub")
+    shot0 = view_shot(page)
+    scrub.fill(str(int(scrub.get_attribute("max")) // 2))
+    time.sleep(0.5)
+    assert view_shot(page) != shot0
+    csv = page.request.get(page.get_attribute("#export-csv", "href"), timeout=90_000)
+    assert csv.ok and csv.text().startswith("t_s,flags,mode,pelvis_rx_rad")
+    page.click("#hist-live")
