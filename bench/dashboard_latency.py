@@ -113,7 +113,8 @@ def main() -> int:
 
             def publish(k: int) -> None:
                 t_ns = k * int(round(1e9 * period))
-                data = encode_pose(Pose(SUBJECT, t_ns, pose_at(k * period), sigma, sigma, mode="full", model_id="bench"))
+                pose = Pose(SUBJECT, t_ns, pose_at(k * period), sigma, sigma, mode="full", model_id="bench")
+                data = encode_pose(pose)
                 published[t_ns] = time.time() * 1e3
                 pub.put(data)
 

@@ -26,7 +26,7 @@ pytestmark = [
     ),
 ]
 
-playwright_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install -e .[dev])")
+playwright_api = pytest.importorskip("playwright.sync_api", reason="no playwright (pip install -e '.[dev]')")
 
 
 def view_shot(pg) -> bytes:
