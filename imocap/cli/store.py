@@ -41,6 +41,9 @@ def serve(
         "--skeleton-hz",
         help="Rate of the Foxglove skeleton channel (FrameTransforms from the poses), Hz (default 20; 0: off).",
     ),
+    retention_days: float = typer.Option(
+        None, "--retention-days", help="Remove recordings last written this long ago, checked each minute (0: keep)."
+    ),
     config: str = typer.Option(None, "--config", "-c", help="json5 file with 'bus' and 'store' sections."),
     router: str = typer.Option(None, "--router", help="Router endpoint (default IMOCAP_ROUTER or tcp/127.0.0.1:7447)."),
     instance: str = typer.Option(None, "--instance", help="Instance name (default IMOCAP_INSTANCE or host-pid)."),
@@ -76,6 +79,7 @@ def serve(
             max_file_s=max_file_s,
             session_gap_s=session_gap_s,
             skeleton_hz=skeleton_hz,
+            retention_days=retention_days,
             source_file=path,
         )
         Store(cfg, bus, instance=instance).run(seconds)

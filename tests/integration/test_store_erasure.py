@@ -1,10 +1,14 @@
 """Right to erasure on a running store: ``imocap store delete --subject`` while the store records two people;
 afterwards history answers nothing of the erased one (also after a restart while the publishers still hold the
-person's messages in their caches), and no recording holds any of their data (files read with the mcap library)."""
+person's messages in their caches), and no recording holds any of their data (files read with the mcap library).
+The same store prunes a recording past its retention age at start."""
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from test_store_service import start_load, start_store
@@ -12,6 +16,9 @@ from test_store_service import start_load, start_store
 from imocap.bus.config import BusConfig
 from imocap.bus.session import open_session
 from services.store.history import query_history
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "core" / "store"))
+from test_erasure import record  # noqa: E402 - a recording written with the store's own writer
 
 pytestmark = pytest.mark.integration
 
@@ -41,7 +48,11 @@ def recorded_subjects(folder) -> set[str]:
 
 def test_deleting_a_person_from_a_running_store_leaves_nothing_of_them(router, processes, tmp_path):
     rec = tmp_path / "rec"
-    store = start_store(processes, router, rec)
+    old = record(rec, "home/p09", "20261101T100000Z", 5)  # a recording past the retention age
+    month_ago = time.time() - 31 * 86400
+    os.utime(old, (month_ago, month_ago))
+    store = start_store(processes, router, rec, "--retention-days", "30")
+    store.wait_for(r"store: retention: prune older than 30 d: 1 file\(s\), 5 message\(s\)")
     start_load(processes, router, tmp_path / "pub.json", 2.0, "--linger-s", "60", subjects=f"{ERASED},{KEPT}")
     session = open_session(BusConfig(connect=(router.endpoint,), open_timeout_s=10.0), who="test")
     try:
@@ -72,4 +83,4 @@ def test_deleting_a_person_from_a_running_store_leaves_nothing_of_them(router, p
     assert store.terminate() == 0
     topics = recorded_subjects(rec)
     assert topics and all(t.startswith(f"mocap/{KEPT}/") or t.startswith(f"foxglove/{KEPT}/") for t in topics)
-    assert not (rec / "clinic" / "p01").exists()
+    assert not (rec / "clinic" / "p01").exists() and not old.exists()
