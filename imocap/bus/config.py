@@ -58,11 +58,6 @@ class BusConfig:
     tls: TlsFiles | None = None  # TLS / mutual TLS files (imocap.security.tls)
 
     def __post_init__(self) -> None:
-        if self.tls is not None and self.tls.missing():
-            raise ConfigError(
-                f"bus.tls: no file at {', '.join(self.tls.missing())}; make development certificates with "
-                "'imocap certs' (docs/security.md)"
-            )
         if self.mode not in MODES:
             raise ConfigError(f"bus.mode is {self.mode!r}; use one of {', '.join(MODES)}")
         for what, eps in (("bus.connect", self.connect), ("bus.listen", self.listen)):

@@ -41,6 +41,11 @@ def open_session(cfg: BusConfig, *, stop: threading.Event | None = None, who: st
     import zenoh
 
     _init_zenoh_log()
+    if cfg.tls is not None and cfg.tls.missing():
+        raise BusError(
+            f"{who}: bus.tls names no file at {', '.join(cfg.tls.missing())}; make development certificates with "
+            "'imocap certs' (docs/security.md) or point bus.tls / IMOCAP_TLS_* at yours"
+        )
     eps = ", ".join(cfg.connect) or "(none)"
     delay = cfg.retry_initial_s
     t0 = time.monotonic()
