@@ -14,7 +14,7 @@ from imocap.core.fusion.run import run_filter
 from imocap.core.fusion.sharding import shard_of
 from services.ingest.config import DEFAULT_SENSORS as SENSORS
 
-#: slow: ~50 s at load 16 on the 2-core machine (most of it the new replicas replaying the raw caches)
+#: slow: 50-85 s wall at load 10-17 on the 2-core machine (most of it the new replicas replaying the raw caches)
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 SECONDS = 5.0
