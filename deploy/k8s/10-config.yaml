@@ -34,18 +34,12 @@ data:
         mode: "router",
         listen: ["tcp/0.0.0.0:7447", "tls/0.0.0.0:7448"],
         multicast_scouting: false,
-        zenoh: {
-          "transport/link/tx/lease": 2000,
-          transport: {
-            link: {
-              tls: {
-                listen_certificate: "/etc/imocap/tls/router.pem",   // Secret imocap-cloud-router
-                listen_private_key: "/etc/imocap/tls/router.key",
-                root_ca_certificate: "/etc/imocap/ca/ca.pem",       // Secret imocap-ca
-                enable_mtls: true,
-              },
-            },
-          },
+        // mutual TLS on the tls/ endpoint (docs/security.md): the router's certificate, and the CA its peers' come from
+        tls: {
+          ca: "/etc/imocap/ca/ca.pem",          // Secret imocap-ca
+          cert: "/etc/imocap/tls/router.pem",   // Secret imocap-cloud-router
+          key: "/etc/imocap/tls/router.key",
         },
+        zenoh: { "transport/link/tx/lease": 2000 },
       },
     }

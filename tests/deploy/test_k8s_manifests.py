@@ -122,6 +122,10 @@ def test_the_config_maps_are_accepted_by_the_router_and_every_service():
     router = json5.loads(by_kind("ConfigMap")["imocap-router"]["data"]["router.json5"])
     cfg = bus_config(router, {}, mode="router")
     assert cfg.mode == "router" and cfg.listen == ("tcp/0.0.0.0:7447", "tls/0.0.0.0:7448")
+    mounts = {m["mountPath"] for m in container(by_kind("Deployment")["imocap-router"])["volumeMounts"]}
+    for path in (cfg.tls.ca, cfg.tls.cert, cfg.tls.key):  # mutual TLS, its files where the Secrets are mounted
+        assert str(Path(path).parent) in mounts, path
+    assert cfg.tls.zenoh_settings("router")["transport/link/tls/enable_mtls"] is True
 
 
 def test_every_container_command_is_an_imocap_command(capsys):
