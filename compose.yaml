@@ -148,6 +148,26 @@ services:
       retries: 3
       start_period: 10s
 
+  # The dashboard (docs/dashboard.md): http://127.0.0.1:8770/ on the host. It listens on all of the container's
+  # addresses (so the port can be published; it warns so) and the port is published on the host's loopback only.
+  dashboard:
+    <<: *imocap
+    command: ["dashboard", "--listen", "0.0.0.0:8770"]
+    environment:
+      <<: *env
+      IMOCAP_INSTANCE: edge
+    ports:
+      - "127.0.0.1:8770:8770"
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "imocap", "health", "dashboard", "--instance", "edge"]
+      interval: 10s
+      timeout: 5s
+      retries: 3
+      start_period: 10s
+
 volumes:
   fusion-state:
   anatomy-state:

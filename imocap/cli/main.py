@@ -48,8 +48,7 @@ app = typer.Typer(
     help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
     epilog=(
         "Planned, not here yet: "
-        "secure multi-site deployment (#20) and "
-        "the dashboard (#21)."
+        "secure multi-site deployment (#20)."
     ),
     no_args_is_help=True,
     add_completion=False,

@@ -1,5 +1,6 @@
 """The dashboard's side of the bus: plain subscribers (it watches, it recovers nothing) and the queries it asks.
 
+Declared: the liveliness token ``imocap/alive/dashboard/<instance>`` (``imocap health dashboard``).
 Subscribed: ``mocap/*/*/pose`` (PoseFrame), ``.../segments`` (SegmentFrames: sensors, stale and magnetometer flags),
 ``.../events`` (Event), ``imocap/status/**`` (Status) and the liveliness tokens ``imocap/alive/**``. Each callback
 decodes, updates :class:`~services.dashboard.state.BusState` and hands JSON text to the
@@ -20,7 +21,7 @@ import numpy as np
 from google.protobuf.json_format import MessageToDict
 
 from imocap.bus import codec, keys
-from imocap.bus.config import BusConfig
+from imocap.bus.config import BusConfig, instance_name
 from imocap.bus.session import open_session
 from imocap.core.pose.clinical import pose_joint_angles
 from services.dashboard.fanout import Fanout
@@ -85,6 +86,8 @@ class Bridge:
     def __init__(self, bus: BusConfig, state: BusState, fanout: Fanout) -> None:
         self.bus, self.state, self.fanout = bus, state, fanout
         self.session = None
+        self.instance = instance_name()
+        self._token = None
         self._subs: list = []
         self.bad_messages = 0
 
@@ -98,6 +101,7 @@ class Bridge:
             z.declare_subscriber("imocap/status/**", self._on_status),
             z.liveliness().declare_subscriber("imocap/alive/**", self._on_alive, history=True),
         ]
+        self._token = z.liveliness().declare_token(keys.alive("dashboard", self.instance))
         self.session = z
 
     def close(self) -> None:
@@ -107,6 +111,9 @@ class Bridge:
             except Exception:  # noqa: BLE001 - closing anyway
                 pass
         self._subs = []
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
         if self.session is not None:
             self.session.close()
             self.session = None
