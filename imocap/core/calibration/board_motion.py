@@ -157,6 +157,11 @@ class ProtocolConfig:
     rest_s: float = 2.0
     transition_s: float = 2.5
 
+    @classmethod
+    def quick(cls) -> ProtocolConfig:
+        """A 74-s protocol with the least of each step (tests, demos): 3 faces with one turn, 2 falls, 7 positions."""
+        return cls(turn_faces=3, turns=1, turn_s=5.0, falls=2, positions=7, rest_s=1.5)
+
 
 def _spread_directions(n: int, rng: np.random.Generator) -> np.ndarray:
     """n unit vectors [n, 3] spread over the sphere (a random rotation of a Fibonacci lattice)."""

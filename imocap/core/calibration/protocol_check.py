@@ -23,8 +23,9 @@ ADVICE = {
         "gives the 5 weak learners."
     ),
     "positions": (
-        "protocol #3 (stable positions): found {found} rest(s) in distinct orientations, need at least 6. Place "
-        "the board in 6 or more orientations spread over the sphere, ~3 s still in each, turning it between them."
+        "protocol #3 (stable positions): found {found} rest(s) in distinct orientations, spread {spread:.2f} "
+        "(need at least 6 orientations and a spread of 0.05: not only the faces of a box). Place the board in 6 "
+        "or more orientations spread over the sphere, ~3 s still in each, turning it between them."
     ),
 }
 
@@ -41,6 +42,17 @@ def distinct_directions(directions: np.ndarray, min_angle_deg: float = 20.0) -> 
         if all(d @ k < cos for k in kept):
             kept.append(d)
     return len(kept)
+
+
+def norm_fit_spread(directions: np.ndarray) -> float:
+    """How well rest directions [P, 3] (unit) determine the accelerometer's norm fit: the smallest over the
+    largest singular value of its design matrix [x², y², z², 2xy, 2xz, 2yz] (0: some S entry unobservable —
+    the six faces of a box leave the off-diagonal terms free)."""
+    if len(directions) < 6:
+        return 0.0
+    x, y, z = directions.T
+    sv = np.linalg.svd(np.stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z], axis=1), compute_uv=False)
+    return float(sv[-1] / sv[0])
 
 
 def rest_directions(acc: np.ndarray, seg: Segmentation) -> np.ndarray:
@@ -63,9 +75,10 @@ def missing_steps(acc: np.ndarray, seg: Segmentation) -> list[str]:
         out.append(ADVICE["turns"].format(found=len(unit), axes=distinct_directions(lines)))
     if not seg.of_kind("fall"):
         out.append(ADVICE["fall"])
-    n_dir = distinct_directions(rest_directions(acc, seg))
-    if n_dir < 6:
-        out.append(ADVICE["positions"].format(found=n_dir))
+    dirs = rest_directions(acc, seg)
+    n_dir, spread = distinct_directions(dirs), norm_fit_spread(dirs)
+    if n_dir < 6 or spread < 0.05:
+        out.append(ADVICE["positions"].format(found=n_dir, spread=spread))
     return out
 
 

@@ -11,8 +11,8 @@ one dynamic segment, classified as
   for at least ``min_fall_s`` (trimmed by ``fall_trim_s`` at both ends);
 - ``turns`` (protocol #1) when the raw gyro turns through more than ``min_turn_fraction`` × 2π and the
   magnetometers come back to their start (eq. 3.4) at least once: the ends of full turns are the minima of
-  d(t) = Σ_sensors |m(t) − m₀| (m₀: the mean of the rest before), refined between samples by a parabola
-  through d² over the raw-gyro angle (d is V-shaped in the angle at a minimum); a set that stops with d
+  d(t) = Σ_sensors |m(t) − m₀| (m₀: the mean of the rest before), refined between samples by interpolating
+  m − m₀ over the raw-gyro angle (:func:`_interpolated_minimum`); a set that stops with d
   still falling ends on a full turn when d is below ``turn_stop_depth`` × its maximum there, else its last
   turn is incomplete and not counted;
 - ``transition`` (protocol #3, and the tips between faces of #1) otherwise.
@@ -121,7 +121,8 @@ def full_turn_ends(
     minimum less than π after the previous end is noise near the same minimum and is dropped. NaN samples
     are skipped.
     """
-    d = np.nansum(np.linalg.norm(mag - m0[None], axis=-1), axis=1)
+    diff = mag - m0[None]
+    d = np.nansum(np.linalg.norm(diff, axis=-1), axis=1)
     if d.shape[0] < 3 or not np.nanmax(d) > 0:
         return ()
     low = d < params.turn_min_depth * np.nanmax(d)
@@ -133,7 +134,7 @@ def full_turn_ends(
         if turned[i] - last < np.pi:
             continue
         if i < d.shape[0] - 1:
-            ends.append(start + _parabola_minimum(d, turned, i))
+            ends.append(start + _interpolated_minimum(diff, turned, i))
         elif d[i] < params.turn_stop_depth * np.nanmax(d):
             ends.append(float(start + d.shape[0]))  # stopped on a full turn: it ends in the rest after
         else:
@@ -142,19 +143,24 @@ def full_turn_ends(
     return tuple(ends)
 
 
-def _parabola_minimum(d: np.ndarray, turned: np.ndarray, i: int) -> float:
-    """Fractional sample position of the minimum of d² near sample i, from a parabola in the turned angle
-    through samples i−1, i, i+1 (d² is parabolic in the angle, not in time); i itself at an edge."""
-    if i == 0:
+def _interpolated_minimum(diff: np.ndarray, turned: np.ndarray, i: int, half: int = 4) -> float:
+    """Fractional sample position where |m − m₀| is least near sample i.
+
+    diff: [L, S, 3] m − m₀ (NaN where absent); turned: [L] rad. Every component of m − m₀ is fitted by a
+    parabola in the turned angle over samples i − half … i + half (least squares: the components are smooth
+    in the angle, their norm is V-shaped; more samples average the noise), |·|² is minimised on a fine grid
+    of angles between the neighbours of i, and the angle is mapped back to a position linearly between samples.
+    """
+    lo, hi = max(i - half, 0), min(i + half + 1, diff.shape[0])
+    ok = np.all(np.isfinite(diff[lo:hi].reshape(hi - lo, -1)), axis=1)
+    if i == 0 or i == diff.shape[0] - 1 or ok.sum() < 3:
         return float(i)
-    x, y = turned[i - 1 : i + 2], d[i - 1 : i + 2] ** 2
-    den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
-    a = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2]) + x[0] * (y[2] - y[1])) / den
-    bb = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0]) + x[0] ** 2 * (y[1] - y[2])) / den
-    if not a > 0:
-        return float(i)
-    phi = float(np.clip(-bb / (2 * a), x[0], x[2]))
-    j = i - 1 if phi < x[1] else i
+    x = turned[lo:hi][ok] - turned[i]
+    coef = np.polynomial.polynomial.polyfit(x, diff[lo:hi][ok].reshape(ok.sum(), -1), 2)  # [3, 3S]
+    grid = np.linspace(turned[i - 1], turned[i + 1], 2001) - turned[i]
+    fit = np.polynomial.polynomial.polyval(grid, coef)  # [3S, G]
+    phi = grid[np.argmin(np.sum(fit**2, axis=0))] + turned[i]
+    j = i - 1 if phi < turned[i] else i
     step = turned[j + 1] - turned[j]
     return j + ((phi - turned[j]) / step if step > 0 else 0.0)
 
