@@ -58,6 +58,7 @@ def simulate_cmd(
     ),
     rate: float = typer.Option(100.0, help="Sample rate (Hz)."),
     noiseless: bool = typer.Option(False, help="Only the true S and b: no noise, drift or quantisation."),
+    quick: bool = typer.Option(False, help="The shortest 'board' protocol (74 s: 3 faces, 2 falls, 7 positions)."),
 ) -> None:
     """Simulate a rigid board of sensors going through the calibration protocol, with known truth.
 
@@ -67,6 +68,7 @@ def simulate_cmd(
 
     Example: imocap calibrate simulate --sensors 7 --seed 0 --out board.npz --truth truth.json
     """
+    from imocap.core.calibration.board_motion import ProtocolConfig
     from imocap.core.calibration.board_sim import NOISELESS, PROTOCOLS, STEPS, simulate_board, truth_calibration
     from imocap.core.calibration.triad import save_calibration
 
@@ -80,6 +82,8 @@ def simulate_cmd(
     if not 20.0 <= rate <= 2000.0:
         raise CliError(f"--rate {rate} Hz is outside 20–2000 Hz")
     kwargs = {"errors": NOISELESS} if noiseless else {}
+    if quick:
+        kwargs["config"] = ProtocolConfig.quick()
     rec = simulate_board(
         sensors, seed, protocol=protocol, steps=tuple(s for s in STEPS if s not in without), rate_hz=rate, **kwargs
     )
