@@ -49,6 +49,7 @@ sys.path.insert(1, str(Path(__file__).resolve().parent))
 import argparse  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
+import signal  # noqa: E402
 import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -210,6 +211,8 @@ def run(args, tmp: Path) -> dict:
                "--seconds", f"{hub_seconds:g}", "--wait-start", "--subject", SUBJECT,
                "--write-ingest-config", str(tmp / "ingest.json5"), "--report", str(tmp / "hub.json")]  # fmt: skip
         procs["hub-sim"] = start(command_argv(*hub), "waiting for START", logs["hub-sim"], env=env, cwd=TREE)
+        if args.batch_samples:
+            _set_batch_samples(tmp / "ingest.json5", args.batch_samples)
         ingest = ["ingest", "--config", str(tmp / "ingest.json5"), "--port", str(tmp / "hub"), "--router", ep]
         procs["ingest"] = start(command_argv(*ingest), "ingest: publishing", logs["ingest"], env=env, cwd=TREE)
         time.sleep(args.startup)
@@ -267,6 +270,15 @@ def run(args, tmp: Path) -> dict:
     return out
 
 
+def _set_batch_samples(config: Path, n: int) -> None:
+    """Set ``batch_samples`` (samples a raw message) in the ingest configuration hub-sim wrote."""
+    import json5
+
+    doc = json5.loads(config.read_text())
+    (doc["ingest"] if "ingest" in doc else doc)["batch_samples"] = int(n)
+    config.write_text(json.dumps(doc, indent=2))
+
+
 def check(path: Path, written: int, t0_ns: int, t1_ns: int, n_nodes: int) -> dict:
     """Loss, one orientation per raw sample, live = offline bit for bit, and the window's latencies."""
     from imocap.core.fusion.run import run_filter
@@ -320,6 +332,7 @@ def main(argv=None) -> int:
     ap.add_argument("--nodes", type=int, default=12, help="hub nodes (sensors), each at 1 kHz (default 12)")
     ap.add_argument("--startup", type=float, default=6.0, help="streaming seconds before the window (default 6)")
     ap.add_argument("--window", type=float, default=20.0, help="seconds of CPU measurement (default 20)")
+    ap.add_argument("--batch-samples", type=int, default=0, help="samples a raw message (default: ingest's, 10)")
     ap.add_argument("--tree", type=Path, default=ROOT, help="checkout whose code runs every process (default this)")
     ap.add_argument("--profile", type=Path, default=None, help="py-spy ingest and fusion over the window into DIR")
     ap.add_argument("--json", type=Path, default=None, help="also write the result here")
@@ -327,6 +340,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.counter:
         return counter_main(a.counter)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # stopped (e.g. by timeout): stop the processes too
     with tempfile.TemporaryDirectory(prefix="live-bench-") as d:
         out = run(a, Path(d))
     text = json.dumps(out, indent=2)
