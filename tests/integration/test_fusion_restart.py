@@ -3,6 +3,8 @@ the orientation stream goes on as if nothing happened; with a checkpoint too old
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from fusion_helpers import ORI, RATE, RAW, SUBJECT, start_fusion, start_pipeline, stream, walk_recording
@@ -16,14 +18,19 @@ from services.ingest.config import DEFAULT_SENSORS as SENSORS
 
 pytestmark = pytest.mark.integration
 
-#: Hub time streamed. A stops after 4 s and B after 8 s of it; the 12 s after that are C's margin: C can only show
-#: that it re-initialises while the hub still streams new samples (what B published already is not fused again),
-#: and on a busy machine B's resume (replaying the raw cache) took until after 12 s.
+#: The walk's length, s. A stops after 4 s of hub time and B after 8 s (or once it has resumed, if later); C can
+#: only show that it re-initialises while the hub still streams new samples (what B published already is not fused
+#: again), so the hub streams until the test stops it, once C has fused a second of its own: at load 15 B's start
+#: and resume (replaying the raw cache, sensor by sensor) took until 21 s of hub time, and a stream of a fixed 20 s
+#: had ended before C started (C fused nothing). The hub loops the walk past its end.
 SECONDS = 20.0
 
+#: The most hub time streamed, s: a bound for a test that fails before it stops the hub.
+MAX_STREAM_S = 180.0
 
-#: How long a replica may take to reach each sensor: it first replays the raw publishers' recovery caches
-#: (history for late joiners), which on a busy 2-core machine took more than 10 s for the sixth sensor.
+#: How long a replica may take to reach each sensor, and the stream to reach a count: a replica first replays the
+#: raw publishers' recovery caches (history for late joiners), which on a busy 2-core machine took more than 10 s
+#: for the sixth sensor.
 LOADED_S = 60
 
 
@@ -40,11 +47,10 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
     ori = collector(keys.pattern("orientation", subject=SUBJECT))
     events = collector(keys.events(SUBJECT))
     first = start_fusion(processes, router, state, "fusion-a")
-    hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", SECONDS)
-    n = int(SECONDS * RATE)
+    hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", MAX_STREAM_S)
 
     # A runs ~4 s of hub time, then SIGTERM: it fuses what it received, saves every state, exits 0
-    assert ori.wait(lambda c: c.n_samples() >= 6 * 4000, timeout=20)
+    assert ori.wait(lambda c: c.n_samples() >= 6 * 4000, timeout=LOADED_S)
     assert first.terminate() == 0
     assert "fusion: stopped" in first.output
     assert len(list((state / "demo" / "s01").glob("*.ckpt"))) == 6
@@ -52,15 +58,19 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
     second = start_fusion(processes, router, state, "fusion-b")
     for s in SENSORS:
         second.wait_for(f"fusion: resumed {SUBJECT} {s} from the saved state of age", timeout=LOADED_S)
-    assert ori.wait(lambda c: c.n_samples() >= 6 * 8000, timeout=20)
+    assert ori.wait(lambda c: c.n_samples() >= 6 * 8000, timeout=LOADED_S)
     assert second.terminate() == 0
     # C with a limit of 0 s: every checkpoint is too old, so every sensor is re-initialised and says why
     third = start_fusion(processes, router, state, "fusion-c", "--resume-max-age", "0")
     for s in SENSORS:
         third.wait_for(rf"fusion: re-initialised {SUBJECT} {s} at 1000 Hz \(saved state too old", timeout=LOADED_S)
-    assert hub.wait(timeout=SECONDS + 30) == 0
-    assert raw.wait(lambda c: c.n_samples() >= 6 * n, timeout=20)
-    assert ori.wait(lambda c: c.n_samples() >= 6 * n, timeout=30), f"{ori.n_samples()} of {6 * n}"
+    by_b = ori.n_samples()
+    assert ori.wait(lambda c: c.n_samples() >= by_b + 6 * 1000, timeout=LOADED_S), "C fused no second of its own"
+    # the test ends the stream: every frame the hub wrote reaches the bus and is fused once
+    assert hub.terminate() == 0
+    n = int(json.loads(hub.wait_for(r"hub-sim: done (\{.*\})").group(1))["frames_written"])
+    assert raw.wait(lambda c: c.n_samples() >= 6 * n, timeout=LOADED_S), f"raw {raw.n_samples()} of {6 * n}"
+    assert ori.wait(lambda c: c.n_samples() >= 6 * n, timeout=LOADED_S), f"{ori.n_samples()} of {6 * n}"
 
     t0 = min(int(raw.messages[keys.imu_raw(SUBJECT, s)][0].t_ns[0]) for s in SENSORS)
     after = {}
@@ -79,7 +89,7 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
         upto_c = slice(0, c[0])
         assert np.array_equal(o["q_world_from_sensor"][upto_c], whole.q_world_from_sensor[upto_c]), s
         # …so the error right after the restart is that of the settled filter (first 0.5 s of B)
-        idx = (r["t_ns"] - t0) // 1_000_000
+        idx = ((r["t_ns"] - t0) // 1_000_000) % rec.t_ns.shape[0]  # hub frame i plays sample i (looping)
         err = error_angles(o["q_world_from_sensor"], rec.q_world_from_sensor[idx, rec.sensors.index(s)])["total"]
         after[s] = float(np.degrees(np.median(err[b[0] : b[0] + 500])))
         # B → C: a fresh filter from C's first sample on, converging again (its flags say so)
