@@ -4,6 +4,7 @@ or after ``seconds``. The ready line is ``dashboard: serving http://HOST:PORT/``
 from __future__ import annotations
 
 import logging
+import signal
 import socket
 import threading
 
@@ -46,8 +47,16 @@ def run(cfg: DashboardConfig, bus: BusConfig, seconds: float | None = None, auth
         threading.Timer(seconds, lambda: setattr(server, "should_exit", True)).start()
     started = threading.Thread(target=_say_when_started, args=(server, cfg), daemon=True)
     started.start()
-    server.run(sockets=[sock])
-    print("dashboard: stopped", flush=True)
+    # uvicorn shuts down gracefully on SIGTERM/SIGINT, then raises the signal again for the handler it found:
+    # ours notes it, so that a stop asked for is a clean exit (status 0) and says so
+    asked: list[int] = []
+    old = {s: signal.signal(s, lambda sig, _f: asked.append(sig)) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        server.run(sockets=[sock])
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    print("dashboard: stopped" + (f" ({signal.Signals(asked[0]).name})" if asked else ""), flush=True)
     return 0
 
 

@@ -8,43 +8,16 @@ recorded session is opened, scrubbed and exported.
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 import time
 
 import pytest
+from browser_helpers import BROWSER_MARKS, drawn_frames, newest_curve_time, open_page, view_shot, wait_until
 from conftest import Processes, free_port
 
-CHROMIUM = os.environ.get("IMOCAP_CHROMIUM", "/usr/bin/chromium")
-
-pytestmark = [
-    pytest.mark.integration,
-    pytest.mark.skipif(
-        not (os.path.exists(CHROMIUM) or shutil.which(CHROMIUM)),
-        reason=f"no chromium at {CHROMIUM} (apt-get install chromium; or set IMOCAP_CHROMIUM)",
-    ),
-]
-
-playwright_api = pytest.importorskip("playwright.sync_api", reason="no playwright (pip install -e '.[dev]')")
-
-
-def view_shot(pg) -> bytes:
-    """A screenshot of the 3D view (page clip: no wait for the element to be 'stable' on a loaded machine)."""
-    view = pg.locator("#view3d canvas")
-    view.scroll_into_view_if_needed()
-    box = view.bounding_box()
-    return pg.screenshot(clip=box, animations="allow")
-
-
-def wait_until(predicate, timeout: float, what: str, step: float = 0.25):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(step)
-    raise AssertionError(f"not within {timeout:g} s: {what}")
+# the demo's start-up alone is 40-100 s on the 2-core machine; tests/integration/test_dashboard_page.py keeps the
+# page's core checks in the default suite
+pytestmark = [*BROWSER_MARKS, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
@@ -63,16 +36,8 @@ def demo(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(demo):
-    _, url = demo
-    with playwright_api.sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-        pg = browser.new_page(viewport={"width": 1100, "height": 900})
-        errors: list[str] = []
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(url)
+    with open_page(demo[1]) as pg:
         yield pg
-        assert not errors, errors
-        browser.close()
 
 
 def test_page_lists_the_demo_subject_as_live(page):
@@ -84,20 +49,17 @@ def test_page_lists_the_demo_subject_as_live(page):
 
 
 def test_the_skeleton_moves(page):
-    wait_until(lambda: page.evaluate("(window.imocapStats || {frames: 0}).frames") > 2, 30, "poses drawn")
+    wait_until(lambda: drawn_frames(page) > 2, 30, "poses drawn")
     first = view_shot(page)
-    n0 = page.evaluate("imocapStats.frames")
-    wait_until(lambda: page.evaluate("imocapStats.frames") > n0 + 3, 30, "three more poses drawn")
+    n0 = drawn_frames(page)
+    wait_until(lambda: drawn_frames(page) > n0 + 3, 30, "three more poses drawn")
     assert view_shot(page) != first
     assert page.locator("#overlay").is_hidden()
 
 
 def test_a_joint_curve_updates(page):
-    def newest():
-        return page.evaluate("imocapDash.curves[0].t.length ? imocapDash.curves[0].t.at(-1) : null")
-
-    t0 = wait_until(newest, 20, "the first curve has angles")
-    wait_until(lambda: newest() > t0 + 0.5, 20, "the curve got newer angles")
+    t0 = wait_until(lambda: newest_curve_time(page), 20, "the first curve has angles")
+    wait_until(lambda: newest_curve_time(page) > t0 + 0.5, 20, "the curve got newer angles")
     sigma = page.evaluate("imocapDash.curves[0].sig.at(-1)")
     assert len(sigma) == 3 and max(sigma) > 0  # the ±1σ band has a width
 
