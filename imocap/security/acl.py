@@ -47,6 +47,8 @@ ALL_MESSAGES = (
 )
 CLOUD = "cloud"
 ADV = "/@adv/**"  # zenoh-ext's advanced publisher/subscriber (lossless) use verbatim @adv chunks: ** skips them
+SPACE = ("mocap/**", "mocap/**" + ADV)  # the data space: declarations in it carry no data
+SPACE_ADV = "mocap/**" + ADV
 
 
 class RulesError(ValueError):
@@ -64,37 +66,48 @@ class Grant:
 
 
 def publish(*kes: str) -> list[Grant]:
-    """Put on ``kes`` (and see who subscribes: the publisher's matching status), lossless machinery included (an
-    advanced publisher replies to history and recovery queries on the samples' own keys)."""
+    """Put on ``kes``. The member also sees every subscription in the data space: a zenoh client sends only what
+    some subscriber declared, so a store's ``mocap/**`` must reach an ingest of ``mocap/<site>/**/raw``. With the
+    lossless machinery: its @adv queryable, token and heartbeats, and its replies to history and recovery queries
+    on the samples' own keys."""
     return [
         Grant("ingress", ("put", "delete", "reply"), kes),
-        Grant("egress", ("declare_subscriber",), kes),
-        *_adv(kes),
+        Grant("egress", ("declare_subscriber",), SPACE),
+        Grant("egress", ("query",), (SPACE_ADV,)),
+        *[Grant(flow, ALL_MESSAGES, _adv(kes)) for flow in ("ingress", "egress")],
     ]
 
 
-def subscribe(*kes: str) -> list[Grant]:
-    """Receive what is published on ``kes``, lossless history and recovery included."""
+def subscribe(*kes: str, space: tuple[str, ...] = SPACE) -> list[Grant]:
+    """Receive what is published on ``kes``. Subscriptions may be declared anywhere in ``space`` (the store's
+    is ``mocap/**``; a declaration wider than the allowed keys would be denied whole, bus-notes §6): what is
+    delivered is filtered message by message, on egress. Lossless history and recovery included."""
     return [
-        Grant("ingress", ("declare_subscriber",), kes),
+        Grant("ingress", ("declare_subscriber",), space),
+        Grant(
+            "ingress", ("query", "declare_liveliness_subscriber", "liveliness_query", "liveliness_token"), (SPACE_ADV,)
+        ),
         Grant("egress", ("put", "delete", "reply"), kes),
-        *_adv(kes),
+        Grant("egress", ("put", "reply", "liveliness_token"), _adv(kes)),
     ]
 
 
 def ask(*kes: str) -> list[Grant]:
-    """Query ``kes`` and get the replies."""
+    """Query ``kes`` and get the replies (kept narrow: a query can be a command, e.g. anatomy's calibrate)."""
     return [Grant("ingress", ("query",), kes), Grant("egress", ("reply",), kes)]
 
 
-def answer(*kes: str) -> list[Grant]:
-    """Serve queries on ``kes``."""
-    return [Grant("ingress", ("declare_queryable", "reply"), kes), Grant("egress", ("query",), kes)]
+def answer(*kes: str, declared: tuple[str, ...] = ()) -> list[Grant]:
+    """Serve queries on ``kes``; the queryable may be declared on ``declared`` too (the store's spans sites)."""
+    return [
+        Grant("ingress", ("declare_queryable",), kes + declared),
+        Grant("ingress", ("reply",), kes),
+        Grant("egress", ("query",), kes),
+    ]
 
 
-def _adv(kes) -> list[Grant]:
-    adv = tuple(k + ADV for k in kes)
-    return [Grant(flow, ALL_MESSAGES, adv) for flow in ("ingress", "egress")]
+def _adv(kes) -> tuple[str, ...]:
+    return tuple(k + ADV for k in kes)
 
 
 def service_health() -> list[Grant]:
@@ -104,7 +117,7 @@ def service_health() -> list[Grant]:
 
 def watch_health() -> list[Grant]:
     """See the services' status and liveliness (imocap health, a dashboard)."""
-    return subscribe("imocap/status/**") + [
+    return subscribe("imocap/status/**", space=("imocap/status/**",)) + [
         Grant("ingress", ("declare_liveliness_subscriber", "liveliness_query"), ("imocap/alive/**",)),
         Grant("egress", ("liveliness_token",), ("imocap/alive/**",)),
     ]
@@ -131,7 +144,8 @@ def role_dashboard(sites: list[str]) -> list[Grant]:
 
 def role_store(sites: list[str]) -> list[Grant]:
     history = tuple(k for s in sites for k in history_keys(s))
-    return subscribe(*(f"mocap/{s}/**" for s in sites)) + answer(*history) + service_health()
+    every = ("mocap/*/*/history", "mocap/*/*/history/**")  # what the store declares (services/store/config.py)
+    return subscribe(*(f"mocap/{s}/**" for s in sites)) + answer(*history, declared=every) + service_health()
 
 
 ROLES = {"ingest": role_ingest, "pipeline": role_pipeline, "dashboard": role_dashboard, "store": role_store}
@@ -239,8 +253,13 @@ def _links(rules: Rules) -> dict[tuple[str, str], tuple[str, ...]]:
 
 
 def _link_grants(kes: tuple[str, ...]) -> list[Grant]:
-    both = kes + tuple(k + ADV for k in kes if k.startswith("mocap/"))
-    return [Grant(flow, ALL_MESSAGES, both) for flow in ("ingress", "egress")]
+    """A router link: every message on the uplink's keys, declarations and lossless queries anywhere in the
+    data space (so that a cloud store's ``mocap/**`` reaches the site's publishers)."""
+    data = kes + _adv(k for k in kes if k.startswith("mocap/"))
+    declarations = ("declare_subscriber", "declare_queryable", "declare_liveliness_subscriber", "liveliness_query")
+    grants = [Grant(flow, ALL_MESSAGES, data) for flow in ("ingress", "egress")]
+    grants += [Grant(flow, declarations, SPACE) for flow in ("ingress", "egress")]
+    return grants + [Grant(flow, ("query",), (SPACE_ADV,)) for flow in ("ingress", "egress")]
 
 
 def access_control(members: dict[str, list[Grant]], store_ids: set[str]) -> dict:

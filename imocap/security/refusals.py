@@ -131,11 +131,11 @@ class RefusalLog:
         n = self._count((who, action, flow, key))
         if n is not None:
             log.warning(
-                "router: ACCESS DENIED: %s may not %s on %s (%s; %d time%s)",
+                "router: ACCESS DENIED: %s may not %s %s on %s (%d time%s)",
                 who,
+                "send" if flow == "ingress" else "receive",
                 action.lower(),
                 key,
-                "from that member" if flow == "ingress" else "to that member",
                 n,
                 "" if n == 1 else "s",
             )

@@ -4,6 +4,7 @@ no rule names gets nothing; every refusal is an 'ACCESS DENIED' line in the rout
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from conftest import free_port
 from security_helpers import Received, deploy, make_pki, open_client, rules_on_ports, start_router, wait_until
@@ -65,9 +66,13 @@ def test_sites_are_separate_and_ingest_publishes_raw_only(cloud, clients):
 
     assert wait_until(lambda: publish() or (RAW_A in dash_a.keys() and RAW_B in dash_b.keys()), 8.0, step=0.1)
     publish()
-    router.wait_for(r"ACCESS DENIED: certificate CN ingest-siteA may not put on mocap/siteB/p01/imu/left_wrist/raw", 5)
-    router.wait_for(r"ACCESS DENIED: certificate CN ingest-siteA may not put on mocap/siteA/p01/pose", 5)
-    router.wait_for(r"ACCESS DENIED: certificate CN dash-siteA may not declare subscriber on mocap/siteB/\*\*", 5)
+    router.wait_for(
+        r"ACCESS DENIED: certificate CN ingest-siteA may not send put on mocap/siteB/p01/imu/left_wrist/raw", 5
+    )
+    router.wait_for(r"ACCESS DENIED: certificate CN ingest-siteA may not send put on mocap/siteA/p01/pose", 5)
+    router.wait_for(
+        r"ACCESS DENIED: certificate CN dash-siteA may not receive put on mocap/siteB/p01/imu/left_wrist/raw", 5
+    )
     assert dash_a.keys() == {RAW_A}
     assert {p for _, p in dash_b.items} == {b"b"}
     assert dash_a_into_b.items == []
@@ -93,7 +98,7 @@ def test_only_the_store_answers_history_and_a_stranger_gets_nothing(cloud, clien
 
     assert wait_until(lambda: answers(dash) == [b"store"], 6.0, step=0.2)
     router.wait_for(
-        r"ACCESS DENIED: certificate CN fusion-siteA may not declare queryable on mocap/siteA/p01/history", 5
+        r"ACCESS DENIED: certificate CN fusion-siteA may not send declare queryable on mocap/siteA/p01/history", 5
     )
     strange = open_client(cloud[0], "dash-siteA", tls=stranger_cert)  # dash's settings, a name in no rules
     try:
@@ -106,3 +111,32 @@ def test_only_the_store_answers_history_and_a_stranger_gets_nothing(cloud, clien
         assert got.items == []
     finally:
         strange.close()
+
+
+def test_the_real_store_archives_and_answers_only_its_sites_dashboards(cloud, clients, processes, tmp_path):
+    """``imocap store serve`` with its generated bus section: its ``mocap/**`` subscription and
+    ``mocap/*/*/history/**`` queryable pass; a lossless raw stream of site A is archived; site A's dashboard gets
+    it back from history, site B's dashboard asking for site A's history gets nothing."""
+    from imocap.bus.codec import ImuSamples, encode_imu
+    from imocap.bus.lossless import declare_lossless_publisher
+    from services.store.history import query_history
+
+    dep, router = cloud
+    store = processes.start(
+        "store", "store", "serve", "--dir", str(tmp_path / "rec"), "--flush-s", "0.2",
+        "--config", str(dep / "clients" / "store.json5"),
+    )  # fmt: skip
+    store.wait_for("store: recording", timeout=30)
+    pub = declare_lossless_publisher(clients("ingest-siteA"), RAW_A)
+    t = np.arange(10, dtype=np.int64) * 1_000_000
+    z = np.zeros((10, 3))
+    dash_a, dash_b = clients("dash-siteA"), clients("dash-siteB")
+
+    def archived() -> int:
+        pub.put(encode_imu(ImuSamples("siteA/p01", "left_wrist", t, z, z, z)))
+        return len(query_history(dash_a, "siteA/p01", timeout=2.0).items)
+
+    assert wait_until(lambda: archived() > 0, 10.0, step=0.3), store.output
+    assert query_history(dash_b, "siteA/p01", timeout=1.0).items == []
+    router.wait_for(r"ACCESS DENIED: certificate CN dash-siteB may not send query on mocap/siteA/p01/history", 5)
+    assert "ACCESS DENIED: certificate CN store" not in router.output

@@ -28,7 +28,10 @@ def test_example_rules_generate_routers_and_clients(tmp_path, capsys):
     edge_b = read_file(tmp_path / "router-clinicB.json5")
     assert edge_b["bus"]["connect"] == ["tls/cloud.example.org:7448"]
     assert edge_b["bus"]["tls"]["cert"] == "/etc/imocap/certs/sites/clinicB/router.pem"
-    assert _policy_keys(cloud, "dash-clinicA", "declare_subscriber", "ingress") == {"mocap/clinicA/**"}
+    assert _policy_keys(cloud, "dash-clinicA", "declare_subscriber", "ingress") == {"mocap/**"}  # may declare...
+    assert _policy_keys(cloud, "dash-clinicA", "put", "egress") == {"mocap/clinicA/**"}  # ...gets its site only
+    assert _policy_keys(cloud, "store", "declare_queryable", "ingress") >= {"mocap/*/*/history/**"}
+    assert _policy_keys(cloud, "dash-clinicA", "declare_queryable", "ingress") == set()
     assert _policy_keys(cloud, "dash-clinicA", "query", "ingress") == {
         "mocap/clinicA/*/history",
         "mocap/clinicA/*/history/**",

@@ -34,8 +34,8 @@ def test_denials_are_reworded_and_evaluations_are_not(caplog, capsys):
         "2026 WARN something else entirely",
     ]
     warnings, passed = _run(lines, caplog, capsys)
-    assert warnings[0].startswith("router: ACCESS DENIED: certificate CN dash-A may not put on mocap/siteB/x")
-    assert "certificate CN dash-A may not put on mocap/siteB/y" in warnings[1] and "1 time" in warnings[1]
+    assert warnings[0].startswith("router: ACCESS DENIED: certificate CN dash-A may not send put on mocap/siteB/x")
+    assert "certificate CN dash-A may not send put on mocap/siteB/y" in warnings[1] and "1 time" in warnings[1]
     assert "2 times" in warnings[2]  # the third is not repeated (1st, 2nd, 4th, ...)
     assert "zenoh id abc123 matches no access-control subject" in warnings[3].replace(")", "")
     assert warnings[4].startswith("router: TLS REFUSED") and "UnknownCA" in warnings[4]
