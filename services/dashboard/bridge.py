@@ -180,4 +180,7 @@ class Bridge:
         for r in replies:
             if r.ok is not None:
                 return json.loads(r.ok.payload.to_bytes())
-        return {"error": f"no anatomy service answered for {subject} within {timeout:g} s (is it running?)"}
+        return {
+            "error": f"no anatomy service answered for {subject} within {timeout:g} s: is it running, and do the "
+            "access rules let this dashboard query .../anatomy/calibrate? (docs/security.md)"
+        }
