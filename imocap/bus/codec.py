@@ -68,13 +68,21 @@ def _le(a: np.ndarray | None, dtype: str, shape: tuple[int, ...], what: str) -> 
     return np.ascontiguousarray(a, dtype=dtype).tobytes()
 
 
+_WIRE: dict[str, tuple[np.dtype, bool]] = {}  # layout-2 dtype string → (its dtype, whether it is native order)
+
+
 def _from_le(data: bytes, dtype: str, shape: tuple[int, ...], what: str) -> np.ndarray:
     """A writable array of ``shape`` from packed little-endian ``dtype`` bytes (layout 2)."""
-    dt = np.dtype(dtype)
+    wire = _WIRE.get(dtype)
+    if wire is None:
+        dt = np.dtype(dtype)
+        wire = _WIRE[dtype] = (dt, dt == dt.newbyteorder("="))
+    dt, native = wire
     n = math.prod(shape)
     if len(data) != n * dt.itemsize:
         raise CodecError(f"{what}: {len(data)} bytes do not make shape {shape} of {dt.itemsize}-byte values")
-    return np.frombuffer(data, dtype=dt, count=n).reshape(shape).astype(dt.newbyteorder("="), copy=True)
+    a = np.frombuffer(data, dtype=dt, count=n)
+    return (a.copy() if native else a.astype(dt.newbyteorder("="))).reshape(shape)
 
 
 def _check_layout(m, what: str) -> None:

@@ -148,7 +148,7 @@ class _Base:
         self._buf = bytearray()
 
     def _sync_stats(self) -> None:
-        for k, v in asdict(self.timeline.stats).items():
+        for k, v in vars(self.timeline.stats).items():  # flat ints: no deep copy (asdict cost ~30 us a call)
             setattr(self.stats, k, v)
 
     def _accept_at(self, p: int, pos: int) -> None:
