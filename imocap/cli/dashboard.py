@@ -5,11 +5,12 @@ from __future__ import annotations
 import typer
 
 from imocap.cli.errors import CliError
+from services.dashboard.config import DEFAULT_LISTEN
 
 
 def dashboard(
     listen: str = typer.Option(
-        "127.0.0.1:8770",
+        DEFAULT_LISTEN,
         "--listen",
         help="HOST:PORT to listen on (loopback by default; a warning otherwise).",
     ),

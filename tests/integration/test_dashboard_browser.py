@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 import time
+from urllib.parse import urljoin
 
 import pytest
 from browser_helpers import BROWSER_MARKS, drawn_frames, newest_curve_time, open_page, view_shot, wait_until
@@ -88,6 +89,6 @@ def test_a_recorded_session_is_opened_scrubbed_and_exported(page):
     scrub.fill(str(int(scrub.get_attribute("max")) // 2))
     time.sleep(0.5)
     assert view_shot(page) != shot0
-    csv = page.request.get(page.get_attribute("#export-csv", "href"), timeout=90_000)
+    csv = page.request.get(urljoin(page.url, page.get_attribute("#export-csv", "href")), timeout=90_000)
     assert csv.ok and csv.text().startswith("t_s,flags,mode,pelvis_rx_rad")
     page.click("#hist-live")
