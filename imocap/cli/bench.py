@@ -119,6 +119,40 @@ def fusion_calibration(
     fc.main(minutes=minutes, seed=seed, offline=offline)
 
 
+@bench_app.command("calibration")
+def calibration(
+    experiments: int = typer.Option(10, "--experiments", help="Experiments (seeds), each with its own random truth."),
+    sensors: int = typer.Option(7, "--sensors", help="Sensors on the board."),
+    method: list[str] = typer.Option(
+        None, "--method", help="Methods to compare (default: weak, baseline and two-tier where importable)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the first experiment."),
+    end_to_end: bool = typer.Option(True, help="Also run EKF#2 on a synthetic walk calibrated by 'weak'."),
+) -> None:
+    """Offline board calibration (thesis Table 3.2/3.3, Fig. 3.19/3.20): every method on the same experiments."""
+    from rich.progress import Progress
+
+    from imocap.bench import calibration as bc
+    from imocap.cli.calibrate import METHODS, load_method
+
+    if experiments < 1 or sensors < 2:
+        raise CliError("--experiments must be ≥ 1 and --sensors ≥ 2 (the norm dispersion needs two)")
+    names = list(method) if method else list(METHODS)
+    fns = {}
+    for name in names:
+        try:
+            fns[name] = load_method(name)
+        except CliError as e:
+            if method:
+                raise
+            typer.echo(f"skipping {name}: {e}", err=True)
+    with Progress() as bar:
+        task = bar.add_task("calibrating", total=experiments * len(fns))
+        res = bc.run_methods(fns, experiments, sensors, seed, lambda e, m: bar.update(task, advance=1, description=m))
+    e2e = bc.end_to_end(fns.get("weak") or load_method("weak"), seed) if end_to_end else None
+    typer.echo(bc.to_markdown(res, e2e, sensors))
+
+
 @bench_app.command("pose-speed")
 def pose_speed(
     model: Path = typer.Option(None, "--model", "-m", help="Model folder (default models/birae-6param)."),
