@@ -25,6 +25,7 @@ METHODS: dict[str, str] = {
     "weak": "imocap.core.calibration.methods:calibrate_weak",
     "baseline": "imocap.core.calibration.baselines:calibrate_baseline",
     "two-tier": "imocap.train.calibration.method:calibrate",
+    "two-tier-ii": "imocap.train.calibration.method:calibrate_model_ii",
 }
 
 

@@ -12,8 +12,6 @@ residual combines two outputs (eq. 3.10: m_t and the rotated m_{t−k}) its vari
 
 from __future__ import annotations
 
-import math
-
 import torch
 
 
@@ -45,17 +43,16 @@ def known_zero(x: torch.Tensor, var: torch.Tensor, mask: torch.Tensor) -> torch.
     return nll((x * x).sum(-1), var, 3, mask[None])
 
 
-def full_turn(x: torch.Tensor, var: torch.Tensor, valid: torch.Tensor, dt_s: float) -> torch.Tensor:
-    """Eq. 3.5 as a loss: a level turn about an axis fixed in the board turns every gyro by 2π.
+def full_turn(x: torch.Tensor, var: torch.Tensor, weights: torch.Tensor, angle: float) -> torch.Tensor:
+    """Eq. 3.5 as a loss: level turns about an axis fixed in the board turn every gyro by the same angle.
 
-    x [N, C, L, 3] rad/s: the chunks of ONE turn (consecutive, state reset per chunk), valid [C, L].
-    The integral ∫ω dt is a vector of norm 2π (the axis is fixed in the sensor frame); its variance is
-    Σ var·dt² over the turn's samples. Returns the NLL of |∫ω dt| − 2π over the sensors.
+    x [N, C, L, 3] rad/s: the chunks of ONE turn span (consecutive, state reset per chunk); weights [C, L]
+    (s): the integration weights of each sample (0 outside the span). ∫ω dt is a vector of norm ``angle``
+    (the axis is fixed in the sensor frame); its variance is Σ w² var. Returns the NLL over the sensors.
     """
-    w = valid[None, :, :, None].to(x.dtype)
-    integral = (x * w).sum(dim=(1, 2)) * dt_s
-    v = (var * w[..., 0]).sum(dim=(1, 2)) * dt_s * dt_s
-    r = torch.linalg.vector_norm(integral, dim=-1) - 2.0 * math.pi
+    integral = torch.einsum("ncli,cl->ni", x, weights)
+    v = torch.einsum("ncl,cl->n", var, weights * weights)
+    r = torch.linalg.vector_norm(integral, dim=-1) - angle
     return (r * r / v + torch.log(v)).mean()
 
 
@@ -76,15 +73,16 @@ def rotation_consistency(
 
 def position_pairs(x: torch.Tensor, var: torch.Tensor, R_world: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
     """Eq. 3.7: between two stable positions the gravity vector is fixed in the world, so the mean reading
-    of position p+1 equals the mean of p rotated by the gyro-integrated rotation.
+    of the second equals the first's rotated by the gyro-integrated rotation (written in the world frame).
 
-    x [N, P, L, 3] one chunk per consecutive stable position (g), var [N, P, L], R_world [N, P, L, 3, 3],
-    valid [P, L]. Each position's mean has variance mean(var)/L; a pair's residual the sum of both.
+    x [N, 2P, L, 3] (g): the averaging windows, first every pair's first position, then every pair's second;
+    var [N, 2P, L]; R_world [N, 2P, L, 3, 3]; valid [2P, L]. A window's mean has variance Σvar/L².
     """
     w = valid[None, :, :, None].to(x.dtype)
     count = w.sum(dim=2)
     g_world = (torch.einsum("nplij,nplj->npli", R_world, x) * w).sum(2) / count
     v = (var * w[..., 0]).sum(2) / count[..., 0] ** 2
-    r = g_world[:, 1:] - g_world[:, :-1]
-    pair_var = v[:, 1:] + v[:, :-1]
+    first, second = g_world.chunk(2, dim=1)
+    r = second - first
+    pair_var = sum(v.chunk(2, dim=1))
     return ((r * r).sum(-1) / pair_var + 3.0 * torch.log(pair_var)).mean()

@@ -32,6 +32,7 @@ from imocap.train.calibration.problem import (
     TURN,
     TriadProblem,
     chunks,
+    span_weights,
     split_windows,
     windows,
 )
@@ -46,21 +47,22 @@ class FineTuneParams:
     lr, lr_decay, lr_decay_steps: Adam's rate, ×lr_decay every lr_decay_steps; weak_lr: Adam's rate of the
     weak-learner layer (dimensionless S⁻¹ whose errors are ~1e-3: lr 1e-3 would move it by that per step);
     clip: gradient-norm limit;
-    max_steps, max_seconds: caps per triad (steps, CPU-independent wall seconds); val_every: steps between
+    max_steps, max_seconds: caps per triad (steps, CPU seconds of this process); val_every: steps between
     validations; patience: validations without a better one before stopping; hidden, dropout: LSTM size
     and dropout rate; n_learners: weak learners used; mag_lag_s: lag of the eq. 3.10 pairs (s);
-    init: 'weak' (Ours-I) or 'random' (Model-II); seed: every random draw; threads: torch CPU threads.
+    init: 'weak' (Ours-I) or 'random' (Model-II); keep_rotation: hold each weak learner's rotation (the
+    gauge, which no constraint sees) at its initial value; seed: every random draw; threads: torch CPU threads.
     """
 
     window: int = 100
     min_window: int = 91
     batch: int = 32
-    lr: float = 1e-3
-    weak_lr: float = 3e-5
+    lr: float = 1e-4
+    weak_lr: float = 3e-6
     lr_decay: float = 0.9
     lr_decay_steps: int = 1000
     clip: float = 1.0
-    max_steps: int = 600
+    max_steps: int = 150
     max_seconds: float = 80.0
     val_every: int = 20
     patience: int = 8
@@ -68,6 +70,7 @@ class FineTuneParams:
     dropout: float = 0.2
     mag_lag_s: float = 0.1
     init: str = "weak"
+    keep_rotation: bool = True
     seed: int = 0
     threads: int = 1
 
@@ -144,9 +147,19 @@ class Objective:
         self.data = BoardTensors(prob)
         self.lag = max(1, int(round(p.mag_lag_s / prob.dt_s)))
         self.scale = prob.full_scale / prob.reference
-        self.turn_chunks = [chunks(a, b, p.window) for a, b in prob.turns]
-        self.position_chunks = np.array([_middle(a, b, p.window) for a, b in prob.positions]).reshape(-1, 2)
+        self.turns = [self._turn_windows(*turn) for turn in prob.turns]
+        firsts, seconds = zip(*prob.pairs, strict=True) if prob.pairs else ((), ())
+        self.pair_windows = np.array([_middle(a, b, p.window) for a, b in (*firsts, *seconds)]).reshape(-1, 2)
         self.free_fall = _runs(prob.labels == FREE_FALL, p.window)
+
+    def _turn_windows(self, start: float, stop: float, angle: float) -> tuple[np.ndarray, torch.Tensor, float]:
+        """The chunks of one turn span, their per-sample integration weights [C, L] (s) and the angle."""
+        first, w = span_weights(start, stop)
+        win = chunks(first, first + len(w), self.p.window)
+        weights = np.zeros((len(win), self.p.window))
+        for i, (a, b) in enumerate(win):
+            weights[i, : b - a] = w[a - first : b - first] * self.prob.dt_s
+        return win, torch.as_tensor(weights, dtype=DTYPE), angle
 
     def outputs(self, net: TwoTierNet, batch: Batch, masks) -> tuple[torch.Tensor, torch.Tensor]:
         mu_n, log_var = net(batch.y, masks)
@@ -159,15 +172,15 @@ class Objective:
         return torch.stack(terms).sum()
 
     def anchor_loss(self, net: TwoTierNet, step: int, gen) -> torch.Tensor | None:
-        """The whole-segment terms: one full turn per step (gyro), all position pairs (acc)."""
+        """The whole-segment terms: one turn span per step (gyro), all position pairs (acc)."""
         if self.prob.triad == "gyr":
-            win = self.turn_chunks[step % len(self.turn_chunks)]
+            win, weights, angle = self.turns[step % len(self.turns)]
             batch = self.data.gather(win, self.p.window)
             x, var = self.outputs(net, batch, net.draw_masks(len(win), gen, True))
-            return c.full_turn(x, var, batch.valid, self.prob.dt_s)
+            return c.full_turn(x, var, weights, angle)
         if self.prob.triad == "acc":
-            batch = self.data.gather(self.position_chunks, self.p.window)
-            x, var = self.outputs(net, batch, net.draw_masks(len(self.position_chunks), gen, True))
+            batch = self.data.gather(self.pair_windows, self.p.window)
+            x, var = self.outputs(net, batch, net.draw_masks(len(self.pair_windows), gen, True))
             return c.position_pairs(x, var, batch.R, batch.valid)
         return None
 
@@ -214,8 +227,12 @@ def build_net(prob: TriadProblem, p: FineTuneParams, obj: Objective, train_win: 
     return net
 
 
-def fine_tune(prob: TriadProblem, p: FineTuneParams = FineTuneParams(), progress: bool = False) -> FineTuneResult:
-    """Train one triad's net for all sensors of the board; returns the best-validation net."""
+def fine_tune(
+    prob: TriadProblem, p: FineTuneParams = FineTuneParams(), progress: bool = False, on_validation=None
+) -> FineTuneResult:
+    """Train one triad's net for all sensors of the board; returns the best-validation net.
+
+    progress: show a progress bar; on_validation(step, validation NLL): called after each validation."""
     torch.set_num_threads(p.threads)
     torch.manual_seed(p.seed)
     obj = Objective(prob, p)
@@ -242,12 +259,16 @@ def fine_tune(prob: TriadProblem, p: FineTuneParams = FineTuneParams(), progress
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), p.clip)
             opt.step()
+            if p.keep_rotation:
+                net.keep_rotation()
             if step % p.val_every == 0 or step == p.max_steps:
                 with torch.no_grad():
                     val = float(obj.window_loss(net, val_win, None, False))
                 history.append({"step": step, "loss": float(loss.detach()), "val": val})
                 if bar is not None:
                     bar.update(task, completed=step, loss=float(loss.detach()), val=val)
+                if on_validation is not None:
+                    on_validation(step, val)
                 if val < best[0]:
                     best, bad = (val, step, copy.deepcopy(net.state_dict())), 0
                 else:
@@ -255,7 +276,7 @@ def fine_tune(prob: TriadProblem, p: FineTuneParams = FineTuneParams(), progress
                 if bad >= p.patience:
                     reason = "early_stop"
                     break
-                if time.monotonic() - t0 > p.max_seconds:
+                if time.process_time() - c0 > p.max_seconds:
                     reason = "max_seconds"
                     break
     net.load_state_dict(best[2])

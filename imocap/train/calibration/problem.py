@@ -31,8 +31,9 @@ class TriadProblem:
     weak_S_inv [N, K, 3, 3], weak_b [N, K, 3]: the K weak linear learners x = S⁻¹ (y − b) per sensor.
     reference: the magnitude the constraints are scaled by and anchored to — 1 rad/s for the gyro
     (scale only), g (m/s²) for the accelerometer at rest, the local field norm (µT) for the magnetometer.
-    turns: [(start, stop)] sample ranges of complete 2π level turns (gyroscope anchor, eq. 3.5 / 3.6).
-    positions: [(start, stop)] sample ranges of consecutive stable positions (accelerometer, eq. 3.7).
+    turns: [(start, stop, angle)] level-turn spans (fractional sample positions) and the angle turned over
+    each (2π × whole turns, rad): the gyroscope's anchor (eq. 3.5).
+    pairs: [((a0, a1), (b0, b1))] averaging windows of consecutive stable positions (accelerometer, eq. 3.7).
     R_world_from_sensor [N, T, 3, 3]: each sensor's orientation integrated from its calibrated gyroscope
     (any fixed start); needed for 'acc' (eq. 3.7) and 'mag' (eq. 3.10), None for 'gyr'.
     """
@@ -45,8 +46,8 @@ class TriadProblem:
     weak_S_inv: np.ndarray
     weak_b: np.ndarray
     reference: float = 1.0
-    turns: list[tuple[int, int]] = field(default_factory=list)
-    positions: list[tuple[int, int]] = field(default_factory=list)
+    turns: list[tuple[float, float, float]] = field(default_factory=list)
+    pairs: list[tuple[tuple[int, int], tuple[int, int]]] = field(default_factory=list)
     R_world_from_sensor: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -66,8 +67,8 @@ class TriadProblem:
             raise ProblemError(f"two-tier: the {self.triad} constraints need the gyro-integrated orientation")
         if self.triad == "gyr" and not self.turns:
             raise ProblemError("two-tier: the gyroscope needs at least one full level turn (protocol #1)")
-        if self.triad == "acc" and len(self.positions) < 2:
-            raise ProblemError("two-tier: the accelerometer needs at least two stable positions (protocol #3)")
+        if self.triad == "acc" and not self.pairs:
+            raise ProblemError("two-tier: the accelerometer needs two consecutive stable positions (protocol #3)")
 
     @property
     def n_sensors(self) -> int:
@@ -105,3 +106,16 @@ def chunks(start: int, stop: int, length: int) -> np.ndarray:
     """[C, 2] consecutive pieces of at most ``length`` samples covering [start, stop) exactly."""
     s = np.arange(start, stop, length)
     return np.stack([s, np.minimum(s + length, stop)], axis=1)
+
+
+def span_weights(start: float, stop: float) -> tuple[int, np.ndarray]:
+    """Integration weights of the linearly interpolated samples over [start, stop] (fractional sample
+    positions): ∫ x ds = Σ_j w_j x[first + j] (in samples; × dt for seconds). Returns (first, w)."""
+    first, last = int(np.floor(start)), int(np.ceil(stop))
+    w = np.zeros(last - first + 1)
+    for k in range(first, last):
+        u, v = max(start, k) - k, min(stop, k + 1) - k
+        if v > u:
+            w[k - first] += (v - u) - 0.5 * (v * v - u * u)
+            w[k + 1 - first] += 0.5 * (v * v - u * u)
+    return first, w

@@ -108,6 +108,20 @@ class TwoTierNet(nn.Module):
         _uniform(self.W_var, 1.0 / math.sqrt(self.hidden), gen)
         self.b_var.fill_(log_var0)
 
+    def keep_rotation(self) -> None:
+        """Hold every weak learner's rotation at its initial value (the gauge): W_k ← Q0_k · sym(Q0_kᵀ W_k).
+
+        Self-calibration cannot see a rotation of a triad (the norms of eq. 3.6 are blind to it; see
+        imocap.core.calibration.gauge), so without this the optimiser's noise random-walks it. Q0_k is the
+        orthogonal factor of the initial W_k (polar decomposition), stored on the first call."""
+        with torch.no_grad():
+            W = self.W_in.reshape(self.n_sensors, self.n_learners, 3, 3)
+            if not hasattr(self, "_Q0"):
+                U, _, Vh = torch.linalg.svd(W)
+                self._Q0 = U @ Vh
+            D = self._Q0.transpose(-1, -2) @ W
+            self.W_in.copy_((self._Q0 @ (0.5 * (D + D.transpose(-1, -2)))).reshape_as(self.W_in))
+
     def weak_layer(self) -> list[nn.Parameter]:
         """The weak-learner (hidden) layer's parameters, trained at their own learning rate."""
         return [self.W_in, self.c_in]
