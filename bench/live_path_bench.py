@@ -58,6 +58,7 @@ import numpy as np  # noqa: E402
 from procs import cpu_seconds, cpu_seconds_by_thread, free_port, start  # noqa: E402
 
 SUBJECT = "bench/s01"
+NICE = 0  # niceness increment of every process (--nice)
 RATE = 1000.0
 SERVICES = ("router", "hub-sim", "ingest", "fusion", "counter")
 
@@ -150,6 +151,7 @@ class Counter:
             bufsize=1,
             env={**os.environ, **env},
             cwd=TREE,
+            preexec_fn=(lambda: os.nice(NICE)) if NICE else None,
         )
         line = self.p.stdout.readline()
         if "ready" not in line:
@@ -200,21 +202,25 @@ def run(args, tmp: Path) -> dict:
     counter = None
     hub_seconds = args.startup + args.window + 2.0
     try:
-        procs["router"] = start(command_argv("router", "--listen", ep), "(ready)", logs["router"], env=env, cwd=TREE)
+        procs["router"] = start(
+            command_argv("router", "--listen", ep), "(ready)", logs["router"], env=env, cwd=TREE, nice=NICE
+        )
         counter = Counter(ep, env)
         procs["counter"] = counter.p
         fusion = ["fusion", "serve", "--router", ep, "--state-dir", str(tmp / "state"), "--instance", "bench"]
         procs["fusion"] = start(
-            command_argv(*fusion), "fusion: shard", logs["fusion"], env=env, cwd=TREE, timeout_s=180
+            command_argv(*fusion), "fusion: shard", logs["fusion"], env=env, cwd=TREE, timeout_s=180, nice=NICE
         )
         hub = ["hub-sim", "--pty", str(tmp / "hub"), "--nodes", str(args.nodes), "--rate", f"{RATE:g}",
                "--seconds", f"{hub_seconds:g}", "--wait-start", "--subject", SUBJECT,
                "--write-ingest-config", str(tmp / "ingest.json5"), "--report", str(tmp / "hub.json")]  # fmt: skip
-        procs["hub-sim"] = start(command_argv(*hub), "waiting for START", logs["hub-sim"], env=env, cwd=TREE)
+        procs["hub-sim"] = start(command_argv(*hub), "waiting for START", logs["hub-sim"], env=env, cwd=TREE, nice=NICE)
         if args.batch_samples:
             _set_batch_samples(tmp / "ingest.json5", args.batch_samples)
         ingest = ["ingest", "--config", str(tmp / "ingest.json5"), "--port", str(tmp / "hub"), "--router", ep]
-        procs["ingest"] = start(command_argv(*ingest), "ingest: publishing", logs["ingest"], env=env, cwd=TREE)
+        procs["ingest"] = start(
+            command_argv(*ingest), "ingest: publishing", logs["ingest"], env=env, cwd=TREE, nice=NICE
+        )
         time.sleep(args.startup)
         pids = {s: p.pid for s, p in procs.items()}
         spies = _profile(pids, args.window, args.profile) if args.profile else []
@@ -333,6 +339,9 @@ def main(argv=None) -> int:
     ap.add_argument("--startup", type=float, default=6.0, help="streaming seconds before the window (default 6)")
     ap.add_argument("--window", type=float, default=20.0, help="seconds of CPU measurement (default 20)")
     ap.add_argument("--batch-samples", type=int, default=0, help="samples a raw message (default: ingest's, 10)")
+    ap.add_argument(
+        "--nice", type=int, default=0, help="niceness of every process (e.g. -10 as root on a busy machine)"
+    )
     ap.add_argument("--tree", type=Path, default=ROOT, help="checkout whose code runs every process (default this)")
     ap.add_argument("--profile", type=Path, default=None, help="py-spy ingest and fusion over the window into DIR")
     ap.add_argument("--json", type=Path, default=None, help="also write the result here")
@@ -340,6 +349,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.counter:
         return counter_main(a.counter)
+    global NICE
+    NICE = a.nice
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # stopped (e.g. by timeout): stop the processes too
     with tempfile.TemporaryDirectory(prefix="live-bench-") as d:
         out = run(a, Path(d))

@@ -25,9 +25,11 @@ def start(
     env: dict[str, str] | None = None,
     cwd: Path | None = None,
     timeout_s: float = 60.0,
+    nice: int = 0,
 ) -> subprocess.Popen:
     """Start ``argv`` (stdout and stderr joined into ``log``, one line each) and return once a line contains
-    ``ready``; RuntimeError with the log when it exits or takes longer than ``timeout_s``."""
+    ``ready``; RuntimeError with the log when it exits or takes longer than ``timeout_s``. ``nice``: the
+    process's niceness increment (negative, as root, shields a measured process from other work's load)."""
     p = subprocess.Popen(
         argv,
         stdout=subprocess.PIPE,
@@ -37,6 +39,7 @@ def start(
         env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
         cwd=cwd,
         start_new_session=True,
+        preexec_fn=(lambda: os.nice(nice)) if nice else None,
     )
     deadline = time.monotonic() + timeout_s
     for line in p.stdout:
