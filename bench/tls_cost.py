@@ -16,7 +16,9 @@ with client certificates on the tls rounds. The message is a real raw message: a
   messages/s received.
 
 CPU seconds (utime + stime, /proc) of router, publisher and subscriber over each phase are reported beside the
-wall figures, since the machine may be shared. Rounds alternate tcp, tls, tcp, tls, ...
+wall figures, since the machine may be shared. Rounds alternate tcp, tls, tcp, tls, ... With ``--acl`` each round
+also runs the router configuration ``imocap acl`` generates (mutual TLS and access control; the one member a
+pipeline of the site), with the refusal log (default) and with ``--no-refusal-log``.
 """
 
 from __future__ import annotations
@@ -166,16 +168,33 @@ def _imocap(*args: str) -> list[str]:
     return command_argv(*args)
 
 
+def _acl_router_config(pki: Path, endpoint: str) -> Path:
+    """``imocap acl`` for one site 'bench' whose one member 'bench' is a pipeline (publishes and subscribes)."""
+    from imocap.security import acl
+
+    rules = {"sites": {"bench": {"listen": endpoint}}, "users": {"bench": {"role": "pipeline", "site": "bench"}}}
+    out = pki / "acl"
+    acl.generate(acl.parse({**rules, "certs": str(pki)}, pki), out)
+    return out / "router-bench.json5"
+
+
 def one_round(transport: str, pki: Path, rate: float, seconds: float, control: Path) -> dict:
-    """Router, subscriber and publisher for one transport; the round's figures."""
+    """Router, subscriber and publisher for one transport: "tcp", "tls", "tls+acl" (the router's configuration
+    from imocap acl: mutual TLS, access control and the refusal log) or "tls+acl-nolog" (the same with
+    --no-refusal-log); the round's figures."""
     port = free_port()
-    endpoint = f"{transport}/127.0.0.1:{port}"
+    endpoint = f"{transport.split('+')[0]}/127.0.0.1:{port}"
     router_args = ["router", "--listen", endpoint]
     client_tls: list[str] = []
+    if transport.startswith("tls+acl"):
+        router_args = ["router", "--config", str(_acl_router_config(pki, endpoint))]
+        if transport == "tls+acl-nolog":
+            router_args.append("--no-refusal-log")
     if transport == "tls":
         site = pki / "sites/bench"
         router_args += ["--tls-ca", str(pki / "ca.pem"), "--tls-cert", str(site / "router.pem")]
         router_args += ["--tls-key", str(site / "router.key")]
+    if transport != "tcp":
         client = pki / "clients/bench"
         client_tls = [str(pki / "ca.pem"), str(client / "client.pem"), str(client / "client.key")]
     me = [sys.executable, str(Path(__file__).resolve())]
@@ -244,10 +263,11 @@ def summary(rounds: list[dict]) -> str:
         "flood CPU µs/msg router / pub / sub |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    kinds = len({r["transport"] for r in rounds})
     for i, r in enumerate(rounds):
         ph = r["phases"]
         rows.append(
-            f"| {i // 2 + 1} | {r['transport']} | {r['paced_received']}/{r['paced_sent']} | "
+            f"| {i // kinds + 1} | {r['transport']} | {r['paced_received']}/{r['paced_sent']} | "
             f"{r['lat_us'].get('p50', float('nan')):.0f} | {r['lat_us'].get('p99', float('nan')):.0f} | "
             f"{r['lat_max_us'] or float('nan'):.0f} | {r['flood_msgs_per_s']:,.0f} | "
             f"{r['flood_sent'] - r['flood_received']} | "
@@ -257,7 +277,7 @@ def summary(rounds: list[dict]) -> str:
             + " |"
         )
     med = {}
-    for t in ("tcp", "tls"):
+    for t in sorted({r["transport"] for r in rounds}):
         rs = [r for r in rounds if r["transport"] == t]
         med[t] = {
             "p50": float(np.median([r["lat_us"]["p50"] for r in rs])),
@@ -265,20 +285,14 @@ def summary(rounds: list[dict]) -> str:
             "flood": float(np.median([r["flood_msgs_per_s"] for r in rs])),
         }
     rows.append("")
-    rows.append(
-        "medians, tls/tcp: p50 {:.0f}/{:.0f} µs ({:.2f}x), p99 {:.0f}/{:.0f} µs ({:.2f}x), flood {:,.0f}/{:,.0f} msg/s "
-        "({:.2f}x)".format(
-            med["tls"]["p50"],
-            med["tcp"]["p50"],
-            med["tls"]["p50"] / med["tcp"]["p50"],
-            med["tls"]["p99"],
-            med["tcp"]["p99"],
-            med["tls"]["p99"] / med["tcp"]["p99"],
-            med["tls"]["flood"],
-            med["tcp"]["flood"],
-            med["tls"]["flood"] / med["tcp"]["flood"],
+    for t in (t for t in med if t != "tcp"):
+        rows.append(
+            f"medians, {t}/tcp: "
+            + ", ".join(
+                f"{name} {med[t][name]:,.0f}/{med['tcp'][name]:,.0f} ({med[t][name] / med['tcp'][name]:.2f}x)"
+                for name in ("p50", "p99", "flood")
+            )
         )
-    )
     return "\n".join(rows)
 
 
@@ -288,6 +302,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0, help="length of each phase (default 5 s)")
     ap.add_argument("--rate", type=float, default=1200.0, help="paced phase, messages/s (default 1200)")
     ap.add_argument("--json", type=Path, help="also write every round's figures here")
+    ap.add_argument(
+        "--acl",
+        action="store_true",
+        help="also tls+acl rounds (imocap acl's router config), with and without the refusal log",
+    )
     ap.add_argument("--worker", choices=("sub", "pub"), help=argparse.SUPPRESS)
     ap.add_argument("--endpoint", help=argparse.SUPPRESS)
     ap.add_argument("--tls", action="append", default=[], help=argparse.SUPPRESS)
@@ -310,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         certs.issue_client(pki, "bench")
         rounds = []
         for i in range(a.rounds):
-            for transport in ("tcp", "tls"):
+            for transport in ("tcp", "tls", "tls+acl", "tls+acl-nolog") if a.acl else ("tcp", "tls"):
                 r = one_round(transport, pki, a.rate, a.seconds, pki)
                 print(
                     f"round {i + 1} {transport}: p99 {r['lat_us'].get('p99', float('nan')):.0f} µs, "

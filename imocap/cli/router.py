@@ -26,6 +26,12 @@ def router(
     tls_ca: str = typer.Option(
         None, "--tls-ca", help="CA of the clients and linked routers: requires their certificates (mutual TLS)."
     ),
+    refusal_log: bool = typer.Option(
+        True,
+        "--refusal-log/--no-refusal-log",
+        help="Log each access-control refusal (ACCESS DENIED). It costs router CPU for every message while access "
+        "control is on (docs/benchmarks.md, TLS cost); TLS refusals are logged either way.",
+    ),
 ) -> None:
     """Run a router until Ctrl-C or SIGTERM. Services connect to it as clients (IMOCAP_ROUTER).
 
@@ -37,7 +43,7 @@ def router(
     from imocap.cli._proc import setup_logging
 
     setup_logging()
-    _show_zenoh_log()
+    _show_zenoh_log(refusal_log)
     env = {k: v for k, v in os.environ.items() if k not in ("IMOCAP_ROUTER", "IMOCAP_MODE")}
     try:
         doc = load_document(config, env)
@@ -58,15 +64,15 @@ def router(
         raise CliError(str(e)) from None
 
 
-def _show_zenoh_log() -> None:
-    """zenoh's warnings (TLS and authentication failures say why only there) and access-control refusals,
-    as clear lines (imocap.security.refusals); RUST_LOG, when set, is used as it is."""
+def _show_zenoh_log(refusals: bool) -> None:
+    """zenoh's warnings (TLS and authentication failures say why only there) and, with ``refusals``, the
+    access-control refusals, as clear lines (imocap.security.refusals); RUST_LOG, when set, is used as it is."""
     import zenoh
 
     from imocap.security.refusals import RefusalLog, log_directive
 
     RefusalLog().start()
-    zenoh.init_log_from_env_or(log_directive("warn"))
+    zenoh.init_log_from_env_or(log_directive("warn") if refusals else "warn")
 
 
 def register(app: typer.Typer) -> None:

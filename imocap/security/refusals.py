@@ -36,6 +36,7 @@ _NO_SUBJECT = re.compile(r"(?P<zid>[0-9a-f]+) did not match any configured ACL s
 _TLS = re.compile(
     r"zenoh_link_tls\S*: (?P<cause>(invalid peer certificate|peer sent no certificates|received fatal alert)[^.]*)"
 )
+_PERMITTED = b" is authorized to "
 _IDENTITY = re.compile(r"(CertCommonName|Username)\(([^)]*)\)")
 
 log = logging.getLogger("imocap.router")
@@ -60,6 +61,7 @@ class RefusalLog:
     def __init__(self) -> None:
         self.counts: dict[tuple[str, ...], int] = {}
         self._who: dict[str, str] = {}  # zenoh id -> identity
+        self._known: set[bytes] = set()  # the subject text of permitted checks already parsed once
         self._evaluating: dict[str, tuple[str, str]] = {}  # thread -> (flow, key) of a permission-caching block
         self._lock = threading.Lock()
         self._out = None
@@ -72,14 +74,24 @@ class RefusalLog:
         os.close(write_end)
         self._out = os.fdopen(original, "w", buffering=1)
         sys.stdout = self._out  # Python's own prints bypass the pipe
-        threading.Thread(target=self._pump, args=(os.fdopen(read_end, errors="replace"),), daemon=True).start()
+        threading.Thread(target=self._pump, args=(read_end,), daemon=True).start()
 
-    def _pump(self, pipe) -> None:
-        for raw in pipe:
-            self.handle(raw.rstrip("\n"))
+    def _pump(self, fd: int) -> None:
+        """Read zenoh's log in large chunks: with access control on it writes a line for each permitted message
+        (``_PERMITTED``), which are dropped here as bytes, before any decoding."""
+        rest = b""
+        while chunk := os.read(fd, 1 << 16):
+            lines = (rest + chunk).split(b"\n")
+            rest = lines.pop()
+            for raw in lines:
+                if _PERMITTED in raw and self._allowed_again(raw):
+                    continue
+                self.handle(raw.decode(errors="replace"))
 
     def handle(self, raw: str) -> None:
         """One line of zenoh's log."""
+        if " is authorized to " in raw and self._allowed_again(raw.encode()):
+            return
         line = _ANSI.sub("", raw)
         if ACL_TARGET in line:
             self._access_control(line)
@@ -87,6 +99,16 @@ class RefusalLog:
             self._tls(m["cause"].strip())
         else:
             print(raw, file=self._out or sys.stdout, flush=True)
+
+    def _allowed_again(self, raw: bytes) -> bool:
+        """A permitted message of a member already known (its subject text parsed once): a substring search
+        and a set lookup."""
+        end = raw.find(_PERMITTED)
+        who = raw[raw.rfind(b": ", 0, end) : end]
+        if who in self._known:
+            return True
+        self._known.add(who)
+        return False
 
     def _access_control(self, line: str) -> None:
         thread = (_THREAD.search(line) or [None, "?"])[1]
