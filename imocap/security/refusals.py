@@ -9,6 +9,9 @@ What zenoh 1.10.2 writes (measured; its log goes to stdout, fd 1), at TRACE of `
 - ``ACL (ingress): caching permissions for `K` ...`` followed, on the same thread, by one "is (un)authorized"
   line per kind of message on K: an evaluation, not an attempt, so those are not reported;
 - at INFO, ``<zid> did not match any configured ACL subject`` (a member no rule names: everything is denied).
+- and one "is authorized" line for every permitted message in (``Using cached result: ...`` for a declared
+  publisher) and one for each member it goes out to: 100 puts to one subscriber gave 201 lines. These are
+  dropped as bytes (``_PERMITTED``); zenoh's formatting of them is what the refusal log costs.
 
 A refused TLS handshake is a WARN of ``zenoh_link_tls`` ("invalid peer certificate: UnknownIssuer", "peer sent no
 certificates", "received fatal alert: UnknownCA | DecryptError | CertificateRequired") with a misleading hint
