@@ -9,8 +9,10 @@ drawn is printed beside the latency.
 
     .venv/bin/python bench/dashboard_latency.py --seconds 30
 
-Prints p50/p90/p99/max of published → drawn (ms), frames published/drawn, and the CPU seconds of the dashboard
-and the browser over the window (from /proc), with the load average.
+Prints p50/p90/p99/max of published → drawn (ms), and of published → decoded by the dashboard's bus callback
+(``bridge_ms`` of the page's message) and → received by the page (its WebSocket message; the rest is the wait
+for the next animation frame and the render), frames published/drawn, and the CPU
+seconds of the dashboard and the browser over the window (from /proc), with the load average.
 """
 
 from __future__ import annotations
@@ -92,6 +94,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=30.0, help="publishing window, s")
     ap.add_argument("--rate", type=float, default=60.0, help="poses per second")
     ap.add_argument("--chromium", default="/usr/bin/chromium")
+    ap.add_argument("--min-frame-ms", type=float, default=None, help="the page's render spacing (default: its own, 0)")
     a = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -106,7 +109,7 @@ def main() -> int:
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=a.chromium, args=["--no-sandbox"])
             page = browser.new_page(viewport={"width": 1100, "height": 900})
-            page.goto(f"http://{listen}/")
+            page.goto(f"http://{listen}/" + ("" if a.min_frame_ms is None else f"?min_frame_ms={a.min_frame_ms:g}"))
             page.wait_for_function("window.imocapDash && imocapDash.connected", timeout=30_000)
             period = 1.0 / a.rate
             sigma = np.full((24, 3), 0.05)
@@ -139,15 +142,22 @@ def main() -> int:
         session.close()
         for p in (dash, router):
             stop_process(p, 5.0)
-    lat = np.array([ms - published[t] for t, ms in drawn if t in published])
+    ok = [d for d in drawn if d[0] in published and d[2] and d[3]]
+    lat = np.array([ms - published[t] for t, ms, _, _ in ok])
+    at_bridge = np.array([b - published[t] for t, _, _, b in ok])
+    rx = np.array([r - published[t] for t, _, r, _ in ok])
     if len(lat) == 0:
         print("dashboard-latency: no published pose was drawn", file=sys.stderr)
         return 1
     p50, p90, p99 = np.percentile(lat, [50, 90, 99])
     print(
-        f"dashboard-latency: {len(published)} poses published at {a.rate:g} Hz over {a.seconds:g} s, "
+        f"dashboard-latency (min_frame_ms {'0' if a.min_frame_ms is None else f'{a.min_frame_ms:g}'}): "
+        f"{len(published)} poses published at {a.rate:g} Hz over {a.seconds:g} s, "
         f"{len(lat)} drawn ({100 * len(lat) / len(published):.0f} %)\n"
         f"  published -> drawn: p50 {p50:.1f} ms, p90 {p90:.1f} ms, p99 {p99:.1f} ms, max {lat.max():.1f} ms\n"
+        f"  published -> decoded by the dashboard: p50 {np.percentile(at_bridge, 50):.1f} ms, "
+        f"p99 {np.percentile(at_bridge, 99):.1f} ms; -> received by the page: p50 {np.percentile(rx, 50):.1f} ms, "
+        f"p99 {np.percentile(rx, 99):.1f} ms\n"
         f"  CPU over {wall:.1f} s: dashboard {c1 - c0:.2f} s ({100 * (c1 - c0) / wall:.0f} % of a core), "
         f"browser {b1 - b0:.2f} s; load average {l0:.1f} -> {l1:.1f}"
     )

@@ -39,6 +39,7 @@ const HANDLERS = {
   overview(msg) { dash.overview = msg; showOverview(msg); },
   pose(msg) {
     if (msg.subject !== dash.subject) return;
+    msg.received_ms = performance.timeOrigin + performance.now();
     dash.lastPoseWall = Date.now();
     dash.lastPose = msg;
     if (dash.history) return; // scrubbing a recording: live poses wait

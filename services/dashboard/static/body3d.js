@@ -1,9 +1,13 @@
 // The 3D body: the SMPL skeleton (rest offsets from the server's hello) posed by PoseFrame exp-maps,
 // each joint a sphere coloured by its σ, implausible joints ringed. Draws on requestAnimationFrame only the
-// newest pose it was given (older ones are dropped), and records when each pose was drawn (window.imocapStats).
+// newest pose it was given (older ones are dropped), and records when each pose was drawn (window.imocapStats.drawn:
+// [t_ns, drawn wall ms, received wall ms, the bridge's wall ms]).
 import * as THREE from "./vendor/three.min.js";
 
 const SIGMA_MID_DEG = 6, SIGMA_BAD_DEG = 17.2; // 0.1 and 0.3 rad (the pose service's uncertain threshold)
+// Renders every new pose on the next animation frame. ?min_frame_ms=N spaces renders by N ms instead: measured
+// worse on the 2-core machine (p50 93-119 ms vs 60-61 ms at 30 ms; docs/benchmarks.md, Dashboard), kept as a knob.
+const MIN_FRAME_MS = Number(new URLSearchParams(location.search).get("min_frame_ms") ?? 0);
 
 export function sigmaColour(deg) {
   if (deg === null || deg === undefined || deg < 0) return 0x9ca3af;
@@ -87,19 +91,22 @@ export class Body3D {
 
   frame() {
     if (!this.renderer) return;
+    const now = performance.now();
+    if (now - (this.renderedAt || 0) < MIN_FRAME_MS) return; // leave the main thread time for the messages
     const pose = this.pending;
     if (pose) {
       this.pending = null;
       this.apply(pose);
     }
     if (pose || this.dirty) {
+      this.renderedAt = now;
       this.renderer.render(this.scene, this.camera);
       this.dirty = false;
     }
     if (pose && pose.t_ns !== undefined) {
       const s = window.imocapStats;
       s.frames += 1;
-      if (s.drawn.length < 50000) s.drawn.push([pose.t_ns, performance.timeOrigin + performance.now()]);
+      if (s.drawn.length < 50000) s.drawn.push([pose.t_ns, performance.timeOrigin + performance.now(), pose.received_ms, pose.bridge_ms]);
     }
   }
 
