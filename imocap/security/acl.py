@@ -18,7 +18,8 @@ Rules file (json5; ``imocap acl --rules sites.json5 --out DIR``)::
 
 Roles (``ROLES``): ``ingest`` publishes ``mocap/<site>/**/raw`` only; ``pipeline`` (fusion, anatomy, pose)
 reads and writes ``mocap/<site>/**``; ``dashboard`` subscribes ``mocap/<site>/**`` and queries its history;
-``store`` subscribes its sites and is the only one that may answer ``mocap/*/*/history/**``. Every service role
+``store`` subscribes its sites and is the only one that may answer ``mocap/*/*/history/**``. A dashboard with
+``calibrate: true`` may also query ``mocap/<site>/*/anatomy/calibrate`` (drive the guided calibration). Every role
 may publish its status and liveliness token (``imocap/**``). Anything not allowed is denied.
 
 Output: ``DIR/router-<name>.json5`` per router (``imocap router --config``) and ``DIR/clients/<user>.json5`` per
@@ -137,9 +138,13 @@ def role_pipeline(sites: list[str]) -> list[Grant]:
     return subscribe(*kes) + publish(*kes) + ask(*kes) + answer(*calibrate) + service_health()
 
 
-def role_dashboard(sites: list[str]) -> list[Grant]:
+def role_dashboard(sites: list[str], calibrate: bool = False) -> list[Grant]:
+    """``calibrate``: the dashboard may also drive anatomy's guided calibration of its sites' subjects."""
     history = tuple(k for s in sites for k in history_keys(s))
-    return subscribe(*(f"mocap/{s}/**" for s in sites)) + ask(*history) + watch_health()
+    calibration = ask(*(f"mocap/{s}/*/anatomy/calibrate" for s in sites)) if calibrate else []
+    return (
+        subscribe(*(f"mocap/{s}/**" for s in sites)) + ask(*history) + calibration + watch_health() + service_health()
+    )
 
 
 def role_store(sites: list[str]) -> list[Grant]:
@@ -166,7 +171,7 @@ class Router:
 class Rules:
     certs: Path
     routers: dict[str, Router]
-    users: dict[str, tuple[str, list[str], str]]  # name -> (role, sites, router)
+    users: dict[str, tuple[str, list[str], str, bool]]  # name -> (role, sites, router, calibrate)
 
 
 def parse(doc: dict, base: Path) -> Rules:
@@ -206,7 +211,7 @@ def _router(name: str, spec, where: str) -> Router:
 
 def _user(name: str, spec, sites: list[str], routers: dict[str, Router]):
     where = f"users.{name}"
-    _known(spec, {"role", "site", "sites", "router"}, where)
+    _known(spec, {"role", "site", "sites", "router", "calibrate"}, where)
     check_name(name, "user")
     role = spec.get("role")
     if role not in ROLES:
@@ -221,21 +226,24 @@ def _user(name: str, spec, sites: list[str], routers: dict[str, Router]):
     router = spec.get("router", default)
     if router not in routers:
         raise RulesError(f"{where}.router {router!r} is not a router here ({', '.join(routers)})")
-    return role, list(own), router
+    calibrate = bool(spec.get("calibrate", False))
+    if calibrate and role != "dashboard":
+        raise RulesError(f"{where}: calibrate is a dashboard's setting (role {role!r} has no such choice)")
+    return role, list(own), router, calibrate
 
 
 def generate(rules: Rules, out: Path) -> list[Path]:
     """Write every router's and client's configuration under ``out``; the paths written."""
     members: dict[str, dict[str, list[Grant]]] = {r: {} for r in rules.routers}
-    for user, (role, sites, router) in rules.users.items():
-        members[router][user] = ROLES[role](sites)
+    for user, (role, sites, router, calibrate) in rules.users.items():
+        members[router][user] = role_dashboard(sites, calibrate) if role == "dashboard" else ROLES[role](sites)
     links = _links(rules)
     for (here, there), kes in links.items():
         members[here][router_common_name(there)] = _link_grants(kes)
     written = []
     for name, router in rules.routers.items():
         written.append(_write_router(rules, router, members[name], out))
-    for user, (_, _, router) in rules.users.items():
+    for user, (_, _, router, _) in rules.users.items():
         written.append(_write_client(rules, user, rules.routers[router], out))
     return written
 
@@ -306,7 +314,7 @@ def _tls(rules: Rules, cert_stem: str) -> dict[str, str]:
 
 
 def _write_router(rules: Rules, router: Router, members, out: Path) -> Path:
-    stores = {u for u, (role, _, _) in rules.users.items() if role == "store"}
+    stores = {u for u, (role, *_) in rules.users.items() if role == "store"}
     bus = {"mode": "router", "listen": list(router.listen), "tls": _tls(rules, f"sites/{router.name}/router")}
     if router.name != CLOUD and CLOUD in rules.routers:
         bus["connect"] = [rules.routers[CLOUD].endpoint]
@@ -319,7 +327,7 @@ def _write_router(rules: Rules, router: Router, members, out: Path) -> Path:
 def _write_client(rules: Rules, user: str, router: Router, out: Path) -> Path:
     bus = {"connect": [router.endpoint], "tls": _tls(rules, f"clients/{user}/client")}
     path = out / "clients" / f"{user}.json5"
-    role, sites, _ = rules.users[user]
+    role, sites, *_ = rules.users[user]
     _write_doc(path, f"{user}: {role} of {', '.join(sites)} via router {router.name} (generated by imocap acl)", bus)
     return path
 

@@ -32,9 +32,11 @@ def test_example_rules_generate_routers_and_clients(tmp_path, capsys):
     assert _policy_keys(cloud, "dash-clinicA", "put", "egress") == {"mocap/clinicA/**"}  # ...gets its site only
     assert _policy_keys(cloud, "store", "declare_queryable", "ingress") >= {"mocap/*/*/history/**"}
     assert _policy_keys(cloud, "dash-clinicA", "declare_queryable", "ingress") == set()
-    assert _policy_keys(cloud, "dash-clinicA", "query", "ingress") == {
-        "mocap/clinicA/*/history",
-        "mocap/clinicA/*/history/**",
+    assert "mocap/clinicA/*/anatomy/calibrate" in _policy_keys(cloud, "dash-clinicA", "query", "ingress")
+    assert not any("anatomy" in k for k in _policy_keys(cloud, "dash-clinicB", "query", "ingress"))
+    assert _policy_keys(cloud, "dash-clinicB", "query", "ingress") == {
+        "mocap/clinicB/*/history",
+        "mocap/clinicB/*/history/**",
     }
     assert _policy_keys(edge_b, "ingest-clinicB", "put", "ingress") == {"mocap/clinicB/**/raw"}
     assert "mocap/clinicB/*/pose" in _policy_keys(cloud, "router-clinicB", "put", "ingress")
@@ -58,6 +60,7 @@ def test_example_rules_generate_routers_and_clients(tmp_path, capsys):
         ({"sites": {"a": {}}, "users": {"u": {"role": "dashboard"}}}, "give its site"),
         ({"sites": {"a": {}}, "colour": 1}, "unknown setting"),
         ({"sites": {"cloud": {}}}, "kept for the cloud"),
+        ({"sites": {"a": {}}, "users": {"u": {"role": "ingest", "site": "a", "calibrate": True}}}, "a dashboard's"),
     ],
 )
 def test_bad_rules_say_what_to_write(tmp_path, capsys, rules, message):
