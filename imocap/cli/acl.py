@@ -21,6 +21,8 @@ def acl(
     from imocap.security.acl import RulesError, generate, missing_certificates, parse
     from imocap.security.certs import CertError
 
+    if not Path(rules).is_file():
+        raise CliError(f"no rules file at {rules}; start from deploy/sites.example.json5 (docs/security.md)")
     try:
         parsed = parse(read_file(rules), Path(rules).resolve().parent)
         written = generate(parsed, Path(out))
