@@ -1,13 +1,18 @@
 """The README's demo, end to end: hub-sim → ingest → fusion → anatomy → pose, and the user's view of it,
-``imocap echo 'mocap/**/pose'`` printing live poses with σ. A demo that cannot start says why and exits non-zero.
+``imocap echo 'mocap/**/pose'`` printing live poses with σ. A demo that cannot start says why and exits non-zero;
+one that plays a recording for ``seconds`` says how to watch it and stops by itself.
 """
 
 from __future__ import annotations
 
+import io
 import re
+import time
 
 import pytest
 from conftest import free_port
+
+from imocap.bus import keys
 
 pytestmark = pytest.mark.integration
 
@@ -34,3 +39,24 @@ def test_a_demo_that_cannot_start_says_why_and_exits_nonzero(processes, tmp_path
     assert demo.wait(timeout=120) != 0
     assert "demo: hub-sim exited with status 2 before it was ready" in demo.output
     assert "unknown motion 'moonwalk'" in demo.output
+
+
+def test_a_demo_of_a_recording_says_how_to_watch_and_stops_by_itself(router, bus_session, recording_file, tmp_path):
+    """The demo's source alone (hub-sim playing a recording, ingest) on the test's router: the whole pipeline is
+    the first test's. Every sensor's raw stream reaches the bus, the demo says how to watch, and it stops by itself
+    after ``seconds``, stopping its processes."""
+    from imocap.cli.demo import DemoContext, hubsim_spec, ingest_spec, run_demo
+
+    ctx = DemoContext(tmp_path / "demo", router.endpoint, recording=recording_file())
+    ctx.workdir.mkdir()
+    seen: set[str] = set()
+    sub = bus_session.declare_subscriber(keys.pattern("raw"), lambda smp: seen.add(str(smp.key_expr)))
+    out = io.StringIO()
+    t0 = time.monotonic()
+    assert run_demo(ctx, seconds=3.0, pipeline=[hubsim_spec, ingest_spec], out=out) == 0, out.getvalue()
+    took = time.monotonic() - t0
+    sub.undeclare()
+    text = out.getvalue()
+    assert len(seen) == 6, sorted(seen)
+    assert f"echo 'mocap/**' --router {router.endpoint}" in text and "demo: stopping in 3 s" in text, text
+    assert text.rstrip().endswith("demo: stopped") and took >= 3.0, text

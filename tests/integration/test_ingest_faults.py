@@ -1,5 +1,5 @@
 """hub-sim with corrupted bytes, a node dropping out and a clock jump: ingest delivers every intact
-frame's samples, reports the silent node, keeps hub time increasing; echo and demo end to end."""
+frame's samples, reports the silent node, keeps hub time increasing; echo end to end (the demo: test_demo.py)."""
 
 from __future__ import annotations
 
@@ -84,36 +84,6 @@ def test_echo_prints_decoded_messages(router, processes, tmp_path, recording_fil
     assert echo.wait(timeout=20) == 0
     lines = [ln for ln in echo.output.splitlines() if "ImuBatch" in ln]
     assert len(lines) == 5 and "mocap/demo/s01/imu/" in lines[0] and "acc=(" in lines[0]
-
-
-def test_demo_runs_its_processes_prints_how_to_watch_and_stops_by_itself(
-    processes, collector, tmp_path, recording_file, port_number
-):
-    ep = f"tcp/127.0.0.1:{port_number}"
-    demo = processes.start(
-        "demo",
-        "demo",
-        "--seconds",
-        "6",
-        "--recording",
-        recording_file(),
-        "--router",
-        ep,
-        "--workdir",
-        str(tmp_path / "demo"),
-    )
-    demo.wait_for("imocap echo 'mocap/\\*\\*'", timeout=60)
-    from imocap.bus.config import BusConfig
-    from imocap.bus.session import open_session
-
-    s = open_session(BusConfig(connect=(ep,), open_timeout_s=10), who="test")
-    try:
-        n = []
-        s.declare_subscriber(keys.pattern("raw"), lambda smp: n.append(str(smp.key_expr)))
-        assert demo.wait(timeout=40) == 0
-    finally:
-        s.close()
-    assert len(set(n)) == 6 and "demo: stopped" in demo.output
 
 
 @pytest.mark.skipif(shutil.which("docker-compose") is None, reason="docker-compose is not installed")
