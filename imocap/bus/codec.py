@@ -117,7 +117,7 @@ class ImuSamples:
     calibrated: bool = False
 
     def __len__(self) -> int:
-        return int(np.shape(self.t_ns)[0])
+        return len(self.t_ns)
 
 
 def encode_imu(s: ImuSamples) -> bytes:
@@ -141,7 +141,9 @@ def encode_imu(s: ImuSamples) -> bytes:
     ).SerializeToString()
 
 
-def decode_imu(payload: bytes) -> ImuSamples:
+def decode_imu(payload: bytes, *, extras: bool = True) -> ImuSamples:
+    """An ImuBatch payload as ImuSamples; ``extras=False`` leaves temp, status and seq out (None), for readers
+    that fuse only the motion signals (each array decoded is ~2 µs of a 10-sample message's ~20)."""
     m = ImuBatch.FromString(bytes(payload))
     _check_layout(m, "ImuBatch")
     if m.layout == LAYOUT:
@@ -151,11 +153,14 @@ def decode_imu(payload: bytes) -> ImuSamples:
             acc=_from_le(m.acc_le, "<f8", (T, 3), "ImuBatch.acc"),
             gyr=_from_le(m.gyr_le, "<f8", (T, 3), "ImuBatch.gyr"),
             mag=_from_le(m.mag_le, "<f8", (T, 3), "ImuBatch.mag") if m.mag_le else np.full((T, 3), np.nan),
-            temp=_from_le(m.temp_le, "<f8", (T,), "ImuBatch.temp") if m.temp_le else np.full(T, np.nan),
-            status=_from_le(m.status_le, "<u4", (T,), "ImuBatch.status") if m.status_le else np.zeros(T, np.uint32),
             rx_ns=_from_le(m.rx_ns_le, "<i8", (T,), "ImuBatch.rx_ns") if m.rx_ns_le else None,
-            seq=_from_le(m.seq_le, "<u8", (T,), "ImuBatch.seq") if m.seq_le else None,
         )
+        if extras:
+            arrays.update(
+                temp=_from_le(m.temp_le, "<f8", (T,), "ImuBatch.temp") if m.temp_le else np.full(T, np.nan),
+                status=_from_le(m.status_le, "<u4", (T,), "ImuBatch.status") if m.status_le else np.zeros(T, np.uint32),
+                seq=_from_le(m.seq_le, "<u8", (T,), "ImuBatch.seq") if m.seq_le else None,
+            )
     else:
         T = len(m.t_ns)
         arrays = dict(
@@ -197,7 +202,7 @@ class Orientations:
     filter: str = ""
 
     def __len__(self) -> int:
-        return int(np.shape(self.t_ns)[0])
+        return len(self.t_ns)
 
 
 def encode_orientation(o: Orientations) -> bytes:
@@ -267,7 +272,7 @@ class Segments:
     mag_disturbed: np.ndarray | None = None  # [T, K] bool, fusion flagged the sensor's magnetometer disturbed
 
     def __len__(self) -> int:
-        return int(np.shape(self.t_ns)[0])
+        return len(self.t_ns)
 
 
 def encode_segments(s: Segments) -> bytes:
@@ -318,7 +323,7 @@ class Joints:
     convention: str = "ISB"
 
     def __len__(self) -> int:
-        return int(np.shape(self.t_ns)[0])
+        return len(self.t_ns)
 
 
 def encode_joints(j: Joints) -> bytes:

@@ -190,7 +190,7 @@ class Fusion:
             return
         recv = time.time_ns()
         try:
-            b = decode_imu(sample.payload.to_bytes())
+            b = decode_imu(sample.payload.to_bytes(), extras=False)
         except Exception as e:  # noqa: BLE001 - a malformed message is counted and skipped
             svc.counters.inc("messages_bad")
             self._bad(f"fusion: undecodable message on {key} skipped ({type(e).__name__}: {e})")
@@ -263,10 +263,10 @@ class Fusion:
 
     def _process(self, batch: dict[SensorKey, list[Pending]]) -> None:
         c = self.svc.counters
+        c.inc("messages_in", sum(len(msgs) for msgs in batch.values()))
+        c.inc("samples_in", sum(len(m.batch) for msgs in batch.values() for m in msgs))
         work: dict[SensorKey, deque[Pending]] = {}
         for k, msgs in batch.items():
-            c.inc("messages_in", len(msgs))
-            c.inc("samples_in", sum(len(m.batch) for m in msgs))
             msgs = self.resume.unpublished(k, self._deferred.pop(k, []) + msgs)
             if not msgs:
                 continue
@@ -293,8 +293,9 @@ class Fusion:
                 blocks[k] = _block([m.batch for m in take])
             outs = self.bank.step(blocks)
             c.inc("filter_calls")
-            for k, take in parts.items():
-                self._publish(k, take, outs[k])
+            published = [self._publish(k, take, outs[k]) for k, take in parts.items()]
+            c.inc("messages_published", sum(len(take) for take in parts.values()))
+            c.inc("samples_published", sum(published))
 
     def _start_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
         """Add ``k`` to the bank, resumed or initialised (services/fusion/resume.py), with its publisher, and say
@@ -367,8 +368,9 @@ class Fusion:
         acc, gyr, mag = cal.apply(b.acc, b.gyr, b.mag)
         return Pending(replace(b, acc=acc, gyr=gyr, mag=mag, calibrated=True), m.recv_ns)
 
-    def _publish(self, k: SensorKey, take: list[Pending], out) -> None:
-        c = self.svc.counters
+    def _publish(self, k: SensorKey, take: list[Pending], out) -> int:
+        """Publish the orientations of ``take``'s samples (``out``: the filter's outputs for them, in order);
+        returns how many samples."""
         pub = self._pubs[k]
         i = 0
         for m in take:
@@ -389,9 +391,8 @@ class Fusion:
             i += n
             self._hop_ns.append(time.time_ns() - m.recv_ns)
             self.resume.published(k, b.rx_ns)
-        c.inc("messages_published", len(take))
-        c.inc("samples_published", i)
         self._sensor_samples[k] = self._sensor_samples.get(k, 0) + i
+        return i
 
     # --- health
 
