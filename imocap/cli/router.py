@@ -43,7 +43,7 @@ def router(
     from imocap.cli._proc import setup_logging
 
     setup_logging()
-    _show_zenoh_log(refusal_log)
+    refusals = _show_zenoh_log(refusal_log)
     env = {k: v for k, v in os.environ.items() if k not in ("IMOCAP_ROUTER", "IMOCAP_MODE")}
     try:
         doc = load_document(config, env)
@@ -62,17 +62,21 @@ def router(
             svc.wait(seconds)
     except (ConfigError, BusError) as e:
         raise CliError(str(e)) from None
+    finally:
+        refusals.stop()
 
 
-def _show_zenoh_log(refusals: bool) -> None:
+def _show_zenoh_log(refusals: bool):
     """zenoh's warnings (TLS and authentication failures say why only there) and, with ``refusals``, the
     access-control refusals, as clear lines (imocap.security.refusals); RUST_LOG, when set, is used as it is."""
     import zenoh
 
     from imocap.security.refusals import RefusalLog, log_directive
 
-    RefusalLog().start()
+    reader = RefusalLog()
+    reader.start()
     zenoh.init_log_from_env_or(log_directive("warn") if refusals else "warn")
+    return reader
 
 
 def register(app: typer.Typer) -> None:

@@ -75,9 +75,16 @@ class RefusalLog:
         read_end, write_end = os.pipe()
         os.dup2(write_end, 1)
         os.close(write_end)
+        self._original = original
         self._out = os.fdopen(original, "w", buffering=1)
         sys.stdout = self._out  # Python's own prints bypass the pipe
         threading.Thread(target=self._pump, args=(read_end,), daemon=True).start()
+
+    def stop(self) -> None:
+        """Point fd 1 back at the original stdout (once the session is closed): whatever zenoh writes while the
+        interpreter exits, when the reading thread no longer runs, cannot fill the pipe and block."""
+        if self._out is not None:
+            os.dup2(self._original, 1)
 
     def _pump(self, fd: int) -> None:
         """Read zenoh's log in large chunks: with access control on it writes a line for each permitted message
@@ -87,9 +94,11 @@ class RefusalLog:
             lines = (rest + chunk).split(b"\n")
             rest = lines.pop()
             for raw in lines:
-                if _PERMITTED in raw and self._allowed_again(raw):
-                    continue
-                self.handle(raw.decode(errors="replace"))
+                try:
+                    if not (_PERMITTED in raw and self._allowed_again(raw)):
+                        self.handle(raw.decode(errors="replace"))
+                except Exception:  # noqa: BLE001 - the pipe must be drained whatever a line holds,
+                    log.exception("router: could not read a zenoh log line: %r", raw[:200])  # or zenoh blocks
 
     def handle(self, raw: str) -> None:
         """One line of zenoh's log."""
