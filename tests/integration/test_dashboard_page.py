@@ -1,7 +1,8 @@
 """The dashboard's page in headless chromium, in the default suite: a real router and ``imocap dashboard``, and real
 PoseFrame/SegmentFrames messages and a liveliness token published on the bus by the test (the full demo is
 test_dashboard_browser.py, marked slow). The page lists the subject, the skeleton moves, a curve updates, an
-implausible joint is ringed, and when the poses stop the view says so instead of freezing."""
+implausible joint is ringed, a phone-sized screen gets one column, and when the poses stop the view says so
+instead of freezing."""
 
 from __future__ import annotations
 
@@ -86,6 +87,12 @@ def test_live_subject_moving_body_curve_and_a_clear_state_when_poses_stop(dashbo
             wait_until(lambda: newest_curve_time(page) > t0 + 0.5, 20, "the knee curve got newer angles")
             flexion = page.evaluate("imocapDash.curves[0].deg.map((a) => a[0])")
             assert max(flexion) - min(flexion) > 20  # the knee bends: flexion/extension moves
+
+            page.set_viewport_size({"width": 390, "height": 844})  # a phone: one column, body first, no sideways scroll
+            wait_until(lambda: page.evaluate("document.documentElement.scrollWidth") <= 390, 5, "fits 390 px")
+            body_top = page.locator("#body").bounding_box()["y"]
+            assert body_top < page.locator("#people").bounding_box()["y"]
+            page.set_viewport_size({"width": 1100, "height": 900})
 
             patient.stop.set()
             token.undeclare()
