@@ -54,10 +54,7 @@ def calibrate_two_tier(
     part, full_scale = full_scales(rec.meta)
     labels = segment_labels(seg, rec.n_samples)
     dt = 1.0 / rec.rate_hz
-    turns = [
-        (a, b, 2.0 * math.pi * len(t.turn_ends))
-        for (a, b), t in zip(turn_spans(seg), seg.of_kind("turns"), strict=True)
-    ]
+    turns = turn_targets(seg)
     references = {"gyr": 1.0, "acc": GRAVITY, "mag": float(ens.field_ut)}
     distilled: dict[str, DistilledTriad] = {}
     training: dict[str, dict] = {}
@@ -89,6 +86,12 @@ def calibrate_two_tier(
             R_world = rot.to_matrix(orientation_track(omega, dt)).transpose(1, 0, 2, 3)
     report(1.0, "two-tier done")
     return _result(rec, distilled, training, params, part, ens.field_ut)
+
+
+def turn_targets(seg: Segmentation) -> list[tuple[float, float, float]]:
+    """[(start, stop, angle)]: each turn set's span of whole turns (fractional samples) and 2π × their count."""
+    spans = zip(turn_spans(seg), seg.of_kind("turns"), strict=True)
+    return [(a, b, 2.0 * math.pi * len(t.turn_ends)) for (a, b), t in spans]
 
 
 def full_scales(meta: dict) -> tuple[str, dict[str, float]]:
