@@ -6,7 +6,7 @@ an independent test set (10 random rests, fast rotations, a level turn, a free f
 noise and quantisation. Every method calibrates from the same recordings and is scored on the test set:
 
 - Table 3.2: MAE of the 3-axis and norm outputs against the true signals (gauge frame, evaluation.py), mean
-  over experiments ± their std;
+  over experiments ± their std; also on the same test set without noise (the calibration's own error);
 - S and b errors against the truth (max over sensors, mean over experiments);
 - gyro integration drift (Fig. 3.19): angle between the orientation integrated from the calibrated gyro and
   the true one at the end of the test set (deg, mean over sensors);
@@ -30,7 +30,7 @@ from collections.abc import Callable
 import numpy as np
 
 from imocap.core import rotations as rot
-from imocap.core.calibration.board_sim import DEFAULT_ERRORS, simulate_board, truth_calibration
+from imocap.core.calibration.board_sim import DEFAULT_ERRORS, NOISELESS, simulate_board, truth_calibration
 from imocap.core.calibration.evaluation import (
     calibrated_outputs,
     norm_mad,
@@ -51,8 +51,11 @@ Method = Callable[..., CalibrationResult]
 
 
 def experiment_recordings(seed: int, n_sensors: int) -> dict[str, Recording]:
-    """The board, icosahedron and test recordings of one experiment (one truth)."""
-    return {p: simulate_board(n_sensors, seed, protocol=p) for p in ("board", "icosahedron", "test")}
+    """The board, icosahedron and test recordings of one experiment (one truth), and the test set without
+    noise, drift or quantisation ('test_clean': its errors are the calibration's alone)."""
+    recs = {p: simulate_board(n_sensors, seed, protocol=p) for p in ("board", "icosahedron", "test")}
+    recs["test_clean"] = simulate_board(n_sensors, seed, protocol="test", errors=NOISELESS)
+    return recs
 
 
 def gyro_drift_deg(sensors: dict[str, SensorCalibration], test: Recording) -> float:
@@ -100,6 +103,7 @@ def score(result: CalibrationResult, recs: dict[str, Recording]) -> dict:
     cal = calibrated_outputs(result.sensors, test)
     return {
         "output": output_errors(result.sensors, test),
+        "output_clean": output_errors(result.sensors, recs["test_clean"]),
         "params": parameter_errors(result.sensors, truth_calibration(recs["board"])),
         "gyro_drift_deg": gyro_drift_deg(result.sensors, test),
         "linear_acc_rms": linear_acc_error(result.sensors, test),
@@ -196,17 +200,21 @@ def to_markdown(res: dict[str, list[dict]], e2e: dict | None, n_sensors: int) ->
         f"Table 3.2 protocol: {len(res['none'])} experiments × {n_sensors} sensors; test-set MAE, mean ± std over "
         "the experiments (std: dispersion of the per-experiment MAE)",
         "",
-        "| sensor | method | 3-axis MAE | ± std | norm MAE | ± std | S err (max) | b err (max) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| sensor | method | 3-axis MAE | ± std | norm MAE | ± std | noise-free test: 3-axis / norm MAE "
+        "| S err (max) | b err (max) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for t in ("gyr", "acc", "mag"):
         for m, rows in res.items():
             ax, ax_s = _mean_std(rows, "output", t, "mae_axis")
             nm, nm_s = _mean_std(rows, "output", t, "mae_norm")
+            cax, _ = _mean_std(rows, "output_clean", t, "mae_axis")
+            cnm, _ = _mean_std(rows, "output_clean", t, "mae_norm")
             s_err, _ = _mean_std(rows, "params", t, "S_max")
             b_err, _ = _mean_std(rows, "params", t, "b_max")
             lines.append(
-                f"| {t} ({UNIT[t]}) | {m} | {ax:.3g} | {ax_s:.2g} | {nm:.3g} | {nm_s:.2g} | {s_err:.2g} | {b_err:.2g} |"
+                f"| {t} ({UNIT[t]}) | {m} | {ax:.3g} | {ax_s:.2g} | {nm:.3g} | {nm_s:.2g} | {cax:.2g} / {cnm:.2g} "
+                f"| {s_err:.2g} | {b_err:.2g} |"
             )
     lines += [
         "",
