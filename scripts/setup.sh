@@ -21,6 +21,10 @@ from services.fusion.bank import warm_up
 t0 = time.monotonic()
 warm_up()  # the live service's packed step
 z = np.zeros((20, 3))
-run_filter(z + [0.0, 0.0, 9.81], z, z + [20.0, 0.0, -40.0], 100.0)  # the offline filter (acc, gyr, mag)
+t_ns = np.arange(20, dtype=np.int64) * 10_000_000
+# the offline filter (acc, gyr, mag) with hub times, as `imocap fusion run` and the tests call it, and without
+# (samples 1/rate apart): each is its own compiled specialisation (~40 s of CPU each on a cold cache)
+run_filter(z + [0.0, 0.0, 9.81], z, z + [20.0, 0.0, -40.0], 100.0, t_ns=t_ns)
+run_filter(z + [0.0, 0.0, 9.81], z, z + [20.0, 0.0, -40.0], 100.0)
 print(f"setup: orientation filter ready ({time.monotonic() - t0:.1f} s)")
 PY
