@@ -22,6 +22,7 @@ from imocap.core.recording import Recording
 from imocap.core.sim import errors as err
 from imocap.core.sim.magnetic import EarthField
 from imocap.core.sim.parts import get_part
+from imocap.core.sim.pipeline import mag_sample_mask
 
 TRIADS = ("acc", "gyr", "mag")
 PROTOCOLS = ("board", "icosahedron", "test")
@@ -68,6 +69,7 @@ def simulate_board(
     protocol: str = "board",
     steps: tuple[str, ...] = STEPS,
     rate_hz: float = 100.0,
+    mag_rate_hz: float | None = None,
     part: str = "icm20602",
     errors: err.ErrorConfig = DEFAULT_ERRORS,
     earth: EarthField | None = None,
@@ -77,8 +79,9 @@ def simulate_board(
 
     protocol: 'board' (the protocols #1 turns, #2 free falls, #3 positions of §3.6.1, those in ``steps``),
     'icosahedron' (20 positions, for the multi-position baselines) or 'test' (an independent test set);
-    rate_hz: acc/gyr/mag sample rate (Hz; the magnetometer samples at every instant here); part: sensor part
-    name; errors: which errors (DEFAULT_ERRORS, NOISELESS or any ErrorConfig); earth: the field (default
+    rate_hz: acc/gyr sample rate (Hz); mag_rate_hz: magnetometer rate (default rate_hz; NaN between its
+    samples, as ``synthesize_recording`` writes); part: sensor part name; errors: which errors (DEFAULT_ERRORS,
+    NOISELESS or any ErrorConfig); earth: the field (default
     Kaiserslautern); config: durations and counts of the 'board' protocol.
 
     Returns a Recording (acc m/s², gyr rad/s, mag µT [T, N, 3]) with ``q_world_from_sensor`` and truth:
@@ -117,6 +120,8 @@ def simulate_board(
         noise = err.white_noise((n, n_sensors, 3), tspec.noise_sigma(rate_hz), rec_seed, triad, errors)
         y = err.apply_triad(ideal[triad], truth.S, bias, noise)
         out[triad] = tspec.quantise(y) if errors.quantisation else y
+        if triad == "mag" and mag_rate_hz is not None:
+            out[triad][~mag_sample_mask(n, rate_hz, mag_rate_hz)] = np.nan
         extras[f"truth_S_{triad}"] = truth.S
         extras[f"truth_bias_{triad}"] = bias
         extras[f"truth_{triad}_ideal"] = ideal[triad]

@@ -111,7 +111,12 @@ def free_fall_windows(acc: np.ndarray, rate_hz: float, params: SegmentationParam
 
 
 def full_turn_ends(
-    mag: np.ndarray, m0: np.ndarray, turned: np.ndarray, start: int, params: SegmentationParams
+    mag: np.ndarray,
+    m0: np.ndarray,
+    turned: np.ndarray,
+    start: int,
+    params: SegmentationParams,
+    rate_dt: np.ndarray | None = None,
 ) -> tuple[float, ...]:
     """Fractional sample indices (absolute) where the board completes a full turn (eq. 3.4, Fig. 3.9).
 
@@ -122,10 +127,15 @@ def full_turn_ends(
     are skipped.
     """
     diff = mag - m0[None]
-    d = np.nansum(np.linalg.norm(diff, axis=-1), axis=1)
-    if d.shape[0] < 3 or not np.nanmax(d) > 0:
+    norms = np.linalg.norm(diff, axis=-1)  # [L, S], NaN where a magnetometer has no sample
+    d = np.where(np.any(np.isfinite(norms), axis=1), np.nansum(norms, axis=1), np.nan)
+    finite = np.isfinite(d)
+    if finite.sum() < 3:
         return ()
-    low = d < params.turn_min_depth * np.nanmax(d)
+    d = np.interp(np.arange(d.shape[0]), np.flatnonzero(finite), d[finite])  # across samples without a reading
+    if d.shape[0] < 3 or not np.max(d) > 0:
+        return ()
+    low = d < params.turn_min_depth * np.max(d)
     ends, last = [], 0.0
     for a, b in runs(low):
         if a == 0:
@@ -134,8 +144,8 @@ def full_turn_ends(
         if turned[i] - last < np.pi:
             continue
         if i < d.shape[0] - 1:
-            ends.append(start + _interpolated_minimum(diff, turned, i))
-        elif d[i] < params.turn_stop_depth * np.nanmax(d):
+            ends.append(start + _interpolated_minimum(diff, turned, i, rate_dt))
+        elif d[i] < params.turn_stop_depth * np.max(d):
             ends.append(float(start + d.shape[0]))  # stopped on a full turn: it ends in the rest after
         else:
             continue  # stopped short of a full turn
@@ -143,26 +153,51 @@ def full_turn_ends(
     return tuple(ends)
 
 
-def _interpolated_minimum(diff: np.ndarray, turned: np.ndarray, i: int, half: int = 4) -> float:
+def _interpolated_minimum(
+    diff: np.ndarray, turned: np.ndarray, i: int, rate_dt: np.ndarray | None = None, half: int = 4
+) -> float:
     """Fractional sample position where |m − m₀| is least near sample i.
 
     diff: [L, S, 3] m − m₀ (NaN where absent); turned: [L] rad. Every component of m − m₀ is fitted by a
-    parabola in the turned angle over samples i − half … i + half (least squares: the components are smooth
-    in the angle, their norm is V-shaped; more samples average the noise), |·|² is minimised on a fine grid
-    of angles between the neighbours of i, and the angle is mapped back to a position linearly between samples.
+    cubic in the turned angle over samples i − half … i + half (least squares: the components are smooth
+    in the angle, their norm is V-shaped; more samples average the noise; the window widens until it holds 5
+    magnetometer readings), |·|² is minimised on a fine grid of angles inside the window, and the angle is
+    mapped back to a position with the rate linear between samples (rate_dt [L]: rate × dt per sample, the
+    trapezoid that made ``turned``; None: linearly), as :func:`.weak_gyro.interval_integral` integrates.
     """
-    lo, hi = max(i - half, 0), min(i + half + 1, diff.shape[0])
-    ok = np.all(np.isfinite(diff[lo:hi].reshape(hi - lo, -1)), axis=1)
-    if i == 0 or i == diff.shape[0] - 1 or ok.sum() < 3:
+    n = diff.shape[0]
+    while True:
+        lo, hi = max(i - half, 0), min(i + half + 1, n)
+        ok = np.all(np.isfinite(diff[lo:hi].reshape(hi - lo, -1)), axis=1)
+        if ok.sum() >= 5 or (lo == 0 and hi == n) or half > 256:
+            break
+        half *= 2
+    if ok.sum() < 3 or not turned[hi - 1] > turned[lo]:
         return float(i)
     x = turned[lo:hi][ok] - turned[i]
-    coef = np.polynomial.polynomial.polyfit(x, diff[lo:hi][ok].reshape(ok.sum(), -1), 2)  # [3, 3S]
-    grid = np.linspace(turned[i - 1], turned[i + 1], 2001) - turned[i]
-    fit = np.polynomial.polynomial.polyval(grid, coef)  # [3S, G]
-    phi = grid[np.argmin(np.sum(fit**2, axis=0))] + turned[i]
-    j = i - 1 if phi < turned[i] else i
-    step = turned[j + 1] - turned[j]
-    return j + ((phi - turned[j]) / step if step > 0 else 0.0)
+    deg = min(3, int(ok.sum()) - 2)
+    coef = np.polynomial.polynomial.polyfit(x, diff[lo:hi][ok].reshape(ok.sum(), -1), deg)  # [deg + 1, 3S]
+    phi, width = 0.5 * (x.min() + x.max()), 0.5 * (x.max() - x.min())
+    for _ in range(3):  # a grid, then two finer ones around its best point
+        grid = np.clip(np.linspace(phi - width, phi + width, 401), x.min(), x.max())
+        phi = grid[np.argmin(np.sum(np.polynomial.polynomial.polyval(grid, coef) ** 2, axis=0))]
+        width /= 100.0
+    phi += turned[i]
+    j = int(np.clip(np.searchsorted(turned, phi, side="right") - 1, 0, n - 2))
+    return j + _fraction(phi - turned[j], turned[j + 1] - turned[j], rate_dt, j)
+
+
+def _fraction(rise: float, step: float, rate_dt: np.ndarray | None, j: int) -> float:
+    """f in [0, 1] where the angle since sample j reaches rise: f r_j + ½ f² (r_j+1 − r_j) = rise (r = rate·dt)."""
+    if not step > 0:
+        return 0.0
+    if rate_dt is None:
+        return float(np.clip(rise / step, 0.0, 1.0))
+    a, b = 0.5 * (rate_dt[j + 1] - rate_dt[j]), rate_dt[j]
+    if abs(a) < 1e-12 * max(abs(b), 1e-300):
+        return float(np.clip(rise / b, 0.0, 1.0)) if b > 0 else 0.0
+    disc = max(b * b + 4 * a * rise, 0.0)
+    return float(np.clip((-b + np.sqrt(disc)) / (2 * a), 0.0, 1.0))
 
 
 def segment(
@@ -193,7 +228,7 @@ def _dynamic(before, after, acc, gyr, mag, rate_hz, falls, margin, params) -> Se
     turned = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]))]) * dt  # trapezoid, at each sample
     if turned[-1] > params.min_turn_fraction * 2 * np.pi:
         m0 = np.nanmean(mag[before[0] + margin : before[1] - margin], axis=0)
-        ends = full_turn_ends(mag[start:stop], m0, turned, start, params)
+        ends = full_turn_ends(mag[start:stop], m0, turned, start, params, rate * dt)
         if ends:
             return Segment("turns", start, stop, (start, stop), ends)
     return Segment("transition", start, stop, (start, stop))

@@ -18,11 +18,13 @@ import numpy as np
 
 
 def interval_integral(x: np.ndarray, start: float, stop: float) -> np.ndarray:
-    """∫ x over sample positions [start, stop) [..., D], x linear between samples (trapezoid), in samples.
+    """∫ x over sample positions [start, stop) [..., D], in samples: x linear between samples (trapezoid) with
+    the Euler–Maclaurin end correction −(x′(stop) − x′(start))/12 (x′ by central differences, linear between
+    samples).
 
     x: [T, ..., D]; start, stop: fractional sample positions (0 ≤ start ≤ stop ≤ T − 1). Over whole moves
-    whose rate is 0 at both ends this equals the plain sum, which is exact for the board simulator; inside a
-    move its error is O(dt²) where the plain sum's is O(dt).
+    whose rate and its slope are 0 at both ends this equals the plain sum, which is exact for the board
+    simulator; inside a move its error is O(dt⁴) (the plain trapezoid's is O(dt²)).
     """
     return _primitive(x, stop) - _primitive(x, start)
 
@@ -31,7 +33,13 @@ def _primitive(x: np.ndarray, p: float) -> np.ndarray:
     k = min(int(np.floor(p)), x.shape[0] - 2)
     f = p - k
     whole = 0.5 * (x[0] + x[k]) + x[1:k].sum(axis=0) if k > 0 else np.zeros(x.shape[1:])
-    return whole + f * x[k] + 0.5 * f * f * (x[k + 1] - x[k])
+    return whole + f * x[k] + 0.5 * f * f * (x[k + 1] - x[k]) - _slope(x, k, f) / 12.0
+
+
+def _slope(x: np.ndarray, k: int, f: float) -> np.ndarray:
+    """dx/d(sample) at position k + f: central differences at k and k + 1, linear between."""
+    d = [0.5 * (x[min(j + 1, x.shape[0] - 1)] - x[max(j - 1, 0)]) for j in (k, k + 1)]
+    return (1.0 - f) * d[0] + f * d[1]
 
 
 def turn_integral(gyr_raw: np.ndarray, bias: np.ndarray, dt: float, start: float, stop: float) -> np.ndarray:

@@ -38,3 +38,21 @@ def test_full_turns_end_where_the_board_has_turned_2pi_k(noisy_board):
         tau = (found.turn_ends[-1] - a) / (b - a)
         theta = abs(m.angle) * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
         assert abs(theta - 2 * np.pi * cfg.turns) < 0.01
+
+
+def test_a_slower_magnetometer_still_finds_every_turn():
+    """The magnetometer at 25 Hz of 100 Hz (NaN between its samples, as the body simulator writes)."""
+    from imocap.core.calibration.board_sim import simulate_board
+    from imocap.core.calibration.segmentation import segment
+
+    cfg = bm.ProtocolConfig.quick()
+    rec = simulate_board(2, seed=11, config=cfg, mag_rate_hz=25.0)
+    seg = segment(rec.acc, rec.gyr, rec.mag, rec.rate_hz)
+    moves, q0 = _moves("board", 11, cfg, ("turns", "fall", "positions"))
+    spans = bm.sample_moves(moves, q0, rec.rate_hz).spans
+    turn_moves = [(m, s) for m, s in zip(moves, spans, strict=True) if m.kind == "rotate" and abs(m.angle) > 2 * np.pi]
+    assert len(seg.of_kind("turns")) == len(turn_moves) == cfg.turn_faces
+    for (m, (a, b)), found in zip(turn_moves, seg.of_kind("turns"), strict=True):
+        tau = (found.turn_ends[-1] - a) / (b - a)
+        theta = abs(m.angle) * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
+        assert len(found.turn_ends) == cfg.turns and abs(theta - 2 * np.pi * cfg.turns) < 0.02
