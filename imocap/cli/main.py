@@ -46,7 +46,6 @@ SUBCOMMANDS: tuple[str, ...] = (
 app = typer.Typer(
     name="imocap",
     help="Sparse inertial motion capture: six body-worn sensors to full-body pose with uncertainty.",
-    epilog=("Planned, not here yet: secure multi-site deployment (#20)."),
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
