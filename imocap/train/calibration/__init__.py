@@ -7,5 +7,12 @@ calibrated reading and a second head its log-variance; fine-tuned with the kinem
 
 Modules: ``problem`` (the tensor interface: one triad of a board), ``two_tier_net`` (the network),
 ``constraints`` (the constraint residuals and the NLL), ``mc_dropout`` (inference with uncertainty),
-``fine_tune`` (training, §3.7.6), ``distill`` (the net as a calibration file's S, b, σ).
+``fine_tune`` (training, §3.7.6), ``distill`` (the net as a calibration file's S, b, σ), ``method`` (the
+``imocap calibrate run --method two-tier|two-tier-ii`` entry).
 """
+
+import os
+
+# Training runs on one thread (fine_tune sets torch's); OpenMP's idle threads must not spin on a shared machine.
+# Effective only when torch is first imported after this package.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
