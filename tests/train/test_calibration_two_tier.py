@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -13,6 +14,8 @@ from imocap.core.calibration.board_motion import ProtocolConfig  # noqa: E402
 from imocap.core.calibration.board_sim import simulate_board  # noqa: E402
 from imocap.core.calibration.labels import segment_labels  # noqa: E402
 from imocap.core.calibration.methods import MethodOptions, calibrate_weak  # noqa: E402
+from imocap.core.calibration.report import report_numbers  # noqa: E402
+from imocap.core.calibration.result import result_to_json  # noqa: E402
 from imocap.core.calibration.segmentation import segment  # noqa: E402
 from imocap.train.calibration import constraints  # noqa: E402
 from imocap.train.calibration.fine_tune import FineTuneParams, fine_tune  # noqa: E402
@@ -120,6 +123,9 @@ def _run(small_board, init: str):
 
 def test_ours_i_writes_a_full_calibration_near_the_weak_one(small_board):
     result, weak = _run(small_board, "weak")
+    rec, seg = small_board[:2]
+    json.dumps(result_to_json(result))  # the file and the report are plain JSON (an ndarray broke the report once)
+    json.dumps(report_numbers(result, rec, seg))
     for name in result.sensors:  # four gentle steps stay at the weak ensemble's calibration
         for t in ("acc", "gyr", "mag"):
             assert np.allclose(getattr(result.sensors[name], t).S, getattr(weak.sensors[name], t).S, atol=2e-3)

@@ -121,7 +121,8 @@ def _result(rec, distilled, training, params: FineTuneParams, part: str, field_u
             **{t: TriadCalibration(d.S[n], d.b[n]) for t, d in distilled.items()},
         )
         uncertainty[name] = {
-            t: {"sigma_static": d.sigma_static[n], "sigma_dynamic": d.sigma_dynamic[n]} for t, d in distilled.items()
+            t: {"sigma_static": d.sigma_static[n].tolist(), "sigma_dynamic": d.sigma_dynamic[n].tolist()}
+            for t, d in distilled.items()
         }
     method = "two-tier" if params.init == "weak" else "two-tier-ii"
     provenance = {
