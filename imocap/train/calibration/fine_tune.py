@@ -46,7 +46,8 @@ class FineTuneParams:
     window / min_window: subsequence length and the shortest kept (samples); batch: subsequences per step;
     lr, lr_decay, lr_decay_steps: Adam's rate, ×lr_decay every lr_decay_steps; weak_lr: Adam's rate of the
     weak-learner layer (dimensionless S⁻¹ whose errors are ~1e-3: lr 1e-3 would move it by that per step);
-    clip: gradient-norm limit;
+    var_lr: Adam's rate of the variance head (its log-variance must travel from the start to static and
+    dynamic levels within the step budget); clip: gradient-norm limit;
     max_steps, max_seconds: caps per triad (steps, CPU seconds of this process); val_every: steps between
     validations; patience: validations without a better one before stopping; hidden, dropout: LSTM size
     and dropout rate; n_learners: weak learners used; mag_lag_s: lag of the eq. 3.10 pairs (s);
@@ -59,6 +60,7 @@ class FineTuneParams:
     batch: int = 32
     lr: float = 1e-4
     weak_lr: float = 3e-6
+    var_lr: float = 1e-2
     lr_decay: float = 0.9
     lr_decay_steps: int = 1000
     clip: float = 1.0
@@ -204,12 +206,17 @@ def _runs(mask: np.ndarray, length: int) -> np.ndarray:
 
 
 def initial_log_var(obj: Objective, net: TwoTierNet, win: np.ndarray) -> float:
-    """log of the mean squared per-sample residual of the (initialised) net: the variance head's start."""
+    """The constant log-variance that minimises the (initialised) net's per-sample NLL on ``win``: the
+    variance head's start (a grid search; the terms' own log-variance constants included)."""
     batch = obj.data.gather(win, obj.p.window)
     with torch.no_grad():
         x, _ = obj.outputs(net, batch, net.draw_masks(len(win), None, False))
-        terms = sample_terms(obj.prob, x, torch.ones_like(x[..., 0]), batch, obj.lag)
-    return float(np.log(max(float(torch.stack(terms).mean()) / 3.0, 1e-12)))
+        grid = np.arange(-30.0, 5.0, 0.25)
+        losses = []
+        for log_var in grid:
+            var = torch.full_like(x[..., 0], float(np.exp(log_var)))
+            losses.append(float(torch.stack(sample_terms(obj.prob, x, var, batch, obj.lag)).sum()))
+    return float(grid[int(np.argmin(losses))])
 
 
 def build_net(prob: TriadProblem, p: FineTuneParams, obj: Objective, train_win: np.ndarray) -> TwoTierNet:
@@ -239,7 +246,11 @@ def fine_tune(
     train_win, val_win, _ = split_windows(windows(prob.raw.shape[1], p.window, p.min_window), p.seed)
     net = build_net(prob, p, obj, train_win)
     opt = torch.optim.Adam(
-        [{"params": net.weak_layer(), "lr0": p.weak_lr}, {"params": net.fusion_layers(), "lr0": p.lr}]
+        [
+            {"params": net.weak_layer(), "lr0": p.weak_lr},
+            {"params": net.fusion_layers(), "lr0": p.lr},
+            {"params": net.variance_head(), "lr0": p.var_lr},
+        ]
     )
     gen = torch.Generator().manual_seed(p.seed + 1)
     rng = np.random.default_rng(p.seed + 2)

@@ -127,8 +127,12 @@ class TwoTierNet(nn.Module):
         return [self.W_in, self.c_in]
 
     def fusion_layers(self) -> list[nn.Parameter]:
-        """LSTM, output and variance head."""
-        return [self.W_x, self.W_h, self.b_lstm, self.W_out, self.b_out, self.W_var, self.b_var]
+        """LSTM and output layer."""
+        return [self.W_x, self.W_h, self.b_lstm, self.W_out, self.b_out]
+
+    def variance_head(self) -> list[nn.Parameter]:
+        """The log-variance head."""
+        return [self.W_var, self.b_var]
 
     # ---- dropout ---------------------------------------------------------------------------------------
     def draw_masks(self, batch: int, gen: torch.Generator | None, train: bool = True) -> DropoutMasks:
