@@ -60,10 +60,19 @@ def _root() -> None:
     """
 
 
+_registered: set[str] = set()
+
+
 def _register_all() -> None:
+    """Add every subcommand module's commands to ``app``, each module once: main() is called many times in one
+    process (the tests), and registering again added the commands again, so each call built a larger app
+    (the 200th call of a usage error took seconds of CPU instead of 0.1 s)."""
     for name in SUBCOMMANDS:
+        if name in _registered:
+            continue
         module = importlib.import_module(f"imocap.cli.{name}")
         module.register(app)
+        _registered.add(name)
 
 
 def main(argv: list[str] | None = None) -> int:
