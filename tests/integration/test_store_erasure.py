@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_store_service import start_load, start_store
+from test_store_service import FLUSH_S, start_load, start_store
 
 from imocap.bus.config import BusConfig
 from imocap.bus.session import open_session
@@ -53,13 +53,18 @@ def test_deleting_a_person_from_a_running_store_leaves_nothing_of_them(router, p
     os.utime(old, (month_ago, month_ago))
     store = start_store(processes, router, rec, "--retention-days", "30")
     store.wait_for(r"store: retention: prune older than 30 d: 1 file\(s\), 5 message\(s\)")
-    start_load(processes, router, tmp_path / "pub.json", 2.0, "--linger-s", "60", subjects=f"{ERASED},{KEPT}")
+    load = start_load(processes, router, tmp_path / "pub.json", 2.0, "--linger-s", "60", subjects=f"{ERASED},{KEPT}")
     session = open_session(BusConfig(connect=(router.endpoint,), open_timeout_s=10.0), who="test")
     try:
         deadline = time.monotonic() + 30
         while history_count(session, ERASED) < 100 or history_count(session, KEPT) < 100:
             assert time.monotonic() < deadline, "the store never held both people"
             time.sleep(0.5)
+        # erase once the person's messages have all been published (they linger in the caches): what a
+        # publisher sends after the erasure is new data and is archived (under load this test deleted while
+        # the 2-s stream was still running, and the rest of it came back as a new file)
+        load.wait_for("store-load: published", timeout=60)
+        time.sleep(2 * FLUSH_S + 0.5)  # the store has written what was published
         kept_before = history_count(session, KEPT)
 
         delete = processes.start("delete", "store", "delete", "--subject", ERASED, "--dir", str(rec))
