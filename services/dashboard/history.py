@@ -33,8 +33,7 @@ def sessions(session, subject: str) -> list[dict]:
     keys.validate_subject(subject)
     r = query_history(session, subject, list_sessions=True, timeout=TIMEOUT_S)
     if r.sessions is None:
-        why = "; ".join(r.errors) or "no store answered (is 'imocap store serve' running?)"
-        raise HistoryUnavailable(f"history of {subject}: {why}")
+        raise HistoryUnavailable("; ".join(r.errors) or f"history of {subject}: the store sent no listing")
     return r.sessions
 
 
@@ -46,8 +45,8 @@ def read_poses(session, subject: str, from_ns: int | None, to_ns: int | None) ->
         r = query_history(
             session, subject, from_ns=start, to_ns=to_ns, keyexpr=keys.pose(subject), skip=skip, timeout=TIMEOUT_S
         )
-        if r.errors and not r.items:
-            raise HistoryUnavailable(f"history of {subject}: {'; '.join(r.errors)}")
+        if r.errors:  # no answer, a refusal, or an answer cut by the timeout (never shown as the whole session)
+            raise HistoryUnavailable("; ".join(r.errors))
         for it in r.items:
             try:
                 out.append(decode_pose(it.data))

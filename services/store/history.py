@@ -13,7 +13,8 @@ Each message is one reply on ``mocap/<site>/<person>/history/<the key's rest>`` 
 ``.../history/imu/left_wrist/raw``) with the stored payload as it was published and the attachment
 ``"<log_time> <publish_time> <original key>"``. When more messages match than ``limit``, a last reply on
 ``.../history/more`` says ``{"next_from": t, "skip": k, "returned": n}``: ask again with those to go on.
-The listing is one reply on ``.../history/sessions``.
+Every answer ends with a reply on ``.../history/end`` (``{"returned": n}``), so that a client can tell a whole
+answer from one cut by its timeout. The listing is one reply on ``.../history/sessions``.
 
 Ask with ``consolidation=NONE`` (replies on one key would otherwise be merged into one) on
 ``.../history/**``; :func:`query_history` does that.
@@ -201,6 +202,7 @@ class History:
                         query.reply(rk, it.data, attachment=f"{it.log_time} {it.publish_time} {it.topic}".encode())
                     if more is not None:
                         query.reply(f"{keys.history(subject)}/more", json.dumps(more))
+                    query.reply(f"{keys.history(subject)}/end", json.dumps({"returned": len(items)}))
                     svc.counters.inc("history_queries")
                     svc.counters.inc("history_replies", len(items))
             except HistoryError as e:
@@ -234,6 +236,7 @@ class HistoryReply:
     more: dict | None
     sessions: list[dict] | None
     errors: list[str]
+    complete: bool = False  # the store's answer ended (its end or sessions reply arrived) within the timeout
 
 
 def query_history(
@@ -248,7 +251,10 @@ def query_history(
     list_sessions: bool = False,
     timeout: float = 10.0,
 ) -> HistoryReply:
-    """Ask the store for ``subject``'s history (client side); replies in the order the store sent them."""
+    """Ask the store for ``subject``'s history (client side); replies in the order the store sent them.
+
+    An answer that did not end within ``timeout`` (no store answered, or the answer was cut) says so in
+    ``errors``, with the messages that did arrive in ``items``."""
     import zenoh
 
     params = []
@@ -274,10 +280,24 @@ def query_history(
         key = str(r.ok.key_expr)
         if key.endswith("/history/more"):
             out.more = json.loads(r.ok.payload.to_bytes())
+        elif key.endswith("/history/end"):
+            out.complete = True
         elif key.endswith("/history/sessions"):
             out.sessions = json.loads(r.ok.payload.to_bytes())
+            out.complete = True
         else:
             att = r.ok.attachment.to_string() if r.ok.attachment is not None else "0 0 " + key
             lt, pt, topic = att.split(" ", 2)
             out.items.append(HistoryItem(topic, int(lt), int(pt), r.ok.payload.to_bytes()))
+    if not out.complete:  # zenoh's own word for it is a bare "Timeout" error reply, or nothing at all
+        out.errors = [e for e in out.errors if e != "Timeout"] or [_unfinished(subject, len(out.items), timeout)]
     return out
+
+
+def _unfinished(subject: str, received: int, timeout: float) -> str:
+    if received == 0:
+        return f"history of {subject}: no store answered within {timeout:g} s (is 'imocap store serve' running?)"
+    return (
+        f"history of {subject}: the answer was cut by the {timeout:g}-s timeout after {received} message(s); "
+        "ask with a longer timeout, or a narrower range (from/to, limit)"
+    )
