@@ -157,6 +157,12 @@ def test_guided_calibration_over_the_queryable_and_garbage_is_survived(router, p
         assert len(replies) == 1, f"{action}: {len(replies)} replies\n{anatomy.output}"
         return json.loads(replies[0].ok.payload.to_bytes())
 
+    # the queryable is declared before the ready line, but the router may learn of it a moment later: until it
+    # does a query finds nobody and ends at once with no reply (seen once in CI with two test workers)
+    deadline = time.monotonic() + 20.0
+    while not list(bus_session.get(f"{keys.anatomy_calibrate(SUBJECT)}?action=status", timeout=5.0)):
+        assert time.monotonic() < deadline, f"the calibrate queryable never answered\n{anatomy.output}"
+        time.sleep(0.2)
     assert ask("status")["state"] == "idle"
     assert "error" in ask("accept")  # nothing to accept: a sentence, not a crash
     assert ask("start")["state"] == "waiting"
