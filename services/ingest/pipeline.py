@@ -159,12 +159,12 @@ class IngestPipeline:
         picked = rank < take_n[node]
         if not picked.any():
             return []
-        pick = order[picked]
-        cols = self._si(rec.take(pick), node[picked])
-        batch_id = node[picked] * (rec.node.shape[0] + 1) + rank[picked] // B
-        cuts = (np.flatnonzero(batch_id[1:] != batch_id[:-1]) + 1).tolist()
-        bounds = zip([0, *cuts], [*cuts, pick.shape[0]], strict=True)
-        out = [self._batch(int(node[picked][s]), cols, s, e) for s, e in bounds]
+        pick, pick_node = order[picked], node[picked]
+        cols = self._si(rec.take(pick), pick_node)
+        batch_id = pick_node * (rec.node.shape[0] + 1) + rank[picked] // B
+        starts = [0, *(np.flatnonzero(batch_id[1:] != batch_id[:-1]) + 1).tolist()]
+        ends = [*starts[1:], pick.shape[0]]
+        out = [self._batch(k, cols, s, e) for k, s, e in zip(pick_node[starts].tolist(), starts, ends, strict=True)]
         self._n -= take_n
         if pick.shape[0] == rec.node.shape[0]:
             self._waiting = []
