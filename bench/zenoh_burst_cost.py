@@ -1,0 +1,108 @@
+"""The bus's own CPU cost per message: 12 lossless streams at 100 messages/s, their puts in a burst or spread.
+
+    .venv/bin/python bench/zenoh_burst_cost.py          # ~1 min: a router, then per style a subscriber and a publisher
+
+The publisher uses the services' advanced publisher (imocap.bus.lossless) and the subscriber the advanced
+subscriber, 1.1 kB payloads as a 10-sample ImuBatch. Styles: ``spread`` (the 12 puts of a 10-ms tick evenly over
+the tick), ``burst`` (all 12 at the tick's start), ``none`` (the publisher's loop with no put: its own cost).
+CPU of each process from /proc over 8 s; µs per message = (CPU − the ``none`` run's) / messages.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(Path(__file__).resolve().parent))
+
+STREAMS, TICK_S, PAYLOAD, WINDOW_S = 12, 0.01, 1100, 8.0
+
+
+def _session(endpoint: str):
+    from imocap.bus.config import BusConfig
+    from imocap.bus.session import open_session
+
+    return open_session(BusConfig(connect=(endpoint,), open_timeout_s=10.0), who="burst-bench")
+
+
+def subscriber(endpoint: str, seconds: float) -> None:
+    from imocap.bus.lossless import declare_lossless_subscriber
+
+    s, n = _session(endpoint), [0]
+
+    def on_sample(sample):
+        n[0] += 1
+        sample.payload.to_bytes()
+
+    declare_lossless_subscriber(s, "burst/**", on_sample)
+    time.sleep(seconds)
+    print(n[0], flush=True)
+    s.close()
+
+
+def publisher(endpoint: str, style: str, seconds: float) -> None:
+    from imocap.bus.lossless import declare_lossless_publisher
+
+    s = _session(endpoint)
+    pubs = [declare_lossless_publisher(s, f"burst/s{i}/raw") for i in range(STREAMS)]
+    payload = bytes(PAYLOAD)
+    t0, k = time.monotonic(), 0
+    while time.monotonic() - t0 < seconds:
+        tick = t0 + k * TICK_S
+        for i, p in enumerate(pubs):
+            at = tick + (i * TICK_S / STREAMS if style == "spread" else 0.0)
+            time.sleep(max(0.0, at - time.monotonic()))
+            if style != "none":
+                p.put(payload)
+        k += 1
+    s.close()
+
+
+def _run_style(endpoint: str, style: str) -> dict[str, float]:
+    from procs import cpu_seconds
+
+    me = [sys.executable, __file__]
+    sub = subprocess.Popen([*me, "--sub", endpoint, str(WINDOW_S + 6)], stdout=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    pub = subprocess.Popen([*me, "--pub", endpoint, style, str(WINDOW_S + 2)])
+    time.sleep(1.0)
+    c0 = {"pub": cpu_seconds(pub.pid), "sub": cpu_seconds(sub.pid)}
+    time.sleep(WINDOW_S)
+    c1 = {"pub": cpu_seconds(pub.pid), "sub": cpu_seconds(sub.pid)}
+    pub.wait()
+    received = int(sub.communicate()[0].split()[-1])
+    return {**{k: c1[k] - c0[k] for k in c0}, "received": received}
+
+
+def main() -> int:
+    if len(sys.argv) > 1 and sys.argv[1] == "--sub":
+        subscriber(sys.argv[2], float(sys.argv[3]))
+        return 0
+    if len(sys.argv) > 1 and sys.argv[1] == "--pub":
+        publisher(sys.argv[2], sys.argv[3], float(sys.argv[4]))
+        return 0
+    from procs import free_port, start
+
+    from imocap.cli._proc import command_argv, stop_process
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = start(command_argv("router", "--listen", endpoint), "(ready)", [])
+    try:
+        runs = {style: _run_style(endpoint, style) for style in ("none", "spread", "burst")}
+    finally:
+        stop_process(router, 10)
+    messages = STREAMS / TICK_S * WINDOW_S
+    for style in ("spread", "burst"):
+        r = runs[style]
+        put = (r["pub"] - runs["none"]["pub"]) / messages * 1e6
+        deliver = (r["sub"] - runs["none"]["sub"]) / messages * 1e6
+        print(f"{style}: put {put:.1f} us, delivery {deliver:.1f} us CPU per message ({r['received']} received)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
