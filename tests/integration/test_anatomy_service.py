@@ -150,7 +150,6 @@ def test_guided_calibration_over_the_queryable_and_garbage_is_survived(router, p
         "anatomy", "anatomy", "serve", "--router", router.endpoint, "--state-dir", "none", "--no-auto-calibrate"
     )
     anatomy.wait_for("anatomy: shard")
-    bus_session.put(keys.imu_orientation(SUBJECT, "pelvis"), b"\x00garbage\xff")
 
     def ask(action: str) -> dict:
         replies = list(bus_session.get(f"{keys.anatomy_calibrate(SUBJECT)}?action={action}", timeout=20.0))
@@ -158,11 +157,14 @@ def test_guided_calibration_over_the_queryable_and_garbage_is_survived(router, p
         return json.loads(replies[0].ok.payload.to_bytes())
 
     # the queryable is declared before the ready line, but the router may learn of it a moment later: until it
-    # does a query finds nobody and ends at once with no reply (seen once in CI with two test workers)
+    # does a query finds nobody and ends at once with no reply (seen in CI with two test workers)
     deadline = time.monotonic() + 20.0
     while not list(bus_session.get(f"{keys.anatomy_calibrate(SUBJECT)}?action=status", timeout=5.0)):
         assert time.monotonic() < deadline, f"the calibrate queryable never answered\n{anatomy.output}"
         time.sleep(0.2)
+    # garbage only now: a put before the router knows anatomy's subscription (declared before the queryable) is
+    # simply not delivered (seen in CI: no 'unreadable orientation' within 20 s)
+    bus_session.put(keys.imu_orientation(SUBJECT, "pelvis"), b"\x00garbage\xff")
     assert ask("status")["state"] == "idle"
     assert "error" in ask("accept")  # nothing to accept: a sentence, not a crash
     assert ask("start")["state"] == "waiting"
