@@ -82,7 +82,8 @@ def counter_main(endpoint: str) -> int:
         return lambda smp: box.append((time.time_ns(), str(smp.key_expr), smp.payload.to_bytes()))
 
     session = open_session(BusConfig(connect=(endpoint,), open_timeout_s=10.0), who="counter")
-    subs = [declare_lossless_subscriber(session, keys.pattern(k, subject=SUBJECT), keeper(k)) for k in got]
+    kinds = [(k, form) for k in got for form in (k, f"{k}_bundle") if form in keys.KIND]  # bundles: trees after #14
+    subs = [declare_lossless_subscriber(session, keys.pattern(form, subject=SUBJECT), keeper(k)) for k, form in kinds]
     print("counter: ready", flush=True)
     for line in sys.stdin:
         cmd = line.split()
@@ -108,20 +109,26 @@ def _dump(path: Path, got: dict[str, list[tuple[int, str, bytes]]]) -> None:
     ori: dict[str, list] = {}
     n = {"raw": [], "orientation": []}
     raw_arrival: dict[tuple[str, int], int] = {}
+    def batches(key, payload) -> list:
+        m = codec.decode(key, payload)
+        return m if isinstance(m, list) else [m]  # a bundle, or one sensor's batch
+
     for t, key, payload in got["raw"]:
-        m = codec.decode(key, payload)
-        raw.setdefault(m.sensor, []).append(m)
-        raw_arrival[(m.sensor, int(m.t_ns[0]))] = t
-        n["raw"].append(len(m))
-    lat = []  # (arrival, raw→orientation, rx→orientation) ns
+        ms = batches(key, payload)
+        for m in ms:
+            raw.setdefault(m.sensor, []).append(m)
+            raw_arrival[(m.sensor, int(m.t_ns[0]))] = t
+        n["raw"].append(sum(len(m) for m in ms))
+    lat = []  # (arrival, raw→orientation, rx→orientation) ns, per orientation batch
     for t, key, payload in got["orientation"]:
-        m = codec.decode(key, payload)
-        ori.setdefault(m.sensor, []).append(m)
-        n["orientation"].append(len(m))
-        t_raw = raw_arrival.get((m.sensor, int(m.t_ns[0])))
-        rx = int(m.rx_ns.max()) if m.rx_ns is not None and len(m.rx_ns) else 0
-        if t_raw is not None and rx:
-            lat.append((t, t - t_raw, t - rx))
+        ms = batches(key, payload)
+        n["orientation"].append(sum(len(m) for m in ms))
+        for m in ms:
+            ori.setdefault(m.sensor, []).append(m)
+            t_raw = raw_arrival.get((m.sensor, int(m.t_ns[0])))
+            rx = int(m.rx_ns.max()) if m.rx_ns is not None and len(m.rx_ns) else 0
+            if t_raw is not None and rx:
+                lat.append((t, t - t_raw, t - rx))
 
     def joined(msgs, field):
         return np.concatenate([getattr(m, field) for m in msgs])

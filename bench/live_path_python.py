@@ -59,7 +59,7 @@ def hub_stream(frames: int, nodes: int = NODES, seed: int = 0) -> tuple[bytes, i
 
 def ingest_cost(frames: int) -> dict[str, float]:
     """µs of CPU per sensor-sample: decode, pipeline, encode."""
-    from imocap.bus.codec import encode_imu
+    from imocap.bus import codec
     from imocap.core.hub.decoder import HubDecoder
     from imocap.core.hub.parts import part_model
     from services.ingest.config import IngestConfig, NodeConfig
@@ -80,8 +80,11 @@ def ingest_cost(frames: int) -> dict[str, float]:
         c1 = time.process_time()
         batches = pipeline.process(decoded)
         c2 = time.process_time()
-        for b in batches:
-            encode_imu(b)
+        if hasattr(codec, "encode_imu_bundle"):  # trees after issue 14's bundles
+            codec.encode_imu_bundle("bench/s01", batches)
+        else:
+            for b in batches:
+                codec.encode_imu(b)
         c3 = time.process_time()
         spent["decode"] += c1 - c0
         spent["pipeline"] += c2 - c1
@@ -111,10 +114,16 @@ class _Service:
         pass
 
 
+def _message(key: str, payload: bytes) -> types.SimpleNamespace:
+    """A received sample as the callback sees it (key_expr, payload.to_bytes())."""
+    return types.SimpleNamespace(key_expr=key, payload=types.SimpleNamespace(to_bytes=lambda p=payload: p))
+
+
 def _raw_samples(ticks: int) -> list[list[types.SimpleNamespace]]:
-    """Per tick, the 12 sensors' raw messages as the callback sees them (key_expr, payload.to_bytes())."""
-    from imocap.bus import keys
-    from imocap.bus.codec import ImuSamples, encode_imu
+    """Per tick, the 12 sensors' raw as the callback sees it: one bundle (trees after issue 14's bundles), or
+    one message per sensor."""
+    from imocap.bus import codec, keys
+    from imocap.bus.codec import ImuSamples
 
     rng = np.random.default_rng(0)
     out = []
@@ -128,14 +137,11 @@ def _raw_samples(ticks: int) -> list[list[types.SimpleNamespace]]:
                 mag=rng.normal(0, 0.1, (BATCH, 3)) + [20, 0, -40], temp=np.full(BATCH, 25.0),
                 status=np.full(BATCH, 3, np.uint32), seq=np.arange(BATCH, dtype=np.uint64) + t * BATCH,
             )  # fmt: skip
-            payload = encode_imu(b)
-            row.append(
-                types.SimpleNamespace(
-                    key_expr=keys.imu_raw("bench/s01", f"n{s}"),
-                    payload=types.SimpleNamespace(to_bytes=lambda p=payload: p),
-                )
-            )
-        out.append(row)
+            row.append(b)
+        if hasattr(codec, "encode_imu_bundle"):
+            out.append([_message(keys.imu_raw_bundle("bench/s01"), codec.encode_imu_bundle("bench/s01", row))])
+        else:
+            out.append([_message(keys.imu_raw("bench/s01", b.sensor), codec.encode_imu(b)) for b in row])
     return out
 
 

@@ -48,7 +48,7 @@ services:
       IMOCAP_STORE_RETENTION_DAYS: "0"    # e.g. 365: recordings last written a year ago are removed
       # inside each site's uplink (sites.json5): a subscription wider than a link allows gets nothing across it
       IMOCAP_STORE_KEYS: >-
-        mocap/clinicA/*/imu/*/orientation,mocap/clinicA/*/segments,mocap/clinicA/*/joints,mocap/clinicA/*/pose,mocap/clinicA/*/events,mocap/homeB/**
+        mocap/clinicA/*/imu/**/orientation,mocap/clinicA/*/segments,mocap/clinicA/*/joints,mocap/clinicA/*/pose,mocap/clinicA/*/events,mocap/homeB/**
       IMOCAP_ROUTER: tls/router:7448
     volumes:
       - ./generated:/etc/imocap/generated:ro

@@ -24,7 +24,9 @@ from imocap.bus import keys
 from imocap.bus.proto_gen import body_pb2, event_pb2, imu_pb2, orientation_pb2, pose_pb2, status_pb2
 
 ImuBatch = imu_pb2.ImuBatch
+ImuBundle = imu_pb2.ImuBundle
 OrientationBatch = orientation_pb2.OrientationBatch
+OrientationBundle = orientation_pb2.OrientationBundle
 SegmentFrames = body_pb2.SegmentFrames
 JointAngles = body_pb2.JointAngles
 PoseFrame = pose_pb2.PoseFrame
@@ -121,6 +123,10 @@ class ImuSamples:
 
 
 def encode_imu(s: ImuSamples) -> bytes:
+    return _imu_message(s).SerializeToString()
+
+
+def _imu_message(s: ImuSamples) -> ImuBatch:
     T = len(s)
     return ImuBatch(
         subject=s.subject,
@@ -138,13 +144,27 @@ def encode_imu(s: ImuSamples) -> bytes:
         mag_le=_le(s.mag, "<f8", (T, 3), "ImuBatch.mag"),
         temp_le=_le(s.temp, "<f8", (T,), "ImuBatch.temp"),
         status_le=_le(s.status, "<u4", (T,), "ImuBatch.status"),
-    ).SerializeToString()
+    )
 
 
 def decode_imu(payload: bytes, *, extras: bool = True) -> ImuSamples:
     """An ImuBatch payload as ImuSamples; ``extras=False`` leaves temp, status and seq out (None), for readers
     that fuse only the motion signals (each array decoded is ~2 µs of a 10-sample message's ~20)."""
-    m = ImuBatch.FromString(bytes(payload))
+    return _imu_samples(ImuBatch.FromString(bytes(payload)), extras)
+
+
+def encode_imu_bundle(subject: str, batches: list[ImuSamples]) -> bytes:
+    """One ImuBundle of ``subject``: ``batches`` (of its sensors, in order) as the per-sensor key would carry them."""
+    return ImuBundle(subject=subject, batches=[_imu_message(b) for b in batches]).SerializeToString()
+
+
+def decode_imu_bundle(payload: bytes, *, extras: bool = True) -> list[ImuSamples]:
+    """An ImuBundle payload as its batches, in order (``extras`` as in :func:`decode_imu`)."""
+    m = ImuBundle.FromString(bytes(payload))
+    return [_imu_samples(b, extras) for b in m.batches]
+
+
+def _imu_samples(m: ImuBatch, extras: bool) -> ImuSamples:
     _check_layout(m, "ImuBatch")
     if m.layout == LAYOUT:
         T = _n_le(m.t_ns_le, "ImuBatch.t_ns")
@@ -206,6 +226,15 @@ class Orientations:
 
 
 def encode_orientation(o: Orientations) -> bytes:
+    return _orientation_message(o).SerializeToString()
+
+
+def encode_orientation_bundle(subject: str, batches: list[Orientations]) -> bytes:
+    """One OrientationBundle of ``subject`` (the answer to an ImuBundle): ``batches`` in order."""
+    return OrientationBundle(subject=subject, batches=[_orientation_message(o) for o in batches]).SerializeToString()
+
+
+def _orientation_message(o: Orientations) -> OrientationBatch:
     T = len(o)
     return OrientationBatch(
         subject=o.subject,
@@ -218,11 +247,19 @@ def encode_orientation(o: Orientations) -> bytes:
         gyr_bias_le=_le(o.gyr_bias, "<f8", (T, 3), "OrientationBatch.gyr_bias"),
         flags_le=_le(o.flags, "<u4", (T,), "OrientationBatch.flags"),
         rx_ns_le=_le(o.rx_ns, "<i8", (T,), "OrientationBatch.rx_ns"),
-    ).SerializeToString()
+    )
 
 
 def decode_orientation(payload: bytes) -> Orientations:
-    m = OrientationBatch.FromString(bytes(payload))
+    return _orientations(OrientationBatch.FromString(bytes(payload)))
+
+
+def decode_orientation_bundle(payload: bytes) -> list[Orientations]:
+    """An OrientationBundle payload as its batches, in order."""
+    return [_orientations(b) for b in OrientationBundle.FromString(bytes(payload)).batches]
+
+
+def _orientations(m: OrientationBatch) -> Orientations:
     _check_layout(m, "OrientationBatch")
     w = "OrientationBatch."
     if m.layout == LAYOUT:
@@ -432,6 +469,8 @@ def decode_status(payload: bytes) -> Status:
 DECODERS: dict[str, tuple[Callable[[bytes], Any], Any]] = {
     "ImuBatch": (decode_imu, ImuBatch),
     "OrientationBatch": (decode_orientation, OrientationBatch),
+    "ImuBundle": (decode_imu_bundle, ImuBundle),
+    "OrientationBundle": (decode_orientation_bundle, OrientationBundle),
     "SegmentFrames": (decode_segments, SegmentFrames),
     "JointAngles": (decode_joints, JointAngles),
     "PoseFrame": (decode_pose, PoseFrame),
@@ -496,12 +535,23 @@ def decode_message(key: str, payload: bytes) -> Any:
     cls = DECODERS[name][1]
     try:
         m = cls.FromString(bytes(payload))
-        if name in PACKED and m.layout == LAYOUT:
-            for f, dtype in PACKED[name].items():
-                data = getattr(m, f + "_le")
-                getattr(m, f).extend(np.frombuffer(data, dtype=dtype).tolist())
-                m.ClearField(f + "_le")
-            m.layout = 0
+        for batch, batch_name in _batches(m, name):
+            if batch_name in PACKED and batch.layout == LAYOUT:
+                for f, dtype in PACKED[batch_name].items():
+                    data = getattr(batch, f + "_le")
+                    getattr(batch, f).extend(np.frombuffer(data, dtype=dtype).tolist())
+                    batch.ClearField(f + "_le")
+                batch.layout = 0
         return m
     except Exception as e:
         raise CodecError(f"{key}: payload is not a valid {name} ({e})") from e
+
+
+_BUNDLED = {"ImuBundle": "ImuBatch", "OrientationBundle": "OrientationBatch"}
+
+
+def _batches(m, name: str) -> list[tuple[Any, str]]:
+    """The array messages in ``m``: itself, or a bundle's batches, each with its message name."""
+    if name in _BUNDLED:
+        return [(b, _BUNDLED[name]) for b in m.batches]
+    return [(m, name)]

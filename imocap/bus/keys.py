@@ -64,6 +64,20 @@ KINDS: tuple[KeyKind, ...] = (
         "sensor orientation, covariance, gyro bias (fusion)",
     ),
     KeyKind(
+        "raw_bundle",
+        "mocap/{site}/{person}/imu/raw",
+        "ImuBundle",
+        "one a tick (~100 Hz)",
+        "raw of all the subject's sensors that an ingest tick completed, one message (ingest; docs/keys.md Bundles)",
+    ),
+    KeyKind(
+        "orientation_bundle",
+        "mocap/{site}/{person}/imu/orientation",
+        "OrientationBundle",
+        "one per raw bundle",
+        "orientations fusion computed in a tick for the subject's sensors, one message (fusion)",
+    ),
+    KeyKind(
         "segments",
         "mocap/{site}/{person}/segments",
         "SegmentFrames",
@@ -215,6 +229,14 @@ def imu_raw(subject: str, sensor: str) -> str:
 
 def imu_orientation(subject: str, sensor: str) -> str:
     return build("orientation", subject=subject, sensor=sensor)
+
+
+def imu_raw_bundle(subject: str) -> str:
+    return build("raw_bundle", subject=subject)
+
+
+def imu_orientation_bundle(subject: str) -> str:
+    return build("orientation_bundle", subject=subject)
 
 
 def segments(subject: str) -> str:

@@ -35,6 +35,28 @@ def _pose_joints(m) -> str:
     return " ".join(out)
 
 
+def _imu_values(m) -> str:
+    return f"acc={_fmt(m.acc[0])} m/s² gyr={_fmt(m.gyr[0])} rad/s mag={_fmt(m.mag[0])} µT"
+
+
+def _bundle(batches: list) -> str:
+    """A bundle in a line: its batches, sensors and samples, time span, and the first sensor's first values."""
+    from imocap.bus import codec
+
+    imu = bool(batches) and isinstance(batches[0], codec.ImuSamples)
+    name = "ImuBundle" if imu else "OrientationBundle"
+    full = [b for b in batches if len(b)]
+    head = (
+        f"{name} {len(batches)} batches of {len({b.sensor for b in batches})} sensors, {sum(map(len, batches))} samples"
+    )
+    if not full:
+        return head
+    t0, t1 = min(int(b.t_ns[0]) for b in full), max(int(b.t_ns[-1]) for b in full)
+    first = full[0]
+    values = _imu_values(first) if imu else f"q={_fmt(first.q_world_from_sensor[0], 4)}"
+    return f"{head} t={t0 / 1e9:.3f}..{t1 / 1e9:.3f} s; {first.sensor} {values}"
+
+
 def summary(key: str, payload: bytes) -> str:
     """One line that says what a message holds."""
     from imocap.bus import codec
@@ -43,15 +65,14 @@ def summary(key: str, payload: bytes) -> str:
         m = codec.decode(key, payload)
     except codec.CodecError as e:
         return f"{key}  <{len(payload)} bytes: {e}>"
+    if isinstance(m, list):  # a bundle's batches
+        return f"{key}  {_bundle(m)}"
     if isinstance(m, codec.ImuSamples):
         T = len(m)
         if T == 0:
             return f"{key}  ImuBatch T=0"
         seq = f" seq {int(m.seq[0])}..{int(m.seq[-1])}" if m.seq is not None else ""
-        return (
-            f"{key}  ImuBatch T={T} t={m.t_ns[0] / 1e9:.3f}..{m.t_ns[-1] / 1e9:.3f} s{seq} "
-            f"acc={_fmt(m.acc[0])} m/s² gyr={_fmt(m.gyr[0])} rad/s mag={_fmt(m.mag[0])} µT"
-        )
+        return f"{key}  ImuBatch T={T} t={m.t_ns[0] / 1e9:.3f}..{m.t_ns[-1] / 1e9:.3f} s{seq} {_imu_values(m)}"
     if isinstance(m, codec.Orientations):
         return f"{key}  OrientationBatch T={len(m)} q={_fmt(m.q_world_from_sensor[0], 4)}" if len(m) else key
     if isinstance(m, codec.Segments):

@@ -51,8 +51,9 @@ class AnatomyConfig:
         return shard_of(subject, "anatomy", self.shard[1]) == self.shard[0]
 
     def subscriptions(self) -> list[str]:
-        """Orientation key expressions this replica subscribes to, one per subject pattern."""
-        return [keys.pattern("orientation", subject=s) for s in self.subjects]
+        """Orientation key expressions this replica subscribes to: per subject pattern, fusion's bundles and the
+        per-sensor messages of earlier writers and recordings."""
+        return [keys.pattern(kind, subject=s) for s in self.subjects for kind in ("orientation_bundle", "orientation")]
 
     def calibrate_keys(self) -> list[str]:
         """The calibration queryables' key expressions, one per subject pattern."""

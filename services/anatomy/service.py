@@ -22,7 +22,14 @@ from collections import deque
 import numpy as np
 
 from imocap.bus import keys
-from imocap.bus.codec import Event, Orientations, Segments, decode_orientation, encode_segments
+from imocap.bus.codec import (
+    Event,
+    Orientations,
+    Segments,
+    decode_orientation,
+    decode_orientation_bundle,
+    encode_segments,
+)
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, undeclare_all
@@ -127,20 +134,26 @@ class Anatomy:
     def _on_orientation(self, sample) -> None:
         svc = self.svc
         p = keys.parse(str(sample.key_expr))
-        if p is None or p.kind != "orientation" or not self.cfg.owns(p.subject):
+        if p is None or p.kind not in ("orientation", "orientation_bundle") or not self.cfg.owns(p.subject):
             return
         try:
-            o = decode_orientation(sample.payload.to_bytes())
-            if o.q_world_from_sensor.shape[0] and not np.all(np.isfinite(o.q_world_from_sensor)):
-                raise ValueError("non-finite quaternions")
+            payload = sample.payload.to_bytes()
+            bundled = p.kind == "orientation_bundle"
+            got = decode_orientation_bundle(payload) if bundled else [decode_orientation(payload)]
+            for o in got:
+                if o.q_world_from_sensor.shape[0] and not np.all(np.isfinite(o.q_world_from_sensor)):
+                    raise ValueError(f"non-finite quaternions of {o.sensor or p.sensor}")
         except Exception as e:  # noqa: BLE001 - garbage on the bus is counted, never fatal
             svc.counters.inc("messages_bad")
             svc.error(f"anatomy: unreadable orientation on {sample.key_expr} ({e}); skipped")
             return
-        o.subject, o.sensor = p.subject, p.sensor  # the key is authoritative
+        for o in got:
+            o.subject = p.subject  # the key is authoritative
+            if p.sensor is not None:
+                o.sensor = p.sensor
         svc.counters.inc("messages_in")
-        svc.counters.inc("samples_in", len(o))
-        self._inbox.append(o)
+        svc.counters.inc("samples_in", sum(len(o) for o in got))
+        self._inbox.extend(got)
 
     def _on_miss(self, miss) -> None:
         self.svc.counters.inc("messages_missed", miss.nb)

@@ -89,8 +89,9 @@ class FusionConfig:
         return owns(subject, sensor, self.shard)
 
     def subscriptions(self) -> list[str]:
-        """Raw key expressions this replica subscribes to, one per subject pattern."""
-        return [keys.pattern("raw", subject=s) for s in self.subjects]
+        """Raw key expressions this replica subscribes to: per subject pattern, the bundles ingest writes and the
+        per-sensor messages of earlier writers and recordings."""
+        return [keys.pattern(kind, subject=s) for s in self.subjects for kind in ("raw_bundle", "raw")]
 
     @property
     def filter_id(self) -> str:

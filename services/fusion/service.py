@@ -1,11 +1,14 @@
 """The fusion adapter: raw samples of this replica's sensors → one batched filter step → orientations.
 
-Subscribes ``mocap/<site>/<person>/imu/<sensor>/raw`` (lossless: history from the ingest's cache,
-heartbeat recovery), keeps the sensors whose ``subject/sensor`` hashes to this replica's shard
-(``--shard i/n``), gathers a tick's messages of all of them, runs them in one call of the EKF#2
-loop (:class:`services.fusion.bank.SensorBank`) and publishes, per raw message, one
-OrientationBatch with the same hub times on ``.../orientation`` (lossless publisher). Every raw
-sample gets exactly one orientation sample. States are checkpointed per sensor about once a
+Subscribes the raw bundles ``mocap/<site>/<person>/imu/raw`` that ingest writes (one ImuBundle per
+subject and tick) and the per-sensor ``mocap/<site>/<person>/imu/<sensor>/raw`` of earlier writers and
+recordings (lossless: history from the ingest's cache, heartbeat recovery), keeps the sensors whose
+``subject/sensor`` hashes to this replica's shard (``--shard i/n``), gathers a tick's messages of all
+of them, runs them in one call of the EKF#2 loop (:class:`services.fusion.bank.SensorBank`) and
+answers in the form it was asked: per raw batch one OrientationBatch with the same hub times, put
+together per subject and tick as one OrientationBundle on ``.../imu/orientation`` for bundled sensors,
+alone on ``.../imu/<sensor>/orientation`` for the others (lossless publishers). Every raw sample gets
+exactly one orientation sample. States are checkpointed per sensor about once a
 second and at SIGTERM; a restarted replica resumes a sensor from its checkpoint when it is recent
 and re-initialises it otherwise, saying which on ``mocap/<subject>/events`` and in the log
 (services/fusion/README.md). No algorithm lives here: the filter is imocap.core.fusion.
@@ -23,7 +26,14 @@ from dataclasses import replace
 import numpy as np
 
 from imocap.bus import keys
-from imocap.bus.codec import ImuSamples, Orientations, decode_imu, encode_orientation
+from imocap.bus.codec import (
+    ImuSamples,
+    Orientations,
+    decode_imu,
+    decode_imu_bundle,
+    encode_orientation,
+    encode_orientation_bundle,
+)
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, StartupError, undeclare_all
@@ -37,6 +47,7 @@ log = logging.getLogger("imocap.fusion")
 #: A sensor that sent nothing for this long is not waited for when a tick is gathered.
 ACTIVE_S = 0.5
 _UNROUTED = object()
+_BUNDLE = object()  # route of a raw bundle key: its batches are routed one by one
 
 
 def _block(batches: list[ImuSamples]) -> Block:
@@ -66,6 +77,10 @@ class Fusion:
         self._cond = threading.Condition()
         self._pending: dict[SensorKey, deque[Pending]] = {}
         self._routes: dict[str, SensorKey | None] = {}  # raw key → its sensor, None when not this replica's
+        self._owned: dict[SensorKey, bool] = {}  # bundled sensor → whether this replica owns it
+        self._bundled: set[SensorKey] = set()  # sensors whose raw comes in bundles (answered in bundles)
+        self._bundle_pubs: dict[str, object] = {}  # subject → its orientation bundle publisher
+        self._gap_cache: dict[str, list[ImuSamples]] = {}  # subject → its raw bundle cache, fetched this tick
         self._first_pending: float | None = None
         self._last_arrival: dict[SensorKey, float] = {}
         self._n_active = 0  # sensors that sent within ACTIVE_S, as the gatherer last counted them
@@ -190,35 +205,55 @@ class Fusion:
             return
         recv = time.time_ns()
         try:
-            b = decode_imu(sample.payload.to_bytes(), extras=False)
+            if k is _BUNDLE:
+                got = [b for b in decode_imu_bundle(sample.payload.to_bytes(), extras=False) if len(b)]
+            else:
+                b = decode_imu(sample.payload.to_bytes(), extras=False)
+                got = [b] if len(b) else []
         except Exception as e:  # noqa: BLE001 - a malformed message is counted and skipped
             svc.counters.inc("messages_bad")
             self._bad(f"fusion: undecodable message on {key} skipped ({type(e).__name__}: {e})")
             return
-        if len(b) == 0:
-            svc.counters.inc("messages_empty")
+        mine = [(self._own(b), b) for b in got] if k is _BUNDLE else [(k, b) for b in got]
+        mine = [(sk, b) for sk, b in mine if sk is not None]
+        if not mine:
+            svc.counters.inc("messages_empty" if not got else "messages_other_shards")
             return
         with self._cond:
-            q = self._pending.get(k)
-            if q is None:
-                q = self._pending[k] = deque()
-            q.append(Pending(b, recv))
             now = time.monotonic()
-            self._last_arrival[k] = now
+            for sk, b in mine:
+                if k is _BUNDLE:
+                    self._bundled.add(sk)
+                q = self._pending.get(sk)
+                if q is None:
+                    q = self._pending[sk] = deque()
+                q.append(Pending(b, recv))
+                self._last_arrival[sk] = now
             if self._first_pending is None:
                 self._first_pending = now
             # wake the gatherer only when it has something to decide: the tick's first message, or one from
             # each recently active sensor (a wake-up per message cost a thread switch per message)
-            if len(q) == 1 and (len(self._pending) == 1 or len(self._pending) >= self._n_active):
+            if len(self._pending) == len(mine) or len(self._pending) >= self._n_active:
                 self._cond.notify()
 
-    def _route(self, key: str) -> SensorKey | None:
-        """The sensor a raw key belongs to when this replica owns it, else None (kept per key: parsing and
-        hashing every message's key cost more than its decode)."""
+    def _route(self, key: str):
+        """The sensor a per-sensor raw key belongs to when this replica owns it, _BUNDLE for a subject's raw
+        bundle (its batches are routed one by one), else None (kept per key: parsing and hashing every
+        message's key cost more than its decode)."""
         p = keys.parse(key)
+        if p is not None and p.kind == "raw_bundle":
+            return _BUNDLE
         if p is None or p.kind != "raw" or not self.cfg.owns(p.subject, p.sensor):
             return None
         return (p.subject, p.sensor)
+
+    def _own(self, b: ImuSamples) -> SensorKey | None:
+        """A bundled batch's sensor when this replica owns it (kept per sensor, as _route)."""
+        sk = (b.subject, b.sensor)
+        owned = self._owned.get(sk)
+        if owned is None:
+            owned = self._owned[sk] = self.cfg.owns(*sk)
+        return sk if owned else None
 
     def _on_miss(self, miss) -> None:
         self.svc.counters.inc("raw_messages_missed", miss.nb)
@@ -266,6 +301,7 @@ class Fusion:
         c.inc("messages_in", sum(len(msgs) for msgs in batch.values()))
         c.inc("samples_in", sum(len(m.batch) for msgs in batch.values() for m in msgs))
         work: dict[SensorKey, deque[Pending]] = {}
+        self._gap_cache.clear()
         for k, msgs in batch.items():
             msgs = self.resume.unpublished(k, self._deferred.pop(k, []) + msgs)
             if not msgs:
@@ -293,8 +329,11 @@ class Fusion:
                 blocks[k] = _block([m.batch for m in take])
             outs = self.bank.step(blocks)
             c.inc("filter_calls")
-            published = [self._publish(k, take, outs[k]) for k, take in parts.items()]
-            c.inc("messages_published", sum(len(take) for take in parts.values()))
+            bundles: dict[str, list[Orientations]] = {}
+            published = [self._publish(k, take, outs[k], bundles) for k, take in parts.items()]
+            for subject, group in bundles.items():
+                self._bundle_pubs[subject].put(encode_orientation_bundle(subject, group))
+            c.inc("messages_published", len(bundles) + sum(len(t) for k, t in parts.items() if k not in self._bundled))
             c.inc("samples_published", sum(published))
 
     def _start_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
@@ -304,11 +343,15 @@ class Fusion:
         if st is None:
             return None
         self.bank.add(k, st.state)
-        self._pubs[k] = declare_lossless_publisher(
-            self.svc.session, keys.imu_orientation(*k), cache_samples=self.cfg.cache_messages
-        )
+        if k not in self._bundled:
+            self._pubs[k] = self._lossless_publisher(keys.imu_orientation(*k))
+        elif k[0] not in self._bundle_pubs:
+            self._bundle_pubs[k[0]] = self._lossless_publisher(keys.imu_orientation_bundle(k[0]))
         self._announce(st)
         return st.msgs
+
+    def _lossless_publisher(self, key: str):
+        return declare_lossless_publisher(self.svc.session, key, cache_samples=self.cfg.cache_messages)
 
     def _announce(self, st: Start) -> None:
         self.svc.publish_event(
@@ -328,14 +371,26 @@ class Fusion:
         is sometimes lost when the replica starts within a second or two of its predecessor's exit
         (zenoh 1.10.2: the live samples are delivered first, the late history replies are then dropped
         as old). So the gap is asked for explicitly: the advanced publisher's cache answers queries on
-        ``<key>/@adv/**`` with every message it holds.
+        ``<key>/@adv/**`` with every message it holds. A bundled subject's cache is asked once a tick for
+        all its sensors that start in it.
         """
+        if k not in self._bundled:
+            return self._query_cache(keys.imu_raw(*k), decode_imu, f"{k[0]} {k[1]}")
+        got = self._gap_cache.get(k[0])
+        if got is None:
+            got = self._gap_cache[k[0]] = [
+                b for bundle in self._query_cache(keys.imu_raw_bundle(k[0]), decode_imu_bundle, k[0]) for b in bundle
+            ]
+        return [b for b in got if b.sensor == k[1]]
+
+    def _query_cache(self, key: str, decode, what: str) -> list:
+        """The decoded messages the advanced publisher of ``key`` holds (bad ones skipped), oldest first."""
         import zenoh
 
-        got: list[ImuSamples] = []
+        got = []
         try:
             replies = self.svc.session.get(
-                f"{keys.imu_raw(*k)}/@adv/**",
+                f"{key}/@adv/**",
                 consolidation=zenoh.ConsolidationMode.NONE,
                 accept_replies=zenoh.ReplyKeyExpr.ANY,
                 timeout=2.0,
@@ -344,11 +399,11 @@ class Fusion:
                 if r.ok is None:
                     continue
                 try:
-                    got.append(decode_imu(r.ok.payload.to_bytes()))
+                    got.append(decode(r.ok.payload.to_bytes()))
                 except Exception:  # noqa: BLE001 - a bad cached message is skipped like a live one
                     continue
         except Exception as e:  # noqa: BLE001 - the fill is best effort; the filter handles a gap
-            self.svc.error(f"fusion: could not query the raw cache of {k[0]} {k[1]} ({e})")
+            self.svc.error(f"fusion: could not query the raw cache of {what} ({e})")
         return got
 
     def _calibrated(self, k: SensorKey, m: Pending) -> Pending:
@@ -368,10 +423,10 @@ class Fusion:
         acc, gyr, mag = cal.apply(b.acc, b.gyr, b.mag)
         return Pending(replace(b, acc=acc, gyr=gyr, mag=mag, calibrated=True), m.recv_ns)
 
-    def _publish(self, k: SensorKey, take: list[Pending], out) -> int:
-        """Publish the orientations of ``take``'s samples (``out``: the filter's outputs for them, in order);
-        returns how many samples."""
-        pub = self._pubs[k]
+    def _publish(self, k: SensorKey, take: list[Pending], out, bundles: dict[str, list[Orientations]]) -> int:
+        """Publish the orientations of ``take``'s samples (``out``: the filter's outputs for them, in order), or
+        for a bundled sensor add them to its subject's ``bundles``; returns how many samples."""
+        pub = self._pubs.get(k)
         i = 0
         for m in take:
             b = m.batch
@@ -387,7 +442,10 @@ class Fusion:
                 rx_ns=b.rx_ns,
                 filter=self.cfg.filter_id,
             )
-            pub.put(encode_orientation(o))
+            if pub is None:
+                bundles.setdefault(k[0], []).append(o)
+            else:
+                pub.put(encode_orientation(o))
             i += n
             self._hop_ns.append(time.time_ns() - m.recv_ns)
             self.resume.published(k, b.rx_ns)

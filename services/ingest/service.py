@@ -1,5 +1,9 @@
 """The ingest adapter: port bytes → HubDecoder → IngestPipeline → lossless publishers.
 
+What a tick completes is published as one ImuBundle per subject on ``mocap/<site>/<person>/imu/raw``
+(docs/keys.md "Bundles"): one message for all of a subject's sensors instead of one per sensor, because
+the bus costs about the same per tick for one message as for twelve (docs/benchmarks.md, "Live path").
+
 Start-up stops with a message that says what to fix when the configuration is wrong (unknown part,
 bad key chunk, unreadable calibration), when the port cannot be opened, or when the first frames
 carry a node that is not configured. Running, an unplugged port is reopened with back-off (events
@@ -12,7 +16,7 @@ import logging
 import time
 
 from imocap.bus import keys
-from imocap.bus.codec import Event, encode_imu
+from imocap.bus.codec import Event, encode_imu_bundle
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher
 from imocap.bus.service import DEGRADED, RUNNING, Service, StartupError
@@ -65,7 +69,7 @@ class Ingest:
         self.decoder = HubDecoder(hub_id=cfg.hub_id)
         self.port = SerialPort(cfg.port, cfg.baudrate) if cfg.port else None
         self.svc: Service | None = None
-        self._pubs: dict[tuple[str, str], object] = {}
+        self._pubs: dict[str, object] = {}  # subject → its bundle publisher
         self._first_frame_mono: float | None = None
         self._warned_unknown: set[int] = set()
         self._lost = [False] * len(self.pipeline.nodes)
@@ -105,9 +109,8 @@ class Ingest:
             if self.cfg.source_file:
                 svc.info["config"] = self.cfg.source_file
             svc.status_hooks.append(self._status_hook)
-            for n in self.pipeline.nodes:
-                key = keys.imu_raw(n.subject, n.sensor)
-                self._pubs[(n.subject, n.sensor)] = declare_lossless_publisher(svc.session, key)
+            for subject in self.cfg.subjects:
+                self._pubs[subject] = declare_lossless_publisher(svc.session, keys.imu_raw_bundle(subject))
             if self.cfg.ble:
                 from services.ingest.ble_source import BleSource
 
@@ -118,16 +121,15 @@ class Ingest:
             svc.info["port_state"] = "open"
             log.info(
                 "ingest: publishing %d sensor(s) on %s",
-                len(self._pubs),
-                ", ".join(keys.pattern("raw", subject=s) for s in self.cfg.subjects),
+                len(self.pipeline.nodes),
+                ", ".join(keys.imu_raw_bundle(s) for s in self.cfg.subjects),
             )
             deadline = None if seconds is None else time.monotonic() + seconds
             try:
                 self._loop(deadline)
             finally:
                 self._decode()
-                for b in self.pipeline.flush_all():
-                    self._publish(b)
+                self._publish(self.pipeline.flush_all())
                 if self.port is not None:
                     self.port.close()
                 self._status_hook(svc)
@@ -158,8 +160,7 @@ class Ingest:
                 if fr.n_frames:
                     self._handle(fr)
             now = time.time_ns()
-            for b in self.pipeline.flush_due(now):
-                self._publish(b)
+            self._publish(self.pipeline.flush_due(now))
             if time.monotonic() >= self._next_check:
                 self._next_check = time.monotonic() + 0.1
                 self._check_nodes(now)
@@ -209,8 +210,7 @@ class Ingest:
         new_unknown = self.pipeline.unknown_nodes - self._warned_unknown
         if new_unknown:
             self._unknown_nodes(sorted(new_unknown))
-        for b in batches:
-            self._publish(b)
+        self._publish(batches)
 
     def _unknown_nodes(self, ids: list[int]) -> None:
         known = sorted(self.cfg.nodes)
@@ -224,11 +224,19 @@ class Ingest:
         self._warned_unknown.update(ids)
         self.svc.error(msg + " (its records are dropped)")
 
-    def _publish(self, batch) -> None:
-        self._pubs[(batch.subject, batch.sensor)].put(encode_imu(batch))
+    def _publish(self, batches: list) -> None:
+        """Put ``batches`` (ImuSamples, any subjects) as one ImuBundle per subject."""
+        if not batches:
+            return
+        by_subject: dict[str, list] = {}
+        for b in batches:
+            by_subject.setdefault(b.subject, []).append(b)
+        for subject, group in by_subject.items():
+            self._pubs[subject].put(encode_imu_bundle(subject, group))
         c = self.svc.counters
-        c.inc("messages_published")
-        c.inc("samples_published", len(batch))
+        c.inc("messages_published", len(by_subject))
+        c.inc("batches_published", len(batches))
+        c.inc("samples_published", sum(len(b) for b in batches))
 
     # --- port loss and node silence
 
@@ -239,8 +247,7 @@ class Ingest:
         svc.info["port_state"] = "lost"
         svc.set_state(DEGRADED)
         self._decode()  # what was read before the loss is the hub's data
-        for b in self.pipeline.flush_all():
-            self._publish(b)
+        self._publish(self.pipeline.flush_all())
         self.port.close()
         self.decoder.reset_buffer()
         for s in self.cfg.subjects:

@@ -35,11 +35,15 @@ def schema_for(topic: str) -> SchemaSpec | None:
 def hub_time(name: str, msg) -> int | None:
     """Hub time of a decoded protobuf message (the first sample's ``t_ns`` of a batch), or None.
 
-    A batch is stamped with its first sample, so a message's log time is when its data begins.
+    A batch is stamped with its first sample, a bundle with its batches' earliest, so a message's log time is
+    when its data begins.
     Events carry hub time only when known (``t_ns`` ≠ 0); Status has none.
     """
     if name in ("ImuBatch", "OrientationBatch"):
         return first_hub_time(msg)  # either array layout
+    if name in ("ImuBundle", "OrientationBundle"):
+        times = [t for b in msg.batches if (t := first_hub_time(b)) is not None]
+        return min(times) if times else None
     if name in ("SegmentFrames", "JointAngles"):
         return int(msg.t_ns[0]) if len(msg.t_ns) else None
     if name == "PoseFrame":

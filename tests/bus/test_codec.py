@@ -131,3 +131,37 @@ def test_a_packed_array_of_the_wrong_size_or_a_newer_layout_is_refused_by_name()
         codec.decode(key, codec.ImuBatch(layout=codec.LAYOUT, t_ns_le=b"\0" * 7).SerializeToString())
     with pytest.raises(codec.CodecError, match="layout 3 is newer"):
         codec.decode(keys.imu_orientation("a/b", "x"), codec.OrientationBatch(layout=3).SerializeToString())
+
+
+def test_a_bundle_carries_each_sensors_batch_as_its_own_key_would_and_refuses_a_bad_one_by_name():
+    subject = "demo/s01"
+    batches = [
+        codec.ImuSamples(subject, name, np.arange(T) + 10 * i, rng.normal(size=(T, 3)), rng.normal(size=(T, 3)),
+                         rng.normal(size=(T, 3)), seq=np.arange(T, dtype=np.uint64), node_id=i + 1, calibrated=i == 1)
+        for i, (name, T) in enumerate([("pelvis", 10), ("left_wrist", 10), ("pelvis", 3)])
+    ]  # fmt: skip
+    key = keys.imu_raw_bundle(subject)
+    assert key == "mocap/demo/s01/imu/raw" and keys.parse(key).kind == "raw_bundle"
+    back = codec.decode(key, codec.encode_imu_bundle(subject, batches))
+    assert [(b.sensor, len(b), b.node_id, b.calibrated) for b in back] == [
+        ("pelvis", 10, 1, False), ("left_wrist", 10, 2, True), ("pelvis", 3, 3, False)
+    ]  # fmt: skip
+    for b, s in zip(back, batches, strict=True):
+        for f in ("t_ns", "acc", "gyr", "mag", "seq"):
+            assert np.array_equal(getattr(b, f), getattr(s, f)), f
+    one = codec.decode(keys.imu_raw(subject, "pelvis"), codec.encode(batches[0]))
+    assert codec.ImuBundle.FromString(codec.encode_imu_bundle(subject, batches)).batches[0].SerializeToString() == (
+        codec.encode(batches[0])
+    ) and np.array_equal(one.acc, back[0].acc)  # a bundled batch is the per-sensor message, byte for byte
+    o = codec.Orientations(subject, "pelvis", np.arange(2), np.tile([1.0, 0, 0, 0], (2, 1)), flags=np.array([3, 4]))
+    okey = keys.imu_orientation_bundle(subject)
+    (ob,) = codec.decode(okey, codec.encode_orientation_bundle(subject, [o]))
+    assert ob.sensor == "pelvis" and np.array_equal(ob.flags, [3, 4])
+    text = codec.decode_message(okey, codec.encode_orientation_bundle(subject, [o]))
+    assert list(text.batches[0].flags) == [3, 4] and text.batches[0].flags_le == b""  # printing shows values
+    assert codec.decode(key, codec.ImuBundle(subject=subject).SerializeToString()) == []
+    bad = codec.ImuBundle(subject=subject, batches=[codec.ImuBatch(layout=codec.LAYOUT, t_ns_le=b"\0" * 7)])
+    with pytest.raises(codec.CodecError, match="ImuBatch.t_ns: 7 bytes"):
+        codec.decode(key, bad.SerializeToString())
+    with pytest.raises(codec.CodecError, match="not a valid ImuBundle"):
+        codec.decode(key, b"\xff\xff\xff")

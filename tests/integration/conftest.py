@@ -184,9 +184,20 @@ def bus_session(router):
     s.close()
 
 
+def _per_sensor(bundle_key: str, batches: list) -> list[tuple[str, object]]:
+    """A bundle's batches with the per-sensor key each would have alone."""
+    from imocap.bus import keys
+
+    p = keys.parse(bundle_key)
+    kind = {"raw_bundle": "raw", "orientation_bundle": "orientation"}[p.kind]
+    return [(keys.build(kind, subject=p.subject, sensor=b.sensor), b) for b in batches]
+
+
 class Collector:
     """Lossless subscriber that decodes every message by key and keeps them per key, with the zenoh
-    session id that sent each (``sent_by``, in arrival order; ``sources``: the set per key)."""
+    session id that sent each (``sent_by``, in arrival order; ``sources``: the set per key). A bundle's
+    batches are kept under their sensors' own keys (``.../imu/<sensor>/raw``), in order; ``bundles``
+    counts the bundles received."""
 
     def __init__(self, session, keyexpr: str, lossless: bool = True) -> None:
         from imocap.bus.lossless import declare_lossless_subscriber
@@ -196,6 +207,7 @@ class Collector:
         self.sent_by: dict[str, list[str]] = defaultdict(list)
         self.errors: list[str] = []
         self.misses = 0
+        self.bundles = 0
         self._lock = threading.Lock()
         if lossless:
             self.sub, self.listener = declare_lossless_subscriber(session, keyexpr, self._on, on_miss=self._miss)
@@ -214,10 +226,13 @@ class Collector:
             return
         src = sample.source_info
         zid = str(src.source_id.zid) if src is not None and src.source_id is not None else "?"
+        items = _per_sensor(key, m) if isinstance(m, list) else [(key, m)]
         with self._lock:
-            self.messages[key].append(m)
-            self.sources[key].add(zid)
-            self.sent_by[key].append(zid)
+            self.bundles += isinstance(m, list)
+            for k, one in items:
+                self.messages[k].append(one)
+                self.sources[k].add(zid)
+                self.sent_by[k].append(zid)
 
     def _miss(self, miss) -> None:
         with self._lock:

@@ -12,7 +12,7 @@ import time
 import pytest
 from conftest import free_port
 
-from imocap.bus import keys
+from imocap.bus import codec, keys
 
 pytestmark = pytest.mark.integration
 
@@ -50,7 +50,11 @@ def test_a_demo_of_a_recording_says_how_to_watch_and_stops_by_itself(router, bus
     ctx = DemoContext(tmp_path / "demo", router.endpoint, recording=recording_file())
     ctx.workdir.mkdir()
     seen: set[str] = set()
-    sub = bus_session.declare_subscriber(keys.pattern("raw"), lambda smp: seen.add(str(smp.key_expr)))
+
+    def on_raw(smp) -> None:
+        seen.update(b.sensor for b in codec.decode_imu_bundle(smp.payload.to_bytes()))
+
+    sub = bus_session.declare_subscriber(keys.pattern("raw_bundle"), on_raw)
     out = io.StringIO()
     t0 = time.monotonic()
     assert run_demo(ctx, seconds=3.0, pipeline=[hubsim_spec, ingest_spec], out=out) == 0, out.getvalue()

@@ -27,8 +27,8 @@ def test_going_from_one_to_two_replicas_resplits_the_sensors_and_resumes_each_ex
 ):
     walk_recording(tmp_path / "walk.npz", SECONDS, seed=3)
     state = tmp_path / "state"  # the shared volume of the StatefulSet
-    raw = collector(keys.pattern("raw", subject=SUBJECT))
-    ori = collector(keys.pattern("orientation", subject=SUBJECT))
+    raw = collector(keys.pattern("raw_bundle", subject=SUBJECT))
+    ori = collector(keys.pattern("orientation_bundle", subject=SUBJECT))
     one = start_fusion(processes, router, state, "fusion-1of1", "--shard", "0/1", "--instance", "one")
     hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", SECONDS)
     assert ori.wait(lambda c: c.n_samples() >= 6 * 1500, timeout=30)

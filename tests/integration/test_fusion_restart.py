@@ -43,8 +43,8 @@ def test_restarted_replica_resumes_exactly_and_an_old_checkpoint_is_reinitialise
 ):
     rec = walk_recording(tmp_path / "walk.npz", SECONDS, seed=2)
     state = tmp_path / "state"
-    raw = collector(keys.pattern("raw", subject=SUBJECT))
-    ori = collector(keys.pattern("orientation", subject=SUBJECT))
+    raw = collector(keys.pattern("raw_bundle", subject=SUBJECT))
+    ori = collector(keys.pattern("orientation_bundle", subject=SUBJECT))
     events = collector(keys.events(SUBJECT))
     first = start_fusion(processes, router, state, "fusion-a")
     hub, _ = start_pipeline(processes, router, tmp_path, tmp_path / "walk.npz", MAX_STREAM_S)

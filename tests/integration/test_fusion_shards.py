@@ -33,8 +33,8 @@ def test_two_replicas_split_six_sensors_and_fuse_every_raw_sample_exactly_once(
     params = Ekf2Params(correction_rate_hz=correction_rate_hz)  # throughput mode: windows of 20 samples at 1 kHz
     params_file = tmp_path / "params.json"
     params_file.write_text(json.dumps({"correction_rate_hz": correction_rate_hz}))
-    raw = collector(keys.pattern("raw", subject=SUBJECT))
-    ori = collector(keys.pattern("orientation", subject=SUBJECT))
+    raw = collector(keys.pattern("raw_bundle", subject=SUBJECT))
+    ori = collector(keys.pattern("orientation_bundle", subject=SUBJECT))
     status = collector(keys.pattern("status", service="fusion"), lossless=False)
     reps = []
     for i in range(2):

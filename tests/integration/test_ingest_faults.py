@@ -24,7 +24,7 @@ def test_corruption_dropout_and_clock_jump_lose_only_damaged_frames(
 ):
     pty = tmp_path / "hub"
     report = tmp_path / "report.json"
-    got = collector(keys.pattern("raw", subject=SUBJECT))
+    got = collector(keys.pattern("raw_bundle", subject=SUBJECT))
     events = collector(keys.events(SUBJECT), lossless=False)
     hub = processes.hub_sim(
         recording_file(rate_hz=500.0),
@@ -82,8 +82,8 @@ def test_echo_prints_decoded_messages(router, processes, tmp_path, recording_fil
     echo.wait_for("echo: listening")
     processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint).wait_for("publishing")
     assert echo.wait(timeout=20) == 0
-    lines = [ln for ln in echo.output.splitlines() if "ImuBatch" in ln]
-    assert len(lines) == 5 and "mocap/demo/s01/imu/" in lines[0] and "acc=(" in lines[0]
+    lines = [ln for ln in echo.output.splitlines() if "ImuBundle" in ln]
+    assert len(lines) == 5 and "mocap/demo/s01/imu/raw  ImuBundle" in lines[0] and "acc=(" in lines[0]
 
 
 @pytest.mark.skipif(shutil.which("docker-compose") is None, reason="docker-compose is not installed")

@@ -27,7 +27,7 @@ def test_every_sample_of_6_nodes_at_1khz_for_10s_arrives_exactly_once(
     rec_path = recording_file(seconds=2.0, rate_hz=1000.0)
     pty = tmp_path / "hub"
     report = tmp_path / "report.json"
-    got = collector(keys.pattern("raw", subject=SUBJECT))
+    got = collector(keys.pattern("raw_bundle", subject=SUBJECT))
     hub = processes.hub_sim(rec_path, ("--pty", str(pty)), 1000.0, seconds=10, report=report)
     hub.wait_for("waiting for START")
     ing = processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint, "--subject", SUBJECT)

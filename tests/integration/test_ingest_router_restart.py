@@ -30,12 +30,13 @@ def test_every_sample_arrives_once_across_a_router_kill(processes, make_router, 
     def on(smp):
         from imocap.bus import codec
 
-        m = codec.decode_imu(smp.payload.to_bytes())
-        seqs[m.sensor].extend(m.seq.tolist())
+        for m in codec.decode_imu_bundle(smp.payload.to_bytes()):
+            seqs[m.sensor].extend(m.seq.tolist())
 
     try:
         misses = []
-        declare_lossless_subscriber(s, keys.pattern("raw", subject=SUBJECT), on, on_miss=lambda m: misses.append(m.nb))
+        raw = keys.pattern("raw_bundle", subject=SUBJECT)
+        declare_lossless_subscriber(s, raw, on, on_miss=lambda m: misses.append(m.nb))
         pty, report = tmp_path / "hub", tmp_path / "report.json"
         hub = processes.hub_sim(recording_file(rate_hz=500.0), ("--pty", str(pty)), 500.0, seconds=6, report=report)
         hub.wait_for("waiting for START")

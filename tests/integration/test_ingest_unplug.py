@@ -19,7 +19,7 @@ SUBJECT = "demo/s01"
 def _run_unplug(router, processes, collector, tmp_path, recording_file, port_args, ingest_port):
     rec = recording_file(seconds=2.0, rate_hz=500.0)
     report = tmp_path / "report.json"
-    got = collector(keys.pattern("raw", subject=SUBJECT))
+    got = collector(keys.pattern("raw_bundle", subject=SUBJECT))
     events = collector(keys.events(SUBJECT), lossless=False)
     hub = processes.hub_sim(rec, port_args, 500.0, "--unplug", "2:1.5", seconds=6, report=report)
     m = hub.wait_for(r"→ (\S+) ")

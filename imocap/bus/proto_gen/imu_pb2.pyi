@@ -1,8 +1,8 @@
 from google.protobuf.internal import containers as _containers
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
-from collections.abc import Iterable as _Iterable
-from typing import ClassVar as _ClassVar, Optional as _Optional
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
@@ -55,3 +55,11 @@ class ImuBatch(_message.Message):
     temp_le: bytes
     status_le: bytes
     def __init__(self, subject: _Optional[str] = ..., sensor: _Optional[str] = ..., node_id: _Optional[int] = ..., hub_id: _Optional[int] = ..., part: _Optional[str] = ..., calibrated: _Optional[bool] = ..., layout: _Optional[int] = ..., t_ns: _Optional[_Iterable[int]] = ..., rx_ns: _Optional[_Iterable[int]] = ..., seq: _Optional[_Iterable[int]] = ..., acc: _Optional[_Iterable[float]] = ..., gyr: _Optional[_Iterable[float]] = ..., mag: _Optional[_Iterable[float]] = ..., temp: _Optional[_Iterable[float]] = ..., status: _Optional[_Iterable[int]] = ..., t_ns_le: _Optional[bytes] = ..., rx_ns_le: _Optional[bytes] = ..., seq_le: _Optional[bytes] = ..., acc_le: _Optional[bytes] = ..., gyr_le: _Optional[bytes] = ..., mag_le: _Optional[bytes] = ..., temp_le: _Optional[bytes] = ..., status_le: _Optional[bytes] = ...) -> None: ...
+
+class ImuBundle(_message.Message):
+    __slots__ = ("subject", "batches")
+    SUBJECT_FIELD_NUMBER: _ClassVar[int]
+    BATCHES_FIELD_NUMBER: _ClassVar[int]
+    subject: str
+    batches: _containers.RepeatedCompositeFieldContainer[ImuBatch]
+    def __init__(self, subject: _Optional[str] = ..., batches: _Optional[_Iterable[_Union[ImuBatch, _Mapping]]] = ...) -> None: ...

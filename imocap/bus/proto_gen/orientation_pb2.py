@@ -24,15 +24,17 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18imocap/orientation.proto\x12\timocap.v1\"\xb5\x02\n\x10OrientationBatch\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x0e\n\x06sensor\x18\x02 \x01(\t\x12\x0e\n\x06\x66ilter\x18\x03 \x01(\t\x12\x0e\n\x06layout\x18\x04 \x01(\r\x12\x0c\n\x04t_ns\x18\n \x03(\x03\x12\x1b\n\x13q_world_from_sensor\x18\x0b \x03(\x01\x12\x0b\n\x03\x63ov\x18\x0c \x03(\x01\x12\x10\n\x08gyr_bias\x18\r \x03(\x01\x12\r\n\x05\x66lags\x18\x0e \x03(\r\x12\r\n\x05rx_ns\x18\x0f \x03(\x03\x12\x0f\n\x07t_ns_le\x18\x14 \x01(\x0c\x12\x1e\n\x16q_world_from_sensor_le\x18\x15 \x01(\x0c\x12\x0e\n\x06\x63ov_le\x18\x16 \x01(\x0c\x12\x13\n\x0bgyr_bias_le\x18\x17 \x01(\x0c\x12\x10\n\x08\x66lags_le\x18\x18 \x01(\x0c\x12\x10\n\x08rx_ns_le\x18\x19 \x01(\x0c*\xd5\x03\n\x0fOrientationFlag\x12\x19\n\x15ORIENTATION_FLAG_NONE\x10\x00\x12!\n\x1dORIENTATION_FLAG_QUASI_STATIC\x10\x01\x12\"\n\x1eORIENTATION_FLAG_ACC_DISTURBED\x10\x02\x12\"\n\x1eORIENTATION_FLAG_MAG_DISTURBED\x10\x04\x12&\n\"ORIENTATION_FLAG_HEADING_GYRO_ONLY\x10\x08\x12 \n\x1cORIENTATION_FLAG_GYR_INVALID\x10\x10\x12 \n\x1cORIENTATION_FLAG_ACC_INVALID\x10 \x12 \n\x1cORIENTATION_FLAG_MAG_INVALID\x10@\x12$\n\x1fORIENTATION_FLAG_TIME_BACKWARDS\x10\x80\x01\x12\x1e\n\x19ORIENTATION_FLAG_TIME_GAP\x10\x80\x02\x12!\n\x1cORIENTATION_FLAG_RATE_CHANGE\x10\x80\x04\x12 \n\x1bORIENTATION_FLAG_CONVERGING\x10\x80\x08\x12#\n\x1eORIENTATION_FLAG_MAG_REF_RESET\x10\x80\x10\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18imocap/orientation.proto\x12\timocap.v1\"\xb5\x02\n\x10OrientationBatch\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12\x0e\n\x06sensor\x18\x02 \x01(\t\x12\x0e\n\x06\x66ilter\x18\x03 \x01(\t\x12\x0e\n\x06layout\x18\x04 \x01(\r\x12\x0c\n\x04t_ns\x18\n \x03(\x03\x12\x1b\n\x13q_world_from_sensor\x18\x0b \x03(\x01\x12\x0b\n\x03\x63ov\x18\x0c \x03(\x01\x12\x10\n\x08gyr_bias\x18\r \x03(\x01\x12\r\n\x05\x66lags\x18\x0e \x03(\r\x12\r\n\x05rx_ns\x18\x0f \x03(\x03\x12\x0f\n\x07t_ns_le\x18\x14 \x01(\x0c\x12\x1e\n\x16q_world_from_sensor_le\x18\x15 \x01(\x0c\x12\x0e\n\x06\x63ov_le\x18\x16 \x01(\x0c\x12\x13\n\x0bgyr_bias_le\x18\x17 \x01(\x0c\x12\x10\n\x08\x66lags_le\x18\x18 \x01(\x0c\x12\x10\n\x08rx_ns_le\x18\x19 \x01(\x0c\"R\n\x11OrientationBundle\x12\x0f\n\x07subject\x18\x01 \x01(\t\x12,\n\x07\x62\x61tches\x18\x02 \x03(\x0b\x32\x1b.imocap.v1.OrientationBatch*\xd5\x03\n\x0fOrientationFlag\x12\x19\n\x15ORIENTATION_FLAG_NONE\x10\x00\x12!\n\x1dORIENTATION_FLAG_QUASI_STATIC\x10\x01\x12\"\n\x1eORIENTATION_FLAG_ACC_DISTURBED\x10\x02\x12\"\n\x1eORIENTATION_FLAG_MAG_DISTURBED\x10\x04\x12&\n\"ORIENTATION_FLAG_HEADING_GYRO_ONLY\x10\x08\x12 \n\x1cORIENTATION_FLAG_GYR_INVALID\x10\x10\x12 \n\x1cORIENTATION_FLAG_ACC_INVALID\x10 \x12 \n\x1cORIENTATION_FLAG_MAG_INVALID\x10@\x12$\n\x1fORIENTATION_FLAG_TIME_BACKWARDS\x10\x80\x01\x12\x1e\n\x19ORIENTATION_FLAG_TIME_GAP\x10\x80\x02\x12!\n\x1cORIENTATION_FLAG_RATE_CHANGE\x10\x80\x04\x12 \n\x1bORIENTATION_FLAG_CONVERGING\x10\x80\x08\x12#\n\x1eORIENTATION_FLAG_MAG_REF_RESET\x10\x80\x10\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'imocap.orientation_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_ORIENTATIONFLAG']._serialized_start=352
-  _globals['_ORIENTATIONFLAG']._serialized_end=821
+  _globals['_ORIENTATIONFLAG']._serialized_start=436
+  _globals['_ORIENTATIONFLAG']._serialized_end=905
   _globals['_ORIENTATIONBATCH']._serialized_start=40
   _globals['_ORIENTATIONBATCH']._serialized_end=349
+  _globals['_ORIENTATIONBUNDLE']._serialized_start=351
+  _globals['_ORIENTATIONBUNDLE']._serialized_end=433
 # @@protoc_insertion_point(module_scope)

@@ -2,8 +2,8 @@ from google.protobuf.internal import containers as _containers
 from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
-from collections.abc import Iterable as _Iterable
-from typing import ClassVar as _ClassVar, Optional as _Optional
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
@@ -71,3 +71,11 @@ class OrientationBatch(_message.Message):
     flags_le: bytes
     rx_ns_le: bytes
     def __init__(self, subject: _Optional[str] = ..., sensor: _Optional[str] = ..., filter: _Optional[str] = ..., layout: _Optional[int] = ..., t_ns: _Optional[_Iterable[int]] = ..., q_world_from_sensor: _Optional[_Iterable[float]] = ..., cov: _Optional[_Iterable[float]] = ..., gyr_bias: _Optional[_Iterable[float]] = ..., flags: _Optional[_Iterable[int]] = ..., rx_ns: _Optional[_Iterable[int]] = ..., t_ns_le: _Optional[bytes] = ..., q_world_from_sensor_le: _Optional[bytes] = ..., cov_le: _Optional[bytes] = ..., gyr_bias_le: _Optional[bytes] = ..., flags_le: _Optional[bytes] = ..., rx_ns_le: _Optional[bytes] = ...) -> None: ...
+
+class OrientationBundle(_message.Message):
+    __slots__ = ("subject", "batches")
+    SUBJECT_FIELD_NUMBER: _ClassVar[int]
+    BATCHES_FIELD_NUMBER: _ClassVar[int]
+    subject: str
+    batches: _containers.RepeatedCompositeFieldContainer[OrientationBatch]
+    def __init__(self, subject: _Optional[str] = ..., batches: _Optional[_Iterable[_Union[OrientationBatch, _Mapping]]] = ...) -> None: ...

@@ -101,7 +101,7 @@ def test_configuration_file_environment_flags_in_that_order(tmp_path):
     env = {"IMOCAP_FUSION_SHARD": "1/3", "IMOCAP_FUSION_STATE_DIR": str(tmp_path)}
     cfg = load_fusion_config(doc, env)
     assert cfg.shard == (1, 3) and cfg.subjects == ("clinicA/*",) and cfg.resume_max_age_s == 30
-    assert cfg.state_dir == tmp_path and cfg.subscriptions() == ["mocap/clinicA/*/imu/*/raw"]
+    assert cfg.state_dir == tmp_path and cfg.subscriptions() == ["mocap/clinicA/*/imu/raw", "mocap/clinicA/*/imu/*/raw"]
     cfg = load_fusion_config(doc, env, shard="2/3", state_dir="none", resume_max_age_s=1.5)
     assert cfg.shard == (2, 3) and cfg.state_dir is None and cfg.resume_max_age_s == 1.5
     assert load_fusion_config({}, {"XDG_STATE_HOME": "/x"}).state_dir.as_posix() == "/x/imocap/fusion"
