@@ -99,14 +99,35 @@ class SensorBank:
         if not items:
             return {}
         idx = np.array([self.index[k] for k, _ in items], dtype=np.intp)
-        S = len(items)
-        T = max(len(b) for _, b in items)
+        t_prev = self.t_prev[idx].copy()
+        blocks_ = [b for _, b in items]
+        if all(len(b) == len(blocks_[0]) for b in blocks_):  # the usual tick: no padding
+            g, a, m = (np.stack([getattr(b, f) for b in blocks_], axis=1) for f in ("gyr", "acc", "mag"))
+            tt = np.stack([np.asarray(b.t_ns, dtype=np.int64) for b in blocks_], axis=1)
+        else:
+            g, a, m, tt = self._padded(blocks_, idx, t_prev)
+        X = np.ascontiguousarray(self.X[idx])
+        o = step_packed(X, t_prev, g, a, m, tt, self.params, params_vector=self._pv)
+        self.X[idx] = X
+        self.t_prev[idx] = t_prev
+        # sensor-major copies ([S, T, ...], one per output), so that each sensor's rows are one contiguous view
+        q, cov, bias, flags = (
+            np.ascontiguousarray(o[f].swapaxes(0, 1)) for f in ("q_world_from_sensor", "cov", "gyro_bias", "flags")
+        )
+        return {
+            k: BlockOutput(q[s, :n], cov[s, :n], bias[s, :n], flags[s, :n])
+            for s, (k, n) in enumerate((k, len(b)) for k, b in items)
+        }
+
+    def _padded(self, blocks: list[Block], idx: np.ndarray, t_prev: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A ragged tick's inputs [T, S, 3] and times [T, S], T the longest block, the rest padded (module
+        docstring)."""
+        S, T = len(blocks), max(len(b) for b in blocks)
         g = np.full((T, S, 3), np.nan)
         a = np.full((T, S, 3), np.nan)
         m = np.full((T, S, 3), np.nan)
         tt = np.empty((T, S), dtype=np.int64)
-        t_prev = self.t_prev[idx].copy()
-        for s, (_, b) in enumerate(items):
+        for s, b in enumerate(blocks):
             n = len(b)
             g[:n, s], a[:n, s], m[:n, s] = b.gyr, b.acc, b.mag
             t = np.asarray(b.t_ns, dtype=np.int64)
@@ -114,20 +135,7 @@ class SensorBank:
             if n < T:
                 # padding: not after the sensor's last time, whatever the block does (ignored rows)
                 tt[n:, s] = min(int(t.min()), int(t_prev[s])) if self.X[idx[s], _HAS_T] > 0.5 else int(t.min())
-        X = np.ascontiguousarray(self.X[idx])
-        o = step_packed(X, t_prev, g, a, m, tt, self.params, params_vector=self._pv)
-        self.X[idx] = X
-        self.t_prev[idx] = t_prev
-        out: dict[SensorKey, BlockOutput] = {}
-        for s, (k, b) in enumerate(items):
-            n = len(b)
-            out[k] = BlockOutput(
-                o["q_world_from_sensor"][:n, s].copy(),
-                o["cov"][:n, s].copy(),
-                o["gyro_bias"][:n, s].copy(),
-                o["flags"][:n, s].copy(),
-            )
-        return out
+        return g, a, m, tt
 
 
 def warm_up(params: Ekf2Params = DEFAULT) -> float:
