@@ -1,11 +1,12 @@
-"""The bus's own CPU cost per message: 12 lossless streams at 100 messages/s, their puts in a burst or spread.
+"""The bus's own CPU cost: 12 lossless streams at 100 messages/s, their puts in a burst or spread, or one bundle.
 
     .venv/bin/python bench/zenoh_burst_cost.py          # ~1 min: a router, then per style a subscriber and a publisher
 
 The publisher uses the services' advanced publisher (imocap.bus.lossless) and the subscriber the advanced
 subscriber, 1.1 kB payloads as a 10-sample ImuBatch. Styles: ``spread`` (the 12 puts of a 10-ms tick evenly over
-the tick), ``burst`` (all 12 at the tick's start), ``none`` (the publisher's loop with no put: its own cost).
-CPU of each process from /proc over 8 s; µs per message = (CPU − the ``none`` run's) / messages.
+the tick), ``burst`` (all 12 at the tick's start), ``bundle`` (one 13.2-kB message a tick on one key, as ingest
+puts an ImuBundle), ``none`` (the publisher's loop with no put: its own cost). CPU of each process from /proc over
+8 s; µs per tick = (CPU − the ``none`` run's) / ticks, and per message for the 12-message styles.
 """
 
 from __future__ import annotations
@@ -48,8 +49,9 @@ def publisher(endpoint: str, style: str, seconds: float) -> None:
     from imocap.bus.lossless import declare_lossless_publisher
 
     s = _session(endpoint)
-    pubs = [declare_lossless_publisher(s, f"burst/s{i}/raw") for i in range(STREAMS)]
-    payload = bytes(PAYLOAD)
+    bundle = style == "bundle"
+    pubs = [declare_lossless_publisher(s, f"burst/s{i}/raw") for i in range(1 if bundle else STREAMS)]
+    payload = bytes(PAYLOAD * STREAMS if bundle else PAYLOAD)
     t0, k = time.monotonic(), 0
     while time.monotonic() - t0 < seconds:
         tick = t0 + k * TICK_S
@@ -92,15 +94,17 @@ def main() -> int:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = start(command_argv("router", "--listen", endpoint), "(ready)", [])
     try:
-        runs = {style: _run_style(endpoint, style) for style in ("none", "spread", "burst")}
+        runs = {style: _run_style(endpoint, style) for style in ("none", "spread", "burst", "bundle")}
     finally:
         stop_process(router, 10)
-    messages = STREAMS / TICK_S * WINDOW_S
-    for style in ("spread", "burst"):
+    ticks = WINDOW_S / TICK_S
+    for style in ("spread", "burst", "bundle"):
         r = runs[style]
-        put = (r["pub"] - runs["none"]["pub"]) / messages * 1e6
-        deliver = (r["sub"] - runs["none"]["sub"]) / messages * 1e6
-        print(f"{style}: put {put:.1f} us, delivery {deliver:.1f} us CPU per message ({r['received']} received)")
+        put = (r["pub"] - runs["none"]["pub"]) / ticks * 1e6
+        deliver = (r["sub"] - runs["none"]["sub"]) / ticks * 1e6
+        per_msg = "" if style == "bundle" else f" ({put / STREAMS:.1f} / {deliver / STREAMS:.1f} us a message)"
+        got = r["received"]
+        print(f"{style}: publisher {put:.0f} us, subscriber {deliver:.0f} us CPU a tick{per_msg}, {got} received")
     return 0
 
 
