@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/live_path_python.py                 # ~30 s: ingest and fusion, 12 sensors at 1 kHz
     .venv/bin/python bench/live_path_python.py --tree /tmp/old # the same on another checkout (A/B)
+    .venv/bin/python /tmp/old/bench/live_path_python.py       # a checkout before Resume.for_config: its own bench
 
 bench/live_path_bench.py measures the services as processes on a real bus; this splits the part that is
 ours from the bus's (the put and the delivery, which that bench's thread figures and docs/benchmarks.md
@@ -156,11 +157,9 @@ def fusion_cost(ticks: int) -> float:
     f = fusion_service.Fusion(cfg, None)
     warm_up(cfg.params)
     f.svc = _Service()
-    f.resume = Resume(
-        None, filter=cfg.filter, filter_id=cfg.filter_id, params=cfg.params, params_json=f.params_json,
-        rate_hz=cfg.rate_hz, max_age_s=cfg.resume_max_age_s, max_gap_s=cfg.resume_max_gap_s,
-        counters=f.svc.counters, error=f.svc.error,
-    )  # fmt: skip
+    if not hasattr(Resume, "for_config"):
+        raise SystemExit("this tree predates Resume.for_config: run its own bench/live_path_python.py instead")
+    f.resume = Resume.for_config(cfg, f.svc.counters, f.svc.error, checkpoints=False)
     fusion_service.declare_lossless_publisher = lambda *a, **k: _DropPublisher()
     msgs = _raw_samples(ticks + 50)
 

@@ -15,6 +15,7 @@ For each sensor the replica meets:
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Callable
@@ -30,6 +31,7 @@ from imocap.core.fusion.params import Ekf2Params
 from imocap.core.fusion.state import Ekf2State
 from services.fusion import checkpoint as ckpt
 from services.fusion.bank import SensorBank, SensorKey
+from services.fusion.config import FusionConfig
 
 log = logging.getLogger("imocap.fusion")
 
@@ -148,6 +150,26 @@ class Resume:
         self._rx_last: dict[SensorKey, int] = {}
         self._pool: ThreadPoolExecutor | None = None  # the background checkpoint writer, made at first use
         self._saving: Future | None = None
+
+    @classmethod
+    def for_config(
+        cls, cfg: FusionConfig, counters: Counters, error: Callable[[str], None], *, writer: str = "",
+        checkpoints: bool = True,
+    ) -> Resume:  # fmt: skip
+        """The Resume of a replica run with ``cfg`` (its state directory unless ``checkpoints`` is False)."""
+        return cls(
+            cfg.state_dir if checkpoints else None,
+            filter=cfg.filter,
+            filter_id=cfg.filter_id,
+            params=cfg.params,
+            params_json=json.dumps(cfg.params.to_dict(), sort_keys=True),
+            rate_hz=cfg.rate_hz,
+            max_age_s=cfg.resume_max_age_s,
+            max_gap_s=cfg.resume_max_gap_s,
+            counters=counters,
+            error=error,
+            writer=writer,
+        )
 
     # --- meeting a sensor
 

@@ -16,7 +16,6 @@ and re-initialises it otherwise, saying which on ``mocap/<subject>/events`` and 
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
@@ -71,7 +70,6 @@ class Fusion:
         self.bus = bus
         self.instance = instance
         self.bank = SensorBank(cfg.params)
-        self.params_json = json.dumps(cfg.params.to_dict(), sort_keys=True)
         self.calibration = self._load_calibration()
         self.svc: Service | None = None
         self._cond = threading.Condition()
@@ -120,19 +118,7 @@ class Fusion:
         self._warm_up()
         with Service("fusion", bus=self.bus, instance=self.instance) as svc:
             self.svc = svc
-            self.resume = Resume(
-                cfg.state_dir,
-                filter=cfg.filter,
-                filter_id=cfg.filter_id,
-                params=cfg.params,
-                params_json=self.params_json,
-                rate_hz=cfg.rate_hz,
-                max_age_s=cfg.resume_max_age_s,
-                max_gap_s=cfg.resume_max_gap_s,
-                counters=svc.counters,
-                error=svc.error,
-                writer=svc.who,
-            )
+            self.resume = Resume.for_config(cfg, svc.counters, svc.error, writer=svc.who)
             svc.info.update(
                 {
                     "shard": cfg.shard_text,
