@@ -54,14 +54,14 @@ KINDS: tuple[KeyKind, ...] = (
         "mocap/{site}/{person}/imu/{sensor}/raw",
         "ImuBatch",
         "60–1000 Hz, ~10 samples a message",
-        "raw samples in SI units after datasheet scaling and stored calibration (ingest)",
+        "one sensor's raw samples in SI units (the per-sensor form of earlier writers; still read)",
     ),
     KeyKind(
         "orientation",
         "mocap/{site}/{person}/imu/{sensor}/orientation",
         "OrientationBatch",
         "same as raw",
-        "sensor orientation, covariance, gyro bias (fusion)",
+        "sensor orientation, covariance, gyro bias (fusion's answer to per-sensor raw)",
     ),
     KeyKind(
         "raw_bundle",
