@@ -60,3 +60,18 @@ def test_the_clouds_subscriptions_lie_inside_each_sites_uplink():
     raw = zenoh.KeyExpr("mocap/clinicA/p01/imu/head/raw")
     assert not any(u.intersects(raw) for u in uplinks["clinicA"])
     assert any(u.intersects(zenoh.KeyExpr("mocap/homeB/p01/imu/head/raw")) for u in uplinks["homeB"])
+
+
+def test_the_image_build_leaves_environments_data_and_keys_out_of_the_context():
+    """A build context with .venv, recordings or the certificates' private keys would copy them to the daemon (and
+    a careless COPY into an image); .dockerignore keeps them out, and keeps what the Dockerfile copies in."""
+    root = Path(__file__).resolve().parents[2]
+    ignored = {
+        ln.strip() for ln in (root / ".dockerignore").read_text().splitlines() if ln.strip()[:1] not in ("", "#")
+    }
+    assert {".venv", ".git", "**/certs", "**/generated", "runs", "**/*.mcap"} <= ignored
+    copied = re.findall(r"^COPY (.+) \S+$", (root / "deploy" / "Dockerfile").read_text(), re.M)
+    sources = {p.split("/")[0] for line in copied for p in line.split()}
+    assert sources and not sources & ignored, sources & ignored
+    shipped = [p for p in root.joinpath("imocap").rglob("*") if p.suffix in (".npz", ".onnx", ".json")]
+    assert shipped and not any(p.match(pattern) for p in shipped for pattern in ignored if "*" in pattern)
