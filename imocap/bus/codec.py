@@ -14,6 +14,7 @@ docs/keys.md "Array layout"). Their decoders also read layout 0, the repeated fi
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -159,9 +160,52 @@ def encode_imu_bundle(subject: str, batches: list[ImuSamples]) -> bytes:
 
 
 def decode_imu_bundle(payload: bytes, *, extras: bool = True) -> list[ImuSamples]:
-    """An ImuBundle payload as its batches, in order (``extras`` as in :func:`decode_imu`)."""
-    m = ImuBundle.FromString(bytes(payload))
-    return [_imu_samples(b, extras) for b in m.batches]
+    """An ImuBundle payload as its batches, in order (``extras`` as in :func:`decode_imu`).
+
+    When every batch is in layout 2 with all its arrays present and whole (what ingest writes), each array is
+    decoded once for the whole bundle and each batch's arrays are views of its rows (about half the CPU of
+    decoding batch by batch); otherwise batch by batch, which also says what is wrong."""
+    batches = ImuBundle.FromString(bytes(payload)).batches
+    joined = _imu_joined(batches, _JOINED_ALL if extras else _JOINED_FUSED) if len(batches) > 1 else None
+    return joined if joined is not None else [_imu_samples(b, extras) for b in batches]
+
+
+#: ImuBatch's packed arrays for a joined decode: (name, its ``_le`` field's getter, wire dtype, shape of one
+#: sample, bytes a sample); the ones fusion needs, then all.
+_JOINED_FUSED = tuple(
+    (f, operator.attrgetter(f + "_le"), dt, one, 8 * math.prod(one))
+    for f, dt, one in (("t_ns", "<i8", ()), ("acc", "<f8", (3,)), ("gyr", "<f8", (3,)), ("mag", "<f8", (3,)),
+                       ("rx_ns", "<i8", ()))
+)  # fmt: skip
+_JOINED_ALL = _JOINED_FUSED + tuple(
+    (f, operator.attrgetter(f + "_le"), dt, (), size)
+    for f, dt, size in (("temp", "<f8", 8), ("status", "<u4", 4), ("seq", "<u8", 8))
+)
+
+
+def _imu_joined(batches, fields) -> list[ImuSamples] | None:
+    """``batches`` decoded with one array per field for all of them, or None unless each is layout 2 with every
+    one of ``fields`` present and exactly as long as its times say."""
+    checks = [(get, size) for _, get, _, _, size in fields]
+    counts = []
+    for b in batches:
+        nbytes = len(b.t_ns_le)
+        n = nbytes // 8
+        if b.layout != LAYOUT or nbytes % 8:
+            return None
+        for get, size in checks:
+            if len(get(b)) != n * size:
+                return None
+        counts.append(n)
+    N = sum(counts)
+    cols = {f: _from_le(b"".join(map(get, batches)), dt, (N, *one), "ImuBatch." + f) for f, get, dt, one, _ in fields}
+    out, start = [], 0
+    for b, n in zip(batches, counts, strict=True):
+        end = start + n
+        out.append(ImuSamples(subject=b.subject, sensor=b.sensor, node_id=b.node_id, hub_id=b.hub_id, part=b.part,
+                              calibrated=b.calibrated, **{f: c[start:end] for f, c in cols.items()}))  # fmt: skip
+        start = end
+    return out
 
 
 def _imu_samples(m: ImuBatch, extras: bool) -> ImuSamples:

@@ -165,3 +165,26 @@ def test_a_bundle_carries_each_sensors_batch_as_its_own_key_would_and_refuses_a_
         codec.decode(key, bad.SerializeToString())
     with pytest.raises(codec.CodecError, match="not a valid ImuBundle"):
         codec.decode(key, b"\xff\xff\xff")
+
+
+def test_a_bundle_decoded_at_once_equals_batch_by_batch_and_a_batch_too_short_is_refused_not_shifted():
+    subject, T = "demo/s01", 4
+    batches = [
+        codec.ImuSamples(subject, f"s{i}", np.arange(T) + i, rng.normal(size=(T, 3)), rng.normal(size=(T, 3)),
+                         rng.normal(size=(T, 3)), temp=np.full(T, 20.0 + i), status=np.full(T, i), rx_ns=np.arange(T),
+                         seq=np.arange(T, dtype=np.uint64) + i, node_id=i + 1, part="icm20602_mmc3416")
+        for i in range(3)
+    ]  # fmt: skip
+    payload = codec.encode_imu_bundle(subject, batches)
+    one_by_one = [codec._imu_samples(b, True) for b in codec.ImuBundle.FromString(payload).batches]
+    for extras in (True, False):
+        for got, ref in zip(codec.decode_imu_bundle(payload, extras=extras), one_by_one, strict=True):
+            assert (got.sensor, got.node_id, got.part) == (ref.sensor, ref.node_id, ref.part)
+            for f in ("t_ns", "acc", "gyr", "mag", "rx_ns") + (("temp", "status", "seq") if extras else ()):
+                assert np.array_equal(getattr(got, f), getattr(ref, f)), f
+            assert extras or got.temp is None
+    m = codec.ImuBundle.FromString(payload)
+    m.batches[0].acc_le = m.batches[0].acc_le[:-24]  # one sample short here, one too many in the next:
+    m.batches[1].acc_le = m.batches[1].acc_le + bytes(24)  # the total fits, the rows would shift
+    with pytest.raises(codec.CodecError, match="ImuBatch.acc: 72 bytes"):
+        codec.decode_imu_bundle(m.SerializeToString())
