@@ -4,8 +4,10 @@ Run-to-run variation on the shared VM (±20 %) is larger than most kernel change
 `imocap bench fusion-speed` runs cannot tell them apart; this compiles both kernels in one process
 and interleaves them, round by round, on the same signals (BROAD trial 21, pinned to one core):
 1 stream, 60 streams batched, and 1 stream with the field at half the gyro rate (the hub default).
+``--kernel`` adds a scratch copy of ekf2.py (a patched revision); its numba cache stays beside it,
+so a second run does not compile it again (a ``--rev`` kernel is compiled in every run).
 
-    .venv/bin/python bench/fusion_kernel_ab.py [--rev HEAD~1] [--rounds 7]
+    .venv/bin/python bench/fusion_kernel_ab.py [--rev HEAD~1] [--kernel /tmp/ekf2_x.py] [--rounds 7]
 """
 
 from __future__ import annotations
@@ -52,13 +54,20 @@ def signals(streams: int = 60) -> tuple[dict[str, tuple], float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rev", default="HEAD~1", help="git revision of the B kernel (default HEAD~1)")
+    ap.add_argument("--rev", help="git revision of a B kernel (default HEAD~1 unless --kernel is given)")
+    ap.add_argument("--kernel", type=Path, action="append", default=[], metavar="PY", help="a kernel file (repeatable)")
     ap.add_argument("--rounds", type=int, default=7, help="interleaved rounds (best and median reported)")
     args = ap.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cases, rate = signals()
     with tempfile.TemporaryDirectory() as tmp:
-        kernels = {"working tree": run_block, args.rev: kernel_at(args.rev, Path(tmp))}
+        kernels = {"working tree": run_block}
+        if args.rev or not args.kernel:
+            kernels[args.rev or "HEAD~1"] = kernel_at(args.rev or "HEAD~1", Path(tmp))
+        for path in args.kernel:
+            if not path.is_file():
+                raise SystemExit(f"--kernel: no file {path}")
+            kernels[path.name] = load_engine(path.resolve())
         for f in kernels.values():  # compile before timing
             g, a, m = cases["1 stream"]
             f(Ekf2State.initial(1, rate), g[:10], a[:10], m[:10])
@@ -74,6 +83,11 @@ def main() -> None:
     for c in cases:
         cells = [f"{max(rates[k, c]) / 1e6:.2f} / {np.median(rates[k, c]) / 1e6:.2f}" for k in kernels]
         print(f"| {c} | {' | '.join(cells)} |")
+    base = next(iter(kernels))
+    for k in list(kernels)[1:]:
+        ratios = ", ".join(f"{np.median(rates[base, c]) / np.median(rates[k, c]):.3f}" for c in cases)
+        print(f"median ratio {base} / {k}: {ratios}")
+    print(f"1-min load average at the end: {os.getloadavg()[0]:.2f}; process CPU {time.process_time():.1f} s")
 
 
 if __name__ == "__main__":
