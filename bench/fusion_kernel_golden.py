@@ -156,6 +156,19 @@ def strict_copy(path: Path) -> Path:
     return out
 
 
+def _largest_differences(out: dict, gold: dict, bad: list[str]) -> str:
+    """Largest |Δ| per output kind over the differing arrays (last-bit moves vs real changes)."""
+    worst: dict[str, float] = {}
+    for k in bad:
+        if k not in out or k not in gold or out[k].shape != gold[k].shape:
+            worst[k] = np.inf
+            continue
+        kind = k.rsplit("/", 1)[-1]
+        d = np.abs(out[k].astype(np.float64) - gold[k].astype(np.float64))
+        worst[kind] = max(worst.get(kind, 0.0), float(np.nanmax(d)) if d.size else 0.0)
+    return "largest |difference| per output: " + ", ".join(f"{k} {v:.3g}" for k, v in sorted(worst.items()))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     mode = ap.add_mutually_exclusive_group(required=True)
@@ -187,6 +200,7 @@ def main() -> int:
             bad.append(k)
     if bad:
         print(f"DIFFERENT: {len(bad)} of {len(gold)} arrays: {', '.join(bad[:20])}")
+        print(_largest_differences(out, gold, bad))
         return 1
     print(f"bit-identical: {len(gold)} arrays ({took})")
     return 0

@@ -20,7 +20,9 @@ the two equal sample by sample. What differs is only how it is computed:
   ``_heading_update``; EKF#1: ``_field_update_3d_step``), apply (``_apply_step``,
   ``_convergence_step``) and online calibration (``_acc_calib_update``, ``_mag_calib_update``).
   Each step reads its own parameters from the params vector (positions ``_PI``) and its state from
-  X (rows ``state.ROW``, one name per quantity, the names of state.FIELDS);
+  x, the sensor's row of X (``x[ROW.bg + 1]``: rows ``state.ROW``, one name per quantity, the names
+  of state.FIELDS); both come as pointers (``_ptr``), not arrays, so that inlining a step costs no
+  reference counting;
 - rare events (solving a quasi-static interval, a Gauss–Newton calibration step) call small
   helper functions;
 - in throughput mode (correction_window.py) a sample of an open window takes a short path —
@@ -42,6 +44,9 @@ from collections import namedtuple
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from imocap.core.fusion.flags import STATE, Flag
 from imocap.core.fusion.params import DEFAULT, Ekf2Params, param_index, params_array
@@ -66,6 +71,28 @@ _F_STATE = int(STATE)  # what a correction says of the filter's state (repeated 
 _N_AL = 8  # time constants with precomputed blend factors (see _run_block)
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": {"arcp", "contract"}}
+
+
+# --- rows without reference counts --------------------------------------------------------------
+@intrinsic
+def _ptr(typingctx, a, i):
+    """Pointer to row i of a C-contiguous array a (element i of a 1-D one), indexed ``p[k]`` = a[i, k].
+
+    The steps get their state row, blend factors and parameters this way, not as arrays: numba
+    counts references to an array each time it is passed to an inlined function (an atomic
+    increment and decrement, which also drain the store buffer), and in the branchy loop most of
+    those pairs survive its pruning (~130 NRT_incref/NRT_decref calls in the loop, the cut
+    kernel 17–21 % slower than the single function). Like ``X[s, k]`` it is not bounds-checked.
+    """
+    sig = types.CPointer(a.dtype)(a, i)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        index = [args[1]] + [context.get_constant(types.intp, 0)] * (signature.args[0].ndim - 1)
+        shape, strides = cgutils.unpack_tuple(builder, ary.shape), cgutils.unpack_tuple(builder, ary.strides)
+        return cgutils.get_item_pointer2(context, builder, ary.data, shape, strides, "C", index)
+
+    return sig, codegen
 
 
 # --- small scalar helpers ----------------------------------------------------------------------
@@ -113,13 +140,13 @@ def _expmap(x, y, z):
 
 
 @nb.njit(inline="always", **_JIT)
-def _alpha(dt, dt_nom, tau, al_nom, s, i):
-    """Low-pass blend factor 1 − exp(−dt/τ) of time constant i; precomputed (al_nom [S, 2·n]) for the
-    nominal period and for twice it (a magnetometer at half the gyro rate)."""
+def _alpha(dt, dt_nom, tau, blend, i):
+    """Low-pass blend factor 1 − exp(−dt/τ) of time constant i; precomputed (blend: the sensor's row of
+    _blend_factors, [2·n]) for the nominal period and for twice it (a magnetometer at half the gyro rate)."""
     if dt == dt_nom:
-        return al_nom[s, i]
+        return blend[i]
     if dt == 2.0 * dt_nom:
-        return al_nom[s, _N_AL + i]
+        return blend[_N_AL + i]
     return 1.0 - math.exp(-dt / tau)
 
 
@@ -161,7 +188,7 @@ def _sym_mul(i00, i01, i02, i11, i12, i22, x, y, z):
 
 @nb.njit(**_JIT)
 def _solve_interval(
-    X, s, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau, pv_mag_noise, pv_norm_tol, pv_angle, sway_var
+    x, T, pv_gyro_noise, pv_acc_noise, pv_gravity, pv_vec_tau, pv_mag_noise, pv_norm_tol, pv_angle, sway_var
 ):
     """gyro_bias.interval_rate_update for sensor s (3 Gauss–Newton iterations); writes bg and bg_P.
 
@@ -169,17 +196,17 @@ def _solve_interval(
     Hᵀ r = T (r × v).
     """
     gn2 = pv_gyro_noise**2 / T
-    p00, p01, p02 = X[s, ROW.bg_P0] + gn2, X[s, ROW.bg_P0 + 1], X[s, ROW.bg_P0 + 2]
-    p11, p12, p22 = X[s, ROW.bg_P0 + 4] + gn2, X[s, ROW.bg_P0 + 5], X[s, ROW.bg_P0 + 8] + gn2
+    p00, p01, p02 = x[ROW.bg_P0] + gn2, x[ROW.bg_P0 + 1], x[ROW.bg_P0 + 2]
+    p11, p12, p22 = x[ROW.bg_P0 + 4] + gn2, x[ROW.bg_P0 + 5], x[ROW.bg_P0 + 8] + gn2
     j00, j01, j02, j11, j12, j22 = _inv3_sym(p00, p01, p02, p11, p12, p22)  # prior information
-    o0 = X[s, ROW.bg_int] / T - X[s, ROW.bg_b0]
-    o1 = X[s, ROW.bg_int + 1] / T - X[s, ROW.bg_b0 + 1]
-    o2 = X[s, ROW.bg_int + 2] / T - X[s, ROW.bg_b0 + 2]
+    o0 = x[ROW.bg_int] / T - x[ROW.bg_b0]
+    o1 = x[ROW.bg_int + 1] / T - x[ROW.bg_b0 + 1]
+    o2 = x[ROW.bg_int + 2] / T - x[ROW.bg_b0 + 2]
     n_vec = 1
     if (
-        X[s, ROW.bg_m_ok] > 0.5
-        and X[s, ROW.bg_m_norm0] > 0.0
-        and abs(X[s, ROW.bg_m_norm_lp] / X[s, ROW.bg_m_norm0] - 1.0) < pv_norm_tol
+        x[ROW.bg_m_ok] > 0.5
+        and x[ROW.bg_m_norm0] > 0.0
+        and abs(x[ROW.bg_m_norm_lp] / x[ROW.bg_m_norm0] - 1.0) < pv_norm_tol
     ):
         n_vec = 2
     w0, w1, w2 = o0, o1, o2
@@ -195,11 +222,11 @@ def _solve_interval(
                 a0, a1, sig = (
                     ROW.bg_m0,
                     ROW.bg_m_lp,
-                    (pv_mag_noise / X[s, ROW.bg_m_norm0]) / math.sqrt(2.0 * pv_vec_tau),
+                    (pv_mag_noise / x[ROW.bg_m_norm0]) / math.sqrt(2.0 * pv_vec_tau),
                 )
-            vx, vy, vz = _rotate(qw, -qx, -qy, -qz, X[s, a0], X[s, a0 + 1], X[s, a0 + 2])
+            vx, vy, vz = _rotate(qw, -qx, -qy, -qz, x[a0], x[a0 + 1], x[a0 + 2])
             w = 1.0 / (2.0 * sig * sig)
-            rx, ry, rz = X[s, a1] - vx, X[s, a1 + 1] - vy, X[s, a1 + 2] - vz
+            rx, ry, rz = x[a1] - vx, x[a1 + 1] - vy, x[a1 + 2] - vz
             wt2 = w * T * T
             v2 = vx * vx + vy * vy + vz * vz
             i00 += wt2 * (v2 - vx * vx)
@@ -223,21 +250,21 @@ def _solve_interval(
         q00, q01, q02, q11, q12, q22 = _inv3_sym(i00, i01, i02, i11, i12, i22)
         d0, d1, d2 = _sym_mul(q00, q01, q02, q11, q12, q22, g0, g1, g2)
         w0, w1, w2 = w0 + d0, w1 + d1, w2 + d2
-    X[s, ROW.bg] = X[s, ROW.bg_b0] + (o0 - w0)
-    X[s, ROW.bg + 1] = X[s, ROW.bg_b0 + 1] + (o1 - w1)
-    X[s, ROW.bg + 2] = X[s, ROW.bg_b0 + 2] + (o2 - w2)
-    X[s, ROW.bg_P], X[s, ROW.bg_P + 1], X[s, ROW.bg_P + 2] = q00, q01, q02
-    X[s, ROW.bg_P + 3], X[s, ROW.bg_P + 4], X[s, ROW.bg_P + 5] = q01, q11, q12
-    X[s, ROW.bg_P + 6], X[s, ROW.bg_P + 7], X[s, ROW.bg_P + 8] = q02, q12, q22
+    x[ROW.bg] = x[ROW.bg_b0] + (o0 - w0)
+    x[ROW.bg + 1] = x[ROW.bg_b0 + 1] + (o1 - w1)
+    x[ROW.bg + 2] = x[ROW.bg_b0 + 2] + (o2 - w2)
+    x[ROW.bg_P], x[ROW.bg_P + 1], x[ROW.bg_P + 2] = q00, q01, q02
+    x[ROW.bg_P + 3], x[ROW.bg_P + 4], x[ROW.bg_P + 5] = q01, q11, q12
+    x[ROW.bg_P + 6], x[ROW.bg_P + 7], x[ROW.bg_P + 8] = q02, q12, q22
 
 
 @nb.njit(**_JIT)
-def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
+def _acc_calib_step(x, step_time, gx, gy, gz, tilt_var, pv):
     """online_calibration.AccBiasEstimator Gauss–Newton step for sensor s (eq. 4.18)."""
     g_pred = np.array([gx, gy, gz])
-    b = np.array([X[s, ROW.ba], X[s, ROW.ba + 1], X[s, ROW.ba + 2]])
-    a_lp = np.array([X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2]])
-    grav = X[s, ROW.g_ref]
+    b = np.array([x[ROW.ba], x[ROW.ba + 1], x[ROW.ba + 2]])
+    a_lp = np.array([x[ROW.qs_acc_mean], x[ROW.qs_acc_mean + 1], x[ROW.qs_acc_mean + 2]])
+    grav = x[ROW.g_ref]
     y = (a_lp - b) - grav * g_pred
     var_along = pv[_PI.acc_noise] ** 2 / (2.0 * pv[_PI.qs_tau])
     var_across = grav**2 * (tilt_var + pv[_PI.acc_variance] / (2.0 * pv[_PI.qs_tau]))
@@ -248,26 +275,26 @@ def _acc_calib_step(X, s, step_time, gx, gy, gz, tilt_var, pv):
     A = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
-            A[i, j] = X[s, ROW.ba_A + 3 * i + j]
+            A[i, j] = x[ROW.ba_A + 3 * i + j]
     A = f * (A - A0) + A0 + W
     b = b + np.linalg.solve(A, W @ y)
     for i in range(3):
-        X[s, ROW.ba + i] = b[i]
+        x[ROW.ba + i] = b[i]
         for j in range(3):
-            X[s, ROW.ba_A + 3 * i + j] = A[i, j]
+            x[ROW.ba_A + 3 * i + j] = A[i, j]
 
 
 @nb.njit(**_JIT)
-def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
+def _mag_calib_step(x, mx, my, mz, turn, dt, pv):
     """online_calibration.MagBiasEstimator Gauss–Newton step for sensor s; True if the applied offset changed.
 
     Scalar code: with R = R(q_anchor_from_now) and J = Rᵀ − I, JᵀJ = 2I − R − Rᵀ and Jᵀy = R y − y.
     """
     aw, ax, ay, az = (
-        X[s, ROW.bm_anchor_q],
-        X[s, ROW.bm_anchor_q + 1],
-        X[s, ROW.bm_anchor_q + 2],
-        X[s, ROW.bm_anchor_q + 3],
+        x[ROW.bm_anchor_q],
+        x[ROW.bm_anchor_q + 1],
+        x[ROW.bm_anchor_q + 2],
+        x[ROW.bm_anchor_q + 3],
     )
     r00 = 1 - 2 * (ay * ay + az * az)
     r01 = 2 * (ax * ay - aw * az)
@@ -278,14 +305,14 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     r20 = 2 * (ax * az - aw * ay)
     r21 = 2 * (ay * az + aw * ax)
     r22 = 1 - 2 * (ax * ax + ay * ay)
-    b0, b1, b2 = X[s, ROW.bm_est], X[s, ROW.bm_est + 1], X[s, ROW.bm_est + 2]
-    c0, c1, c2 = X[s, ROW.bm_anchor_m] - b0, X[s, ROW.bm_anchor_m + 1] - b1, X[s, ROW.bm_anchor_m + 2] - b2
+    b0, b1, b2 = x[ROW.bm_est], x[ROW.bm_est + 1], x[ROW.bm_est + 2]
+    c0, c1, c2 = x[ROW.bm_anchor_m] - b0, x[ROW.bm_anchor_m + 1] - b1, x[ROW.bm_anchor_m + 2] - b2
     # y = (m − b) − Rᵀ (anchor − b)
     y0 = (mx - b0) - (r00 * c0 + r10 * c1 + r20 * c2)
     y1 = (my - b1) - (r01 * c0 + r11 * c1 + r21 * c2)
     y2 = (mz - b2) - (r02 * c0 + r12 * c1 + r22 * c2)
     n2 = c0 * c0 + c1 * c1 + c2 * c2
-    t_anchor = X[s, ROW.bm_anchor_time]
+    t_anchor = x[ROW.bm_anchor_time]
     gyro_var = pv[_PI.q_variance] * t_anchor + pv[_PI.q_scale] * turn
     var = 2.0 * pv[_PI.mag_noise] ** 2 / dt + n2 * gyro_var + pv[_PI.mag_bias_field_var]
     e = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2) / math.sqrt(var)
@@ -293,16 +320,16 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     w = 1.0 if e <= k_h else k_h / e
     a0 = 1.0 / pv[_PI.mag_bias_sigma] ** 2
     f = math.exp(-t_anchor / pv[_PI.mag_bias_forget_s])
-    A00, A01, A02 = X[s, ROW.bm_A], X[s, ROW.bm_A + 1], X[s, ROW.bm_A + 2]
-    A11, A12, A22 = X[s, ROW.bm_A + 4], X[s, ROW.bm_A + 5], X[s, ROW.bm_A + 8]
+    A00, A01, A02 = x[ROW.bm_A], x[ROW.bm_A + 1], x[ROW.bm_A + 2]
+    A11, A12, A22 = x[ROW.bm_A + 4], x[ROW.bm_A + 5], x[ROW.bm_A + 8]
     if e > k_h:  # a run of outliers means the offset itself changed (magnet attached or removed)
-        X[s, ROW.bm_outliers] += 1.0
-        if X[s, ROW.bm_outliers] >= pv[_PI.mag_bias_reset_count]:
+        x[ROW.bm_outliers] += 1.0
+        if x[ROW.bm_outliers] >= pv[_PI.mag_bias_reset_count]:
             A00, A01, A02, A11, A12, A22 = a0, 0.0, 0.0, a0, 0.0, a0
             w = 1.0
-            X[s, ROW.bm_outliers] = 0.0
+            x[ROW.bm_outliers] = 0.0
     else:
-        X[s, ROW.bm_outliers] = 0.0
+        x[ROW.bm_outliers] = 0.0
     wv = w / var
     A00 = f * (A00 - a0) + a0 + wv * (2.0 - 2.0 * r00)
     A11 = f * (A11 - a0) + a0 + wv * (2.0 - 2.0 * r11)
@@ -329,52 +356,52 @@ def _mag_calib_step(X, s, mx, my, mz, turn, dt, pv):
     m22 = 1.0 + c02 * c02 + c12 * c12 + c22 * c22
     w00, w01, w02, w11, w12, w22 = _inv3_sym(m00, m01, m02, m11, m12, m22)
     n0, n1, n2 = _sym_mul(w00, w01, w02, w11, w12, w22, b0, b1, b2)
-    d0, d1, d2 = n0 - X[s, ROW.bm], n1 - X[s, ROW.bm + 1], n2 - X[s, ROW.bm + 2]
+    d0, d1, d2 = n0 - x[ROW.bm], n1 - x[ROW.bm + 1], n2 - x[ROW.bm + 2]
     ad0, ad1, ad2 = _sym_mul(A00, A01, A02, A11, A12, A22, d0, d1, d2)
     significant = (d0 * ad0 + d1 * ad1 + d2 * ad2) > pv[_PI.mag_bias_apply_sigmas] ** 2 and math.sqrt(
         d0 * d0 + d1 * d1 + d2 * d2
     ) > pv[_PI.mag_bias_min_change]
-    if X[s, ROW.bm_engaged] > 0.5 or significant:
-        X[s, ROW.bm_engaged] = 1.0
-        X[s, ROW.bm], X[s, ROW.bm + 1], X[s, ROW.bm + 2] = n0, n1, n2
+    if x[ROW.bm_engaged] > 0.5 or significant:
+        x[ROW.bm_engaged] = 1.0
+        x[ROW.bm], x[ROW.bm + 1], x[ROW.bm + 2] = n0, n1, n2
         changed = True
-    X[s, ROW.bm_est], X[s, ROW.bm_est + 1], X[s, ROW.bm_est + 2] = b0, b1, b2
-    X[s, ROW.bm_A], X[s, ROW.bm_A + 1], X[s, ROW.bm_A + 2] = A00, A01, A02
-    X[s, ROW.bm_A + 3], X[s, ROW.bm_A + 4], X[s, ROW.bm_A + 5] = A01, A11, A12
-    X[s, ROW.bm_A + 6], X[s, ROW.bm_A + 7], X[s, ROW.bm_A + 8] = A02, A12, A22
+    x[ROW.bm_est], x[ROW.bm_est + 1], x[ROW.bm_est + 2] = b0, b1, b2
+    x[ROW.bm_A], x[ROW.bm_A + 1], x[ROW.bm_A + 2] = A00, A01, A02
+    x[ROW.bm_A + 3], x[ROW.bm_A + 4], x[ROW.bm_A + 5] = A01, A11, A12
+    x[ROW.bm_A + 6], x[ROW.bm_A + 7], x[ROW.bm_A + 8] = A02, A12, A22
     return changed
 
 
 @nb.njit(inline="always", **_JIT)
-def _end_bias_interval(X, s, guard):
+def _end_bias_interval(x, guard):
     """gyro_bias.GyroBiasEstimator.end_interval: undo a re-solve less than guard s before the end."""
-    if X[s, ROW.bg_active] > 0.5 and X[s, ROW.bg_since_solve] < guard:
+    if x[ROW.bg_active] > 0.5 and x[ROW.bg_since_solve] < guard:
         for i in range(3):
-            X[s, ROW.bg + i] = X[s, ROW.bg_prev + i]
+            x[ROW.bg + i] = x[ROW.bg_prev + i]
         for i in range(9):
-            X[s, ROW.bg_P + i] = X[s, ROW.bg_P_prev + i]
-    X[s, ROW.bg_active] = 0.0
+            x[ROW.bg_P + i] = x[ROW.bg_P_prev + i]
+    x[ROW.bg_active] = 0.0
 
 
 @nb.njit(inline="always", **_JIT)
-def _add_turned(X, s, o_sum, o_n, o_off, qw, qx, qy, qz, vx, vy, vz):
+def _add_turned(x, o_sum, o_n, o_off, qw, qx, qy, qz, vx, vy, vz):
     """Add reading v less its sensor-fixed offset (rows o_off: it does not turn with the field), turned
     by q into the window's first frame, to the sum in rows o_sum; count it in row o_n."""
-    tx, ty, tz = _rotate(qw, qx, qy, qz, vx - X[s, o_off], vy - X[s, o_off + 1], vz - X[s, o_off + 2])
-    X[s, o_sum] += tx
-    X[s, o_sum + 1] += ty
-    X[s, o_sum + 2] += tz
-    X[s, o_n] += 1.0
+    tx, ty, tz = _rotate(qw, qx, qy, qz, vx - x[o_off], vy - x[o_off + 1], vz - x[o_off + 2])
+    x[o_sum] += tx
+    x[o_sum + 1] += ty
+    x[o_sum + 2] += tz
+    x[o_n] += 1.0
 
 
 @nb.njit(inline="always", **_JIT)
-def _mean_turned_back(X, s, o_sum, o_n, o_off, dw, dx, dy, dz):
+def _mean_turned_back(x, o_sum, o_n, o_off, dw, dx, dy, dz):
     """Mean of the summed readings turned back by dq into the window's last frame, offset added (NaN: none)."""
-    if X[s, o_n] == 0.0:
+    if x[o_n] == 0.0:
         return math.nan, math.nan, math.nan
-    c = 1.0 / X[s, o_n]
-    vx, vy, vz = _rotate(dw, -dx, -dy, -dz, c * X[s, o_sum], c * X[s, o_sum + 1], c * X[s, o_sum + 2])
-    return vx + X[s, o_off], vy + X[s, o_off + 1], vz + X[s, o_off + 2]
+    c = 1.0 / x[o_n]
+    vx, vy, vz = _rotate(dw, -dx, -dy, -dz, c * x[o_sum], c * x[o_sum + 1], c * x[o_sum + 2])
+    return vx + x[o_off], vy + x[o_off + 1], vz + x[o_off + 2]
 
 
 @nb.njit(inline="always", **_JIT)
@@ -384,65 +411,61 @@ def _process_var(dt, omega_norm, pv):
 
 
 @nb.njit(inline="always", **_JIT)
-def _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pv):
+def _window_add(x, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, qvar_extra, pv):
     """Strapdown step of one sample into sensor s's open window: raw rate g and integrated rate w
     (rad/s), acc m/s², field µT (used where *_ok)."""
-    ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
+    ox, oy, oz = wx - x[ROW.bg], wy - x[ROW.bg + 1], wz - x[ROW.bg + 2]
     on = math.sqrt(ox * ox + oy * oy + oz * oz)
     dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
-    cw, cx, cy, cz = _qmul(
-        X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3], dw, dx, dy, dz
-    )
-    X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3] = cw, cx, cy, cz
-    X[s, ROW.win_g_int] += gx * dt
-    X[s, ROW.win_g_int + 1] += gy * dt
-    X[s, ROW.win_g_int + 2] += gz * dt
-    X[s, ROW.win_w_int] += on * dt
-    X[s, ROW.win_qvar] += _process_var(dt, on, pv) + qvar_extra
+    cw, cx, cy, cz = _qmul(x[ROW.win_dq], x[ROW.win_dq + 1], x[ROW.win_dq + 2], x[ROW.win_dq + 3], dw, dx, dy, dz)
+    x[ROW.win_dq], x[ROW.win_dq + 1], x[ROW.win_dq + 2], x[ROW.win_dq + 3] = cw, cx, cy, cz
+    x[ROW.win_g_int] += gx * dt
+    x[ROW.win_g_int + 1] += gy * dt
+    x[ROW.win_g_int + 2] += gz * dt
+    x[ROW.win_w_int] += on * dt
+    x[ROW.win_qvar] += _process_var(dt, on, pv) + qvar_extra
     if acc_ok:
-        _add_turned(X, s, ROW.win_acc, ROW.win_acc_n, ROW.ba, cw, cx, cy, cz, ax, ay, az)
+        _add_turned(x, ROW.win_acc, ROW.win_acc_n, ROW.ba, cw, cx, cy, cz, ax, ay, az)
     if mag_ok:
-        _add_turned(X, s, ROW.win_mag, ROW.win_mag_n, ROW.bm, cw, cx, cy, cz, mx, my, mz)
-    X[s, ROW.win_n] += 1.0
-    X[s, ROW.win_dt] += dt
+        _add_turned(x, ROW.win_mag, ROW.win_mag_n, ROW.bm, cw, cx, cy, cz, mx, my, mz)
+    x[ROW.win_n] += 1.0
+    x[ROW.win_dt] += dt
 
 
 @nb.njit(inline="always", **_JIT)
-def _window_output(X, s, t, out_q, out_P, out_b):
+def _window_output(x, t, s, out_q, out_P, out_b):
     """Outputs of a sample inside a window: the last correction carried by the window's rotation."""
     qw, qx, qy, qz = _qmul(
-        X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3],
-        X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3],
+        x[ROW.q], x[ROW.q + 1], x[ROW.q + 2], x[ROW.q + 3],
+        x[ROW.win_dq], x[ROW.win_dq + 1], x[ROW.win_dq + 2], x[ROW.win_dq + 3],
     )  # fmt: skip
     out_q[t, s, 0], out_q[t, s, 1], out_q[t, s, 2], out_q[t, s, 3] = qw, qx, qy, qz  # unit to ~k·1e-16
     for i in range(9):
-        out_P[t, s, i] = X[s, ROW.P + i]
+        out_P[t, s, i] = x[ROW.P + i]
     for i in (0, 4, 8):
-        out_P[t, s, i] += X[s, ROW.win_qvar]
-    out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
+        out_P[t, s, i] += x[ROW.win_qvar]
+    out_b[t, s, 0], out_b[t, s, 1], out_b[t, s, 2] = x[ROW.bg], x[ROW.bg + 1], x[ROW.bg + 2]
 
 
 @nb.njit(inline="always", **_JIT)
-def _window_close(X, s, dt_c):
+def _window_close(x, dt_c):
     """The window as one sample for the correction, and a new window. Returns (dt, mean raw rate [3],
     acc [3] or NaN, field [3] or NaN in the window's last frame with their offsets added back, rotation
     over it [4], mean |ω − b|, process variance); dt snaps to the nominal period dt_c within 1e-6."""
-    n_dt = X[s, ROW.win_dt]
+    n_dt = x[ROW.win_dt]
     dt = dt_c if abs(n_dt / dt_c - 1.0) < 1e-6 else n_dt
-    dw, dx, dy, dz = _normalize4(X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3])
-    gx, gy, gz = X[s, ROW.win_g_int] / n_dt, X[s, ROW.win_g_int + 1] / n_dt, X[s, ROW.win_g_int + 2] / n_dt
-    ax, ay, az = _mean_turned_back(X, s, ROW.win_acc, ROW.win_acc_n, ROW.ba, dw, dx, dy, dz)
-    mx, my, mz = _mean_turned_back(X, s, ROW.win_mag, ROW.win_mag_n, ROW.bm, dw, dx, dy, dz)
-    omega_norm = X[s, ROW.win_w_int] / n_dt
-    qvar = X[s, ROW.win_qvar]
-    X[s, ROW.win_dq], X[s, ROW.win_dq + 1], X[s, ROW.win_dq + 2], X[s, ROW.win_dq + 3] = 1.0, 0.0, 0.0, 0.0
+    dw, dx, dy, dz = _normalize4(x[ROW.win_dq], x[ROW.win_dq + 1], x[ROW.win_dq + 2], x[ROW.win_dq + 3])
+    gx, gy, gz = x[ROW.win_g_int] / n_dt, x[ROW.win_g_int + 1] / n_dt, x[ROW.win_g_int + 2] / n_dt
+    ax, ay, az = _mean_turned_back(x, ROW.win_acc, ROW.win_acc_n, ROW.ba, dw, dx, dy, dz)
+    mx, my, mz = _mean_turned_back(x, ROW.win_mag, ROW.win_mag_n, ROW.bm, dw, dx, dy, dz)
+    omega_norm = x[ROW.win_w_int] / n_dt
+    qvar = x[ROW.win_qvar]
+    x[ROW.win_dq], x[ROW.win_dq + 1], x[ROW.win_dq + 2], x[ROW.win_dq + 3] = 1.0, 0.0, 0.0, 0.0
     for i in range(3):
-        X[s, ROW.win_g_int + i] = 0.0
-        X[s, ROW.win_acc + i] = 0.0
-        X[s, ROW.win_mag + i] = 0.0
-    X[s, ROW.win_n] = X[s, ROW.win_dt] = X[s, ROW.win_w_int] = X[s, ROW.win_qvar] = X[s, ROW.win_acc_n] = X[
-        s, ROW.win_mag_n
-    ] = 0.0
+        x[ROW.win_g_int + i] = 0.0
+        x[ROW.win_acc + i] = 0.0
+        x[ROW.win_mag + i] = 0.0
+    x[ROW.win_n] = x[ROW.win_dt] = x[ROW.win_w_int] = x[ROW.win_qvar] = x[ROW.win_acc_n] = x[ROW.win_mag_n] = 0.0
     return dt, gx, gy, gz, ax, ay, az, mx, my, mz, dw, dx, dy, dz, omega_norm, qvar
 
 
@@ -458,35 +481,36 @@ def _valid3(x, y, z, full_range, min_norm):
 
 # --- the steps of one sample (ekf2_reference.Ekf2Reference.step, in its order) -----------------
 # Each step reads its own parameters from the params vector pv (positions _PI) and the state of
-# sensor s from X (rows ROW); numba inlines them into _run_block's loop.
+# its sensor from that sensor's row x of X (x[ROW.name]); numba inlines them into _run_block's loop.
 
 
 @nb.njit(inline="always", **_JIT)
-def _output_state(X, s, t, out_q, out_P, out_b):
-    """Sample t's outputs from sensor s's state: orientation, covariance, gyro bias."""
+def _output_state(x, t, s, out_q, out_P, out_b):
+    """Sample t's outputs of sensor s from its state row x: orientation, covariance, gyro bias."""
     for i in range(4):
-        out_q[t, s, i] = X[s, ROW.q + i]
+        out_q[t, s, i] = x[ROW.q + i]
     for i in range(9):
-        out_P[t, s, i] = X[s, ROW.P + i]
+        out_P[t, s, i] = x[ROW.P + i]
     for i in range(3):
-        out_b[t, s, i] = X[s, ROW.bg + i]
+        out_b[t, s, i] = x[ROW.bg + i]
 
 
 @nb.njit(inline="always", **_JIT)
-def _time_step(X, s, t, t_prev, t_ns, has_time, pv):
-    """1. time: the step dt (s) to sample t, whether it is a gap, and its time flags.
+def _time_step(x, t_now, t_last, has_time, pv):
+    """1. time: the step dt (s) to this sample (hub time t_now ns; t_last points to the sensor's
+    previous one, updated), whether it is a gap, and its time flags.
 
     Returns (dt, gap, flags); dt ≤ 0 with flags TIME_BACKWARDS when the time does not advance
     (the state is then left untouched). Without time stamps dt is the nominal period."""
-    dt_nom = X[s, ROW.dt_nom]
+    dt_nom = x[ROW.dt_nom]
     dt = dt_nom
     if has_time:
-        if X[s, ROW.has_t_prev] > 0.5:
-            dt = (t_ns[t, s] - t_prev[s]) * 1e-9
+        if x[ROW.has_t_prev] > 0.5:
+            dt = (t_now - t_last[0]) * 1e-9
             if dt <= 0.0:
                 return dt, False, _F_BACK
-        t_prev[s] = t_ns[t, s]
-        X[s, ROW.has_t_prev] = 1.0
+        t_last[0] = t_now
+        x[ROW.has_t_prev] = 1.0
     flags = 0
     gap = dt > pv[_PI.gap_factor] * dt_nom
     if gap:
@@ -497,70 +521,69 @@ def _time_step(X, s, t, t_prev, t_ns, has_time, pv):
 
 
 @nb.njit(inline="always", **_JIT)
-def _restart_after_gap(X, s, pv):
+def _restart_after_gap(x, pv):
     """A gap restarts every window: detector, bias interval, calibration anchor, field and acc
     low-passes, lag anchor."""
-    X[s, ROW.qs_started] = 0.0
-    X[s, ROW.qs_steady] = 0.0
-    X[s, ROW.qs_gyr_dev2] = 1.0
-    X[s, ROW.qs_acc_dev2] = 1.0
-    _end_bias_interval(X, s, pv[_PI.bias_end_guard_s])
-    X[s, ROW.bm_has_anchor] = 0.0
-    X[s, ROW.mr_smooth_ok] = 0.0
-    X[s, ROW.acc_lp_ok] = 0.0
-    X[s, ROW.ml_ok] = 0.0
+    x[ROW.qs_started] = 0.0
+    x[ROW.qs_steady] = 0.0
+    x[ROW.qs_gyr_dev2] = 1.0
+    x[ROW.qs_acc_dev2] = 1.0
+    _end_bias_interval(x, pv[_PI.bias_end_guard_s])
+    x[ROW.bm_has_anchor] = 0.0
+    x[ROW.mr_smooth_ok] = 0.0
+    x[ROW.acc_lp_ok] = 0.0
+    x[ROW.ml_ok] = 0.0
 
 
 @nb.njit(inline="always", **_JIT)
-def _gyro_input_step(X, s, t, gyr, dt, gap, flags, pv):
-    """1. gyroscope input: an invalid sample is replaced by the last valid one with extra process noise;
-    a gap adds its own (and restarts every window).
+def _gyro_input_step(x, gx, gy, gz, dt, gap, flags, pv):
+    """1. gyroscope input g rad/s: an invalid sample is replaced by the last valid one with extra process
+    noise; a gap adds its own (and restarts every window).
 
     Returns (gyr_ok, raw rate g [3] rad/s, rate integrated w [3] rad/s (eq. 4.8), extra process
     variance rad², flags)."""
-    gx, gy, gz = gyr[t, s, 0], gyr[t, s, 1], gyr[t, s, 2]
     gyr_ok = _valid3(gx, gy, gz, pv[_PI.gyr_range], 0.0)
     gap_sigma = pv[_PI.gap_rate_sigma]
-    has_prev = X[s, ROW.has_gyr_prev] > 0.5
+    has_prev = x[ROW.has_gyr_prev] > 0.5
     extra_q = 0.0
     if not gyr_ok:
         flags |= _F_GYR_INV
         if has_prev:
-            gx, gy, gz = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
+            gx, gy, gz = x[ROW.gyr_prev], x[ROW.gyr_prev + 1], x[ROW.gyr_prev + 2]
         else:
             gx, gy, gz = 0.0, 0.0, 0.0
         extra_q += (gap_sigma * dt) ** 2
     if has_prev:
-        px, py, pz = X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2]
+        px, py, pz = x[ROW.gyr_prev], x[ROW.gyr_prev + 1], x[ROW.gyr_prev + 2]
     else:
         px, py, pz = gx, gy, gz
     if gap:
-        extra_q += (gap_sigma * (dt - X[s, ROW.dt_nom])) ** 2
-        _restart_after_gap(X, s, pv)
+        extra_q += (gap_sigma * (dt - x[ROW.dt_nom])) ** 2
+        _restart_after_gap(x, pv)
     if pv[_PI.rate_average] > 0.5:  # the rate integrated (eq. 4.8)
         wx, wy, wz = 0.5 * (gx + px), 0.5 * (gy + py), 0.5 * (gz + pz)
     else:
         wx, wy, wz = gx, gy, gz
     if gyr_ok:
-        X[s, ROW.gyr_prev], X[s, ROW.gyr_prev + 1], X[s, ROW.gyr_prev + 2] = gx, gy, gz
-        X[s, ROW.has_gyr_prev] = 1.0
+        x[ROW.gyr_prev], x[ROW.gyr_prev + 1], x[ROW.gyr_prev + 2] = gx, gy, gz
+        x[ROW.has_gyr_prev] = 1.0
     return gyr_ok, gx, gy, gz, wx, wy, wz, extra_q, flags
 
 
 @nb.njit(inline="always", **_JIT)
-def _field_interval_step(X, s, dt, mag_ok, pv):
+def _field_interval_step(x, dt, mag_ok, pv):
     """1. the s a field sample stands for: the time since the previous one (a slower magnetometer's
     sample covers several gyro steps), not dt; after a long absence just dt.
 
     Returns (dt_m s, long_absent: no field sample for more than mag_absent_s)."""
     absent_s = pv[_PI.mag_absent_s]
-    dt_m = dt + X[s, ROW.mag_absent] if X[s, ROW.mag_absent] <= absent_s else dt
-    X[s, ROW.mag_absent] = 0.0 if mag_ok else X[s, ROW.mag_absent] + dt
-    return dt_m, X[s, ROW.mag_absent] > absent_s
+    dt_m = dt + x[ROW.mag_absent] if x[ROW.mag_absent] <= absent_s else dt
+    x[ROW.mag_absent] = 0.0 if mag_ok else x[ROW.mag_absent] + dt
+    return dt_m, x[ROW.mag_absent] > absent_s
 
 
 @nb.njit(inline="always", **_JIT)
-def _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, al_nom, pv):
+def _quasi_static_step(x, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, blend, pv):
     """2. quasi-static detection (quasi_static.py) and the gravity magnitude as this accelerometer
     reads it (thesis' g_avg): raw rate g rad/s and specific force a m/s². Returns quasi_static."""
     qs_tau = pv[_PI.qs_tau]
@@ -570,54 +593,54 @@ def _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok,
     qs_gyr_dev2, qs_acc_dev2 = qs_gyr_dev * qs_gyr_dev, qs_acc_dev * qs_acc_dev
     qs_min_s = pv[_PI.qs_min_s]
     gravity_tau = pv[_PI.gravity_tau]
-    bgx, bgy, bgz = X[s, ROW.bg], X[s, ROW.bg + 1], X[s, ROW.bg + 2]
+    bgx, bgy, bgz = x[ROW.bg], x[ROW.bg + 1], x[ROW.bg + 2]
     quasi_static = False
     if gyr_ok and acc_ok:
-        if X[s, ROW.qs_started] < 0.5:
-            X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = gx, gy, gz
-            X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = ax, ay, az
-            X[s, ROW.qs_gyr_dev2] = 4.0 * qs_gyr_dev2
-            X[s, ROW.qs_acc_dev2] = 4.0 * qs_acc_dev2
-            X[s, ROW.qs_started] = 1.0
-        al = _alpha(dt, dt_nom, qs_tau, al_nom, s, 0)
-        m0 = X[s, ROW.qs_gyr_mean] + al * (gx - X[s, ROW.qs_gyr_mean])
-        m1 = X[s, ROW.qs_gyr_mean + 1] + al * (gy - X[s, ROW.qs_gyr_mean + 1])
-        m2 = X[s, ROW.qs_gyr_mean + 2] + al * (gz - X[s, ROW.qs_gyr_mean + 2])
-        X[s, ROW.qs_gyr_mean], X[s, ROW.qs_gyr_mean + 1], X[s, ROW.qs_gyr_mean + 2] = m0, m1, m2
-        n0 = X[s, ROW.qs_acc_mean] + al * (ax - X[s, ROW.qs_acc_mean])
-        n1 = X[s, ROW.qs_acc_mean + 1] + al * (ay - X[s, ROW.qs_acc_mean + 1])
-        n2 = X[s, ROW.qs_acc_mean + 2] + al * (az - X[s, ROW.qs_acc_mean + 2])
-        X[s, ROW.qs_acc_mean], X[s, ROW.qs_acc_mean + 1], X[s, ROW.qs_acc_mean + 2] = n0, n1, n2
+        if x[ROW.qs_started] < 0.5:
+            x[ROW.qs_gyr_mean], x[ROW.qs_gyr_mean + 1], x[ROW.qs_gyr_mean + 2] = gx, gy, gz
+            x[ROW.qs_acc_mean], x[ROW.qs_acc_mean + 1], x[ROW.qs_acc_mean + 2] = ax, ay, az
+            x[ROW.qs_gyr_dev2] = 4.0 * qs_gyr_dev2
+            x[ROW.qs_acc_dev2] = 4.0 * qs_acc_dev2
+            x[ROW.qs_started] = 1.0
+        al = _alpha(dt, dt_nom, qs_tau, blend, 0)
+        m0 = x[ROW.qs_gyr_mean] + al * (gx - x[ROW.qs_gyr_mean])
+        m1 = x[ROW.qs_gyr_mean + 1] + al * (gy - x[ROW.qs_gyr_mean + 1])
+        m2 = x[ROW.qs_gyr_mean + 2] + al * (gz - x[ROW.qs_gyr_mean + 2])
+        x[ROW.qs_gyr_mean], x[ROW.qs_gyr_mean + 1], x[ROW.qs_gyr_mean + 2] = m0, m1, m2
+        n0 = x[ROW.qs_acc_mean] + al * (ax - x[ROW.qs_acc_mean])
+        n1 = x[ROW.qs_acc_mean + 1] + al * (ay - x[ROW.qs_acc_mean + 1])
+        n2 = x[ROW.qs_acc_mean + 2] + al * (az - x[ROW.qs_acc_mean + 2])
+        x[ROW.qs_acc_mean], x[ROW.qs_acc_mean + 1], x[ROW.qs_acc_mean + 2] = n0, n1, n2
         dg = (gx - m0) ** 2 + (gy - m1) ** 2 + (gz - m2) ** 2
         da = (ax - n0) ** 2 + (ay - n1) ** 2 + (az - n2) ** 2
-        X[s, ROW.qs_gyr_dev2] += al * (dg - X[s, ROW.qs_gyr_dev2])
-        X[s, ROW.qs_acc_dev2] += al * (da - X[s, ROW.qs_acc_dev2])
+        x[ROW.qs_gyr_dev2] += al * (dg - x[ROW.qs_gyr_dev2])
+        x[ROW.qs_acc_dev2] += al * (da - x[ROW.qs_acc_dev2])
         rate = math.sqrt((m0 - bgx) ** 2 + (m1 - bgy) ** 2 + (m2 - bgz) ** 2)
         # quasi_static.mean_rate_limit: qs_rate plus qs_rate_sigmas of the bias estimate's largest σ
-        bvar = max(X[s, ROW.bg_P], X[s, ROW.bg_P + 4], X[s, ROW.bg_P + 8])
+        bvar = max(x[ROW.bg_P], x[ROW.bg_P + 4], x[ROW.bg_P + 8])
         slow = rate < qs_rate + pv[_PI.qs_rate_sigmas] * math.sqrt(bvar)
-        steady = X[s, ROW.qs_gyr_dev2] < qs_gyr_dev2 and X[s, ROW.qs_acc_dev2] < qs_acc_dev2 and slow
-        X[s, ROW.qs_steady] = X[s, ROW.qs_steady] + dt if steady else 0.0
-        quasi_static = X[s, ROW.qs_steady] >= qs_min_s
+        steady = x[ROW.qs_gyr_dev2] < qs_gyr_dev2 and x[ROW.qs_acc_dev2] < qs_acc_dev2 and slow
+        x[ROW.qs_steady] = x[ROW.qs_steady] + dt if steady else 0.0
+        quasi_static = x[ROW.qs_steady] >= qs_min_s
     else:
-        X[s, ROW.qs_started] = 0.0
-        X[s, ROW.qs_steady] = 0.0
-        X[s, ROW.qs_gyr_dev2] = 1.0
-        X[s, ROW.qs_acc_dev2] = 1.0
+        x[ROW.qs_started] = 0.0
+        x[ROW.qs_steady] = 0.0
+        x[ROW.qs_gyr_dev2] = 1.0
+        x[ROW.qs_acc_dev2] = 1.0
     if quasi_static:
         # gravity magnitude as this accelerometer reads it (thesis' g_avg)
         gn = math.sqrt(
-            (X[s, ROW.qs_acc_mean] - X[s, ROW.ba]) ** 2
-            + (X[s, ROW.qs_acc_mean + 1] - X[s, ROW.ba + 1]) ** 2
-            + (X[s, ROW.qs_acc_mean + 2] - X[s, ROW.ba + 2]) ** 2
+            (x[ROW.qs_acc_mean] - x[ROW.ba]) ** 2
+            + (x[ROW.qs_acc_mean + 1] - x[ROW.ba + 1]) ** 2
+            + (x[ROW.qs_acc_mean + 2] - x[ROW.ba + 2]) ** 2
         )
-        X[s, ROW.g_ref] += _alpha(dt, dt_nom, gravity_tau, al_nom, s, 1) * (gn - X[s, ROW.g_ref])
+        x[ROW.g_ref] += _alpha(dt, dt_nom, gravity_tau, blend, 1) * (gn - x[ROW.g_ref])
     return quasi_static
 
 
 @nb.njit(inline="always", **_JIT)
 def _gyro_bias_step(
-    X, s, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent, al_nom, pv
+    x, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent, blend, pv
 ):
     """2. the node-side gyro bias (eq. 4.5–4.7, gyro_bias.py): low-passed up and field directions,
     the quasi-static interval's integral, its small EKF re-solved every bias_update_s (dt_m: the s
@@ -632,114 +655,112 @@ def _gyro_bias_step(
     bias_rw = pv[_PI.bias_random_walk]
     angle_sigma = pv[_PI.qs_angle_sigma]
     norm_tol = pv[_PI.bias_mag_norm_tol]
-    gravity = X[s, ROW.g_ref]
+    gravity = x[ROW.g_ref]
     rw = bias_rw * bias_rw * dt
-    X[s, ROW.bg_P] += rw
-    X[s, ROW.bg_P + 4] += rw
-    X[s, ROW.bg_P + 8] += rw
+    x[ROW.bg_P] += rw
+    x[ROW.bg_P + 4] += rw
+    x[ROW.bg_P + 8] += rw
     if not acc_ok:
-        _end_bias_interval(X, s, end_guard)
+        _end_bias_interval(x, end_guard)
     else:
-        alv = _alpha(dt, dt_nom, vec_tau, al_nom, s, 2)
+        alv = _alpha(dt, dt_nom, vec_tau, blend, 2)
         an = math.sqrt(ax * ax + ay * ay + az * az)
         ux, uy, uz = ax / an, ay / an, az / an
-        if X[s, ROW.bg_lp_started] < 0.5:
-            X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = ux, uy, uz
-            X[s, ROW.bg_lp_started] = 1.0
-            X[s, ROW.bg_m_ok] = 1.0 if mag_ok else 0.0
+        if x[ROW.bg_lp_started] < 0.5:
+            x[ROW.bg_g_lp], x[ROW.bg_g_lp + 1], x[ROW.bg_g_lp + 2] = ux, uy, uz
+            x[ROW.bg_lp_started] = 1.0
+            x[ROW.bg_m_ok] = 1.0 if mag_ok else 0.0
             if mag_ok:
                 mn = math.sqrt(mx * mx + my * my + mz * mz)
-                X[s, ROW.bg_m_norm_lp] = mn
-                X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
+                x[ROW.bg_m_norm_lp] = mn
+                x[ROW.bg_m_lp], x[ROW.bg_m_lp + 1], x[ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
         else:
-            v0 = X[s, ROW.bg_g_lp] + alv * (ux - X[s, ROW.bg_g_lp])
-            v1 = X[s, ROW.bg_g_lp + 1] + alv * (uy - X[s, ROW.bg_g_lp + 1])
-            v2 = X[s, ROW.bg_g_lp + 2] + alv * (uz - X[s, ROW.bg_g_lp + 2])
+            v0 = x[ROW.bg_g_lp] + alv * (ux - x[ROW.bg_g_lp])
+            v1 = x[ROW.bg_g_lp + 1] + alv * (uy - x[ROW.bg_g_lp + 1])
+            v2 = x[ROW.bg_g_lp + 2] + alv * (uz - x[ROW.bg_g_lp + 2])
             vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-            X[s, ROW.bg_g_lp], X[s, ROW.bg_g_lp + 1], X[s, ROW.bg_g_lp + 2] = v0 / vn, v1 / vn, v2 / vn
+            x[ROW.bg_g_lp], x[ROW.bg_g_lp + 1], x[ROW.bg_g_lp + 2] = v0 / vn, v1 / vn, v2 / vn
             if not mag_ok:
                 if long_absent:
-                    X[s, ROW.bg_m_ok] = 0.0
-            elif X[s, ROW.bg_m_ok] < 0.5:
+                    x[ROW.bg_m_ok] = 0.0
+            elif x[ROW.bg_m_ok] < 0.5:
                 mn = math.sqrt(mx * mx + my * my + mz * mz)
-                X[s, ROW.bg_m_norm_lp] = mn
-                X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
-                X[s, ROW.bg_m_ok] = 1.0
+                x[ROW.bg_m_norm_lp] = mn
+                x[ROW.bg_m_lp], x[ROW.bg_m_lp + 1], x[ROW.bg_m_lp + 2] = mx / mn, my / mn, mz / mn
+                x[ROW.bg_m_ok] = 1.0
             else:
                 mn = math.sqrt(mx * mx + my * my + mz * mz)
-                alm = _alpha(dt_m, dt_nom, vec_tau, al_nom, s, 2)
-                X[s, ROW.bg_m_norm_lp] += alm * (mn - X[s, ROW.bg_m_norm_lp])
-                v0 = X[s, ROW.bg_m_lp] + alm * (mx / mn - X[s, ROW.bg_m_lp])
-                v1 = X[s, ROW.bg_m_lp + 1] + alm * (my / mn - X[s, ROW.bg_m_lp + 1])
-                v2 = X[s, ROW.bg_m_lp + 2] + alm * (mz / mn - X[s, ROW.bg_m_lp + 2])
+                alm = _alpha(dt_m, dt_nom, vec_tau, blend, 2)
+                x[ROW.bg_m_norm_lp] += alm * (mn - x[ROW.bg_m_norm_lp])
+                v0 = x[ROW.bg_m_lp] + alm * (mx / mn - x[ROW.bg_m_lp])
+                v1 = x[ROW.bg_m_lp + 1] + alm * (my / mn - x[ROW.bg_m_lp + 1])
+                v2 = x[ROW.bg_m_lp + 2] + alm * (mz / mn - x[ROW.bg_m_lp + 2])
                 vn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-                X[s, ROW.bg_m_lp], X[s, ROW.bg_m_lp + 1], X[s, ROW.bg_m_lp + 2] = v0 / vn, v1 / vn, v2 / vn
+                x[ROW.bg_m_lp], x[ROW.bg_m_lp + 1], x[ROW.bg_m_lp + 2] = v0 / vn, v1 / vn, v2 / vn
         if not quasi_static:
-            _end_bias_interval(X, s, end_guard)
-        elif X[s, ROW.bg_active] < 0.5:
-            X[s, ROW.bg_active] = 1.0
-            X[s, ROW.bg_T] = 0.0
-            X[s, ROW.bg_since] = 0.0
+            _end_bias_interval(x, end_guard)
+        elif x[ROW.bg_active] < 0.5:
+            x[ROW.bg_active] = 1.0
+            x[ROW.bg_T] = 0.0
+            x[ROW.bg_since] = 0.0
             for i in range(3):
-                X[s, ROW.bg_int + i] = 0.0
-                X[s, ROW.bg_b0 + i] = X[s, ROW.bg + i]
-                X[s, ROW.bg_g0 + i] = X[s, ROW.bg_g_lp + i]
-                X[s, ROW.bg_m0 + i] = X[s, ROW.bg_m_lp + i]
+                x[ROW.bg_int + i] = 0.0
+                x[ROW.bg_b0 + i] = x[ROW.bg + i]
+                x[ROW.bg_g0 + i] = x[ROW.bg_g_lp + i]
+                x[ROW.bg_m0 + i] = x[ROW.bg_m_lp + i]
             for i in range(9):
-                X[s, ROW.bg_P0 + i] = X[s, ROW.bg_P + i]
-            X[s, ROW.bg_m_norm0] = X[s, ROW.bg_m_norm_lp] if X[s, ROW.bg_m_ok] > 0.5 else 0.0
-            X[s, ROW.bg_dev2] = X[s, ROW.qs_gyr_dev2]
-            X[s, ROW.bg_since_solve] = 1e9
+                x[ROW.bg_P0 + i] = x[ROW.bg_P + i]
+            x[ROW.bg_m_norm0] = x[ROW.bg_m_norm_lp] if x[ROW.bg_m_ok] > 0.5 else 0.0
+            x[ROW.bg_dev2] = x[ROW.qs_gyr_dev2]
+            x[ROW.bg_since_solve] = 1e9
         else:
-            X[s, ROW.bg_T] += dt
-            X[s, ROW.bg_since] += dt
-            X[s, ROW.bg_since_solve] += dt
-            X[s, ROW.bg_dev2] = max(X[s, ROW.bg_dev2], X[s, ROW.qs_gyr_dev2])
-            X[s, ROW.bg_int] += gx * dt
-            X[s, ROW.bg_int + 1] += gy * dt
-            X[s, ROW.bg_int + 2] += gz * dt
-            if X[s, ROW.bg_since] >= bias_update_s:
-                X[s, ROW.bg_since] = 0.0
+            x[ROW.bg_T] += dt
+            x[ROW.bg_since] += dt
+            x[ROW.bg_since_solve] += dt
+            x[ROW.bg_dev2] = max(x[ROW.bg_dev2], x[ROW.qs_gyr_dev2])
+            x[ROW.bg_int] += gx * dt
+            x[ROW.bg_int + 1] += gy * dt
+            x[ROW.bg_int + 2] += gz * dt
+            if x[ROW.bg_since] >= bias_update_s:
+                x[ROW.bg_since] = 0.0
                 for i in range(3):  # kept in case motion follows closely (_end_bias_interval)
-                    X[s, ROW.bg_prev + i] = X[s, ROW.bg + i]
+                    x[ROW.bg_prev + i] = x[ROW.bg + i]
                 for i in range(9):
-                    X[s, ROW.bg_P_prev + i] = X[s, ROW.bg_P + i]
-                X[s, ROW.bg_since_solve] = 0.0
-                Ti = X[s, ROW.bg_T]
-                sway = max(X[s, ROW.bg_dev2] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
-                _solve_interval(
-                    X, s, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway
-                )
+                    x[ROW.bg_P_prev + i] = x[ROW.bg_P + i]
+                x[ROW.bg_since_solve] = 0.0
+                Ti = x[ROW.bg_T]
+                sway = max(x[ROW.bg_dev2] / 3.0 - gyro_noise * gyro_noise / dt, 0.0) * 2.0 * qs_tau / Ti
+                _solve_interval(x, Ti, gyro_noise, acc_noise, gravity, vec_tau, mag_noise, norm_tol, angle_sigma, sway)
 
 
 @nb.njit(inline="always", **_JIT)
-def _get3(X, s, o):
-    """The 3-vector in rows o.. of sensor s."""
-    return X[s, o], X[s, o + 1], X[s, o + 2]
+def _get3(x, o):
+    """The 3-vector in rows o.. of the state row x."""
+    return x[o], x[o + 1], x[o + 2]
 
 
 @nb.njit(inline="always", **_JIT)
-def _set4(X, s, o, w, x, y, z):
-    """Store a quaternion in rows o.. of sensor s."""
-    X[s, o], X[s, o + 1], X[s, o + 2], X[s, o + 3] = w, x, y, z
+def _set4(x, o, qw, qx, qy, qz):
+    """Store a quaternion in rows o.. of the state row x."""
+    x[o], x[o + 1], x[o + 2], x[o + 3] = qw, qx, qy, qz
 
 
 @nb.njit(inline="always", **_JIT)
-def _turn_anchor(X, s, o_q, o_t, dw, dx, dy, dz, dt):
+def _turn_anchor(x, o_q, o_t, dw, dx, dy, dz, dt):
     """Turn an anchor's rotation q_anchor_from_now (rows o_q) by the gyro step q_Δ, renormalised, and
     age it by dt (row o_t); returns the new rotation."""
-    cw, cx, cy, cz = _qmul(X[s, o_q], X[s, o_q + 1], X[s, o_q + 2], X[s, o_q + 3], dw, dx, dy, dz)
+    cw, cx, cy, cz = _qmul(x[o_q], x[o_q + 1], x[o_q + 2], x[o_q + 3], dw, dx, dy, dz)
     cw, cx, cy, cz = _normalize4(cw, cx, cy, cz)
-    _set4(X, s, o_q, cw, cx, cy, cz)
-    X[s, o_t] += dt
+    _set4(x, o_q, cw, cx, cy, cz)
+    x[o_t] += dt
     return cw, cx, cy, cz
 
 
 @nb.njit(inline="always", **_JIT)
-def _strapdown(X, s, dt, wx, wy, wz, extra_q, pv):
+def _strapdown(x, dt, wx, wy, wz, extra_q, pv):
     """3. the gyro step: rotation q_Δ = exp(ω̄ dt) with ω̄ = w − b (eq. 4.8), |ω̄| rad/s and the
     process variance rad² (eq. 4.10, plus extra_q). Returns (q_Δ [4], |ω̄|, variance)."""
-    ox, oy, oz = wx - X[s, ROW.bg], wy - X[s, ROW.bg + 1], wz - X[s, ROW.bg + 2]
+    ox, oy, oz = wx - x[ROW.bg], wy - x[ROW.bg + 1], wz - x[ROW.bg + 2]
     omega_norm = math.sqrt(ox * ox + oy * oy + oz * oz)
     dw, dx, dy, dz = _expmap(ox * dt, oy * dt, oz * dt)
     qvar = _process_var(dt, omega_norm, pv) + extra_q
@@ -747,26 +768,26 @@ def _strapdown(X, s, dt, wx, wy, wz, extra_q, pv):
 
 
 @nb.njit(inline="always", **_JIT)
-def _predict_step(X, s, dw, dx, dy, dz, qvar, pv):
+def _predict_step(x, dw, dx, dy, dz, qvar, pv):
     """3. prediction (eq. 4.9–4.10): q⁻ = q ⊗ q_Δ, P⁻ = P + qvar·I (world-frame error, F = I);
     while converging the diagonal is kept at least converge_floor² (high gain).
     Returns (q⁻ [4], P⁻ upper triangle p00, p01, p02, p11, p12, p22)."""
     conv_floor2 = pv[_PI.converge_floor] ** 2
-    qw, qx, qy, qz = _qmul(X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3], dw, dx, dy, dz)
+    qw, qx, qy, qz = _qmul(x[ROW.q], x[ROW.q + 1], x[ROW.q + 2], x[ROW.q + 3], dw, dx, dy, dz)
     qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-    p00 = X[s, ROW.P] + qvar
-    p01 = X[s, ROW.P + 1]
-    p02 = X[s, ROW.P + 2]
-    p11 = X[s, ROW.P + 4] + qvar
-    p12 = X[s, ROW.P + 5]
-    p22 = X[s, ROW.P + 8] + qvar
-    if not X[s, ROW.converged] > 0.5:  # high gain while converging: the prediction is not trusted
+    p00 = x[ROW.P] + qvar
+    p01 = x[ROW.P + 1]
+    p02 = x[ROW.P + 2]
+    p11 = x[ROW.P + 4] + qvar
+    p12 = x[ROW.P + 5]
+    p22 = x[ROW.P + 8] + qvar
+    if not x[ROW.converged] > 0.5:  # high gain while converging: the prediction is not trusted
         p00, p11, p22 = max(p00, conv_floor2), max(p11, conv_floor2), max(p22, conv_floor2)
     return qw, qx, qy, qz, p00, p01, p02, p11, p12, p22
 
 
 @nb.njit(inline="always", **_JIT)
-def _mag_lag_step(X, s, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, pv):
+def _mag_lag_step(x, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, pv):
     """The magnetometer lags the gyroscope: estimate the lag (mag_latency.MagLatency) from field
     samples mag_delay_span apart, and turn the reading m (µT) forward by the bias-corrected rate
     over it. Returns the turned field (unchanged when absent or without lag)."""
@@ -776,46 +797,46 @@ def _mag_lag_step(X, s, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, d
     ml_sigma = pv[_PI.mag_delay_sigma]
     ml_span = pv[_PI.mag_delay_span]
     mag_noise = pv[_PI.mag_noise]
-    wcx, wcy, wcz = gx - X[s, ROW.bg], gy - X[s, ROW.bg + 1], gz - X[s, ROW.bg + 2]
+    wcx, wcy, wcz = gx - x[ROW.bg], gy - x[ROW.bg + 1], gz - x[ROW.bg + 2]
     lag = mag_delay
     if pv[_PI.mag_delay_estimate] > 0.5:
         if not mag_ok:
             if long_absent:
-                X[s, ROW.ml_ok] = 0.0
-            elif X[s, ROW.ml_ok] > 0.5:  # a short absence: keep turning the anchor
-                _turn_anchor(X, s, ROW.ml_anchor_q, ROW.ml_anchor_t, dw, dx, dy, dz, dt)
+                x[ROW.ml_ok] = 0.0
+            elif x[ROW.ml_ok] > 0.5:  # a short absence: keep turning the anchor
+                _turn_anchor(x, ROW.ml_anchor_q, ROW.ml_anchor_t, dw, dx, dy, dz, dt)
         else:
-            ux_, uy_, uz_ = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
+            ux_, uy_, uz_ = mx - x[ROW.bm], my - x[ROW.bm + 1], mz - x[ROW.bm + 2]
             anchor = True
-            if X[s, ROW.ml_ok] > 0.5:
-                cw, cx, cy, cz = _turn_anchor(X, s, ROW.ml_anchor_q, ROW.ml_anchor_t, dw, dx, dy, dz, dt)
-                if X[s, ROW.ml_anchor_t] < ml_span:
+            if x[ROW.ml_ok] > 0.5:
+                cw, cx, cy, cz = _turn_anchor(x, ROW.ml_anchor_q, ROW.ml_anchor_t, dw, dx, dy, dz, dt)
+                if x[ROW.ml_anchor_t] < ml_span:
                     anchor = False
                 else:
-                    amx, amy, amz = _get3(X, s, ROW.ml_anchor_m)
+                    amx, amy, amz = _get3(x, ROW.ml_anchor_m)
                     px, py, pz = _rotate(cw, -cx, -cy, -cz, amx, amy, amz)
                     ex, ey, ez = ux_ - px, uy_ - py, uz_ - pz
                     dwx, dwy, dwz = (
-                        wcx - X[s, ROW.ml_anchor_w],
-                        wcy - X[s, ROW.ml_anchor_w + 1],
-                        wcz - X[s, ROW.ml_anchor_w + 2],
+                        wcx - x[ROW.ml_anchor_w],
+                        wcy - x[ROW.ml_anchor_w + 1],
+                        wcz - x[ROW.ml_anchor_w + 2],
                     )
                     vx_ = dwy * uz_ - dwz * uy_
                     vy_ = dwz * ux_ - dwx * uz_
                     vz_ = dwx * uy_ - dwy * ux_
-                    f_ml = math.exp(-X[s, ROW.ml_anchor_t] / ml_tau)
-                    X[s, ROW.ml_num] = f_ml * X[s, ROW.ml_num] + (ex * vx_ + ey * vy_ + ez * vz_)
-                    X[s, ROW.ml_den] = f_ml * X[s, ROW.ml_den] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
+                    f_ml = math.exp(-x[ROW.ml_anchor_t] / ml_tau)
+                    x[ROW.ml_num] = f_ml * x[ROW.ml_num] + (ex * vx_ + ey * vy_ + ez * vz_)
+                    x[ROW.ml_den] = f_ml * x[ROW.ml_den] + (vx_ * vx_ + vy_ * vy_ + vz_ * vz_)
                     den0 = 2.0 * mag_noise * mag_noise / dt_m / (ml_sigma * ml_sigma)
-                    est = (X[s, ROW.ml_num] + mag_delay * den0) / (X[s, ROW.ml_den] + den0)
-                    X[s, ROW.ml_lag] = min(max(est, 0.0), ml_max)
+                    est = (x[ROW.ml_num] + mag_delay * den0) / (x[ROW.ml_den] + den0)
+                    x[ROW.ml_lag] = min(max(est, 0.0), ml_max)
             if anchor:
-                X[s, ROW.ml_anchor_m], X[s, ROW.ml_anchor_m + 1], X[s, ROW.ml_anchor_m + 2] = ux_, uy_, uz_
-                X[s, ROW.ml_anchor_w], X[s, ROW.ml_anchor_w + 1], X[s, ROW.ml_anchor_w + 2] = wcx, wcy, wcz
-                _set4(X, s, ROW.ml_anchor_q, 1.0, 0.0, 0.0, 0.0)
-                X[s, ROW.ml_anchor_t] = 0.0
-                X[s, ROW.ml_ok] = 1.0
-        lag = X[s, ROW.ml_lag]
+                x[ROW.ml_anchor_m], x[ROW.ml_anchor_m + 1], x[ROW.ml_anchor_m + 2] = ux_, uy_, uz_
+                x[ROW.ml_anchor_w], x[ROW.ml_anchor_w + 1], x[ROW.ml_anchor_w + 2] = wcx, wcy, wcz
+                _set4(x, ROW.ml_anchor_q, 1.0, 0.0, 0.0, 0.0)
+                x[ROW.ml_anchor_t] = 0.0
+                x[ROW.ml_ok] = 1.0
+        lag = x[ROW.ml_lag]
     if mag_ok and lag > 0.0:
         lw, lx, ly, lz = _expmap(wcx * lag, wcy * lag, wcz * lag)
         mx, my, mz = _rotate(lw, -lx, -ly, -lz, mx, my, mz)
@@ -858,15 +879,15 @@ def _tilt_update(p00, p01, p02, p11, p12, p22, zx, zy, r):
 
 
 @nb.njit(inline="always", **_JIT)
-def _acc_carry(X, s, dw, dx, dy, dz):
+def _acc_carry(x, dw, dx, dy, dz):
     """Carry the specific force's low-pass by the gyro step q_Δ (no accelerometer sample)."""
-    if X[s, ROW.acc_lp_ok] > 0.5:
-        lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2])
-        X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
+    if x[ROW.acc_lp_ok] > 0.5:
+        lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, x[ROW.acc_lp], x[ROW.acc_lp + 1], x[ROW.acc_lp + 2])
+        x[ROW.acc_lp], x[ROW.acc_lp + 1], x[ROW.acc_lp + 2] = lpx, lpy, lpz
 
 
 @nb.njit(inline="always", **_JIT)
-def _acc_step(X, s, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt_var, converged, al_nom, pv):
+def _acc_step(x, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt_var, converged, blend, pv):
     """4. accelerometer (eq. 4.11–4.17) on the online-calibrated reading a − b_a (a m/s², valid):
     gyro-carried low-pass of the specific force (acc_update.AccPrefilter), the residual of the
     low-passed reading after convergence (eq. 4.13 covariance on low-passed evidence) or of the unit
@@ -882,28 +903,28 @@ def _acc_step(X, s, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt
     acc_norm_scale = pv[_PI.acc_norm_scale]
     acc_norm_thr = pv[_PI.acc_norm_threshold]
     ekf1 = pv[_PI.ekf1_mode] > 0.5
-    gravity = X[s, ROW.g_ref]
+    gravity = x[ROW.g_ref]
     has_za = False
-    cax, cay, caz = ax - X[s, ROW.ba], ay - X[s, ROW.ba + 1], az - X[s, ROW.ba + 2]
+    cax, cay, caz = ax - x[ROW.ba], ay - x[ROW.ba + 1], az - x[ROW.ba + 2]
     a_norm = math.sqrt(cax * cax + cay * cay + caz * caz)
     aux, auy, auz = cax / a_norm, cay / a_norm, caz / a_norm
     # gyro-carried low-pass of the specific force (carry by q_Δ, blend in the sample)
-    if X[s, ROW.acc_lp_ok] < 0.5:
-        X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = cax, cay, caz
-        X[s, ROW.acc_lp_ok] = 1.0
-    lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2])
-    al_pre = _alpha(dt, dt_nom, acc_pre_tau, al_nom, s, 3) if acc_pre_tau > 0.0 else 1.0
+    if x[ROW.acc_lp_ok] < 0.5:
+        x[ROW.acc_lp], x[ROW.acc_lp + 1], x[ROW.acc_lp + 2] = cax, cay, caz
+        x[ROW.acc_lp_ok] = 1.0
+    lpx, lpy, lpz = _rotate(dw, -dx, -dy, -dz, x[ROW.acc_lp], x[ROW.acc_lp + 1], x[ROW.acc_lp + 2])
+    al_pre = _alpha(dt, dt_nom, acc_pre_tau, blend, 3) if acc_pre_tau > 0.0 else 1.0
     # eq. 4.13 evidence: innovation of the raw sample, low-passed like the measurement
     wax, way, waz = _rotate(qw, qx, qy, qz, cax, cay, caz)
     e_a = math.sqrt(way * way + wax * wax) / gravity
-    X[s, ROW.acc_e_lp] += al_pre * (e_a - X[s, ROW.acc_e_lp])
+    x[ROW.acc_e_lp] += al_pre * (e_a - x[ROW.acc_e_lp])
     if converged:
         thr = acc_threshold + acc_thr_sig * math.sqrt(tilt_var)
-        dens = acc_variance + acc_scale * max(X[s, ROW.acc_e_lp] - thr, 0.0)
+        dens = acc_variance + acc_scale * max(x[ROW.acc_e_lp] - thr, 0.0)
     else:
         dens = acc_variance
     lpx, lpy, lpz = lpx + al_pre * (cax - lpx), lpy + al_pre * (cay - lpy), lpz + al_pre * (caz - lpz)
-    X[s, ROW.acc_lp], X[s, ROW.acc_lp + 1], X[s, ROW.acc_lp + 2] = lpx, lpy, lpz
+    x[ROW.acc_lp], x[ROW.acc_lp + 1], x[ROW.acc_lp + 2] = lpx, lpy, lpz
     if converged and not ekf1:  # residual of the low-passed specific force
         wax, way, waz = _rotate(qw, qx, qy, qz, lpx, lpy, lpz)
         if acc_linear:
@@ -929,14 +950,38 @@ def _acc_step(X, s, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt
 
 
 @nb.njit(inline="always", **_JIT)
-def _field_update_3d_step(X, s, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, a01, a02, a11, a12, a22, dt_m, pv):
+def _scalar_update(d0, d1, d2, a00, a01, a02, a11, a12, a22, h0, h1, h2, z, r):
+    """One scalar measurement in sequential form: residual z (relative to the prediction) with row
+    H = [h0, h1, h2] and variance r, applied after the correction d so far, on its posterior A (upper
+    triangle). Returns (d [3], A [6]), A = (I − K H) A symmetrised."""
+    innov = z - (h0 * d0 + h1 * d1 + h2 * d2)
+    # PHᵀ
+    ph0 = a00 * h0 + a01 * h1 + a02 * h2
+    ph1 = a01 * h0 + a11 * h1 + a12 * h2
+    ph2 = a02 * h0 + a12 * h1 + a22 * h2
+    sm = h0 * ph0 + h1 * ph1 + h2 * ph2 + r
+    km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
+    d0 += km0 * innov
+    d1 += km1 * innov
+    d2 += km2 * innov
+    b00 = a00 - km0 * ph0
+    b11 = a11 - km1 * ph1
+    b22 = a22 - km2 * ph2
+    b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
+    b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
+    b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
+    return d0, d1, d2, b00, b01, b02, b11, b12, b22
+
+
+@nb.njit(inline="always", **_JIT)
+def _field_update_3d_step(x, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, a01, a02, a11, a12, a22, dt_m, pv):
     """5. EKF#1 (thesis): full 3-D update of the unit field u (sensor frame) against the reference
     m_n = [0, √(m_x² + m_y²), m_z] reset from the previous field, after the acc update (d, A).
     Returns (d [3], A upper triangle [6], heading residual rad while converging)."""
-    if X[s, ROW.mr_smooth_ok] < 0.5:
-        X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
-        X[s, ROW.mr_smooth_ok] = 1.0
-    pfx, pfy, pfz = _get3(X, s, ROW.mr_m_fast)
+    if x[ROW.mr_smooth_ok] < 0.5:
+        x[ROW.mr_m_fast], x[ROW.mr_m_fast + 1], x[ROW.mr_m_fast + 2] = mux, muy, muz
+        x[ROW.mr_smooth_ok] = 1.0
+    pfx, pfy, pfz = _get3(x, ROW.mr_m_fast)
     vx, vy, vz = _rotate(qw, qx, qy, qz, pfx, pfy, pfz)
     rx, ry, rz = 0.0, math.sqrt(vx * vx + vy * vy), vz
     uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
@@ -949,50 +994,37 @@ def _field_update_3d_step(X, s, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, 
             h0, h1, h2_, yv = rz, 0.0, -rx, uyw - ry
         else:
             h0, h1, h2_, yv = -ry, rx, 0.0, uzw - rz
-        innov = yv - (h0 * d0 + h1 * d1 + h2_ * d2)
-        ph0 = a00 * h0 + a01 * h1 + a02 * h2_
-        ph1 = a01 * h0 + a11 * h1 + a12 * h2_
-        ph2 = a02 * h0 + a12 * h1 + a22 * h2_
-        sm = h0 * ph0 + h1 * ph1 + h2_ * ph2 + rm
-        km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
-        d0 += km0 * innov
-        d1 += km1 * innov
-        d2 += km2 * innov
-        b00 = a00 - km0 * ph0
-        b11 = a11 - km1 * ph1
-        b22 = a22 - km2 * ph2
-        b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
-        b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
-        b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
-        a00, a01, a02, a11, a12, a22 = b00, b01, b02, b11, b12, b22
-    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = mux, muy, muz
+        d0, d1, d2, a00, a01, a02, a11, a12, a22 = _scalar_update(
+            d0, d1, d2, a00, a01, a02, a11, a12, a22, h0, h1, h2_, yv, rm
+        )
+    x[ROW.mr_m_fast], x[ROW.mr_m_fast + 1], x[ROW.mr_m_fast + 2] = mux, muy, muz
     return d0, d1, d2, a00, a01, a02, a11, a12, a22, czm
 
 
 @nb.njit(inline="always", **_JIT)
-def _mag_evidence_step(X, s, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx, upy, upz, sin_innov_thr, al_nom, pv):
+def _mag_evidence_step(x, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx, upy, upz, sin_innov_thr, blend, pv):
     """5. magnetometer evidence (mag_reference.py, eq. 4.19 and 4.21): the gyro-carried fast and
     slow low-passes of the unit field u (norm n µT), the 4.19 residual angle between them and the
     inclination's change against the predicted up. Returns (residual rad, inclination change rad,
     dip rad, the slow blend factor)."""
-    if X[s, ROW.mr_smooth_ok] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
+    if x[ROW.mr_smooth_ok] < 0.5:  # start from the sample as it was one step back: 4.19 carries it here
         bx, by, bz = _rotate(dw, dx, dy, dz, mux, muy, muz)
-        X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = bx, by, bz
-        X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = bx, by, bz
-        X[s, ROW.mr_n_fast] = n
-        X[s, ROW.mr_incl_slow] = _angle_vec(upx, upy, upz, mux, muy, muz)
-        X[s, ROW.mr_smooth_ok] = 1.0
-    a_fast = _alpha(dt_m, dt_nom, pv[_PI.mag_fast_tau], al_nom, s, 4)
-    a_slow = _alpha(dt_m, dt_nom, pv[_PI.mag_slow_tau], al_nom, s, 5)
+        x[ROW.mr_m_fast], x[ROW.mr_m_fast + 1], x[ROW.mr_m_fast + 2] = bx, by, bz
+        x[ROW.mr_m_slow], x[ROW.mr_m_slow + 1], x[ROW.mr_m_slow + 2] = bx, by, bz
+        x[ROW.mr_n_fast] = n
+        x[ROW.mr_incl_slow] = _angle_vec(upx, upy, upz, mux, muy, muz)
+        x[ROW.mr_smooth_ok] = 1.0
+    a_fast = _alpha(dt_m, dt_nom, pv[_PI.mag_fast_tau], blend, 4)
+    a_slow = _alpha(dt_m, dt_nom, pv[_PI.mag_slow_tau], blend, 5)
     # fast: carry by eq. 4.19 then blend the sample
-    pfx, pfy, pfz = _get3(X, s, ROW.mr_m_fast)
+    pfx, pfy, pfz = _get3(x, ROW.mr_m_fast)
     fx, fy, fz = _rotate(dw, -dx, -dy, -dz, pfx, pfy, pfz)
     fx, fy, fz = fx + a_fast * (mux - fx), fy + a_fast * (muy - fy), fz + a_fast * (muz - fz)
     fn = math.sqrt(fx * fx + fy * fy + fz * fz)
     fx, fy, fz = fx / fn, fy / fn, fz / fn
-    X[s, ROW.mr_m_fast], X[s, ROW.mr_m_fast + 1], X[s, ROW.mr_m_fast + 2] = fx, fy, fz
+    x[ROW.mr_m_fast], x[ROW.mr_m_fast + 1], x[ROW.mr_m_fast + 2] = fx, fy, fz
     # slow: prediction of the previous field (eq. 4.19) and its residual
-    psx, psy, psz = _get3(X, s, ROW.mr_m_slow)
+    psx, psy, psz = _get3(x, ROW.mr_m_slow)
     sx, sy, sz = _rotate(dw, -dx, -dy, -dz, psx, psy, psz)
     sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
     # 4.19 residual angle; below its threshold only comparisons use it, so the
@@ -1009,19 +1041,19 @@ def _mag_evidence_step(X, s, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx
         residual = math.atan2(rsin, rcos)
     sx, sy, sz = sx + a_slow * (fx - sx), sy + a_slow * (fy - sy), sz + a_slow * (fz - sz)
     sn_ = math.sqrt(sx * sx + sy * sy + sz * sz)
-    X[s, ROW.mr_m_slow], X[s, ROW.mr_m_slow + 1], X[s, ROW.mr_m_slow + 2] = sx / sn_, sy / sn_, sz / sn_
-    X[s, ROW.mr_n_fast] += a_fast * (n - X[s, ROW.mr_n_fast])
+    x[ROW.mr_m_slow], x[ROW.mr_m_slow + 1], x[ROW.mr_m_slow + 2] = sx / sn_, sy / sn_, sz / sn_
+    x[ROW.mr_n_fast] += a_fast * (n - x[ROW.mr_n_fast])
     incl = _angle_vec(upx, upy, upz, fx, fy, fz)
-    incl_change = abs(incl - X[s, ROW.mr_incl_slow])
-    X[s, ROW.mr_incl_slow] += a_slow * (incl - X[s, ROW.mr_incl_slow])
+    incl_change = abs(incl - x[ROW.mr_incl_slow])
+    x[ROW.mr_incl_slow] += a_slow * (incl - x[ROW.mr_incl_slow])
     dip = 0.5 * math.pi - incl
     return residual, incl_change, dip, a_slow
 
 
 @nb.njit(inline="always", **_JIT)
 def _mag_gate_step(
-    X, s, dt_m, dt_nom, mux, muy, muz, n, aux, auy, auz, acc_ok, upx, upy, upz, residual, incl_change, dip, a_slow,
-    omega_norm, converged, al_nom, pv,
+    x, dt_m, dt_nom, mux, muy, muz, n, aux, auy, auz, acc_ok, upx, upy, upz, residual, incl_change, dip, a_slow,
+    omega_norm, converged, blend, pv,
 ):  # fmt: skip
     """5. magnetic reference and gate (mag_reference.MagReference.observe): the reference norm and
     dip, averaged over mag_init_s, then followed while the field agrees; the adaptive density of
@@ -1034,72 +1066,68 @@ def _mag_gate_step(
     use = True
     ref_reset = False
     disturbed = False
-    if X[s, ROW.mr_ready] < 0.5:
+    if x[ROW.mr_ready] < 0.5:
         if acc_ok:
             dotp = aux * mux + auy * muy + auz * muz
         else:
             dotp = upx * mux + upy * muy + upz * muz
-        X[s, ROW.mr_init_norm_sum] += n
-        X[s, ROW.mr_init_dip_sum] += math.asin(min(max(dotp, -1.0), 1.0))
-        X[s, ROW.mr_init_count] += 1.0
-        X[s, ROW.mr_init_time] += dt_m
-        if X[s, ROW.mr_init_time] >= pv[_PI.mag_init_s]:
-            X[s, ROW.mr_n_ref] = X[s, ROW.mr_init_norm_sum] / X[s, ROW.mr_init_count]
-            X[s, ROW.mr_dip_ref] = X[s, ROW.mr_init_dip_sum] / X[s, ROW.mr_init_count]
-            X[s, ROW.mr_ready] = 1.0
+        x[ROW.mr_init_norm_sum] += n
+        x[ROW.mr_init_dip_sum] += math.asin(min(max(dotp, -1.0), 1.0))
+        x[ROW.mr_init_count] += 1.0
+        x[ROW.mr_init_time] += dt_m
+        if x[ROW.mr_init_time] >= pv[_PI.mag_init_s]:
+            x[ROW.mr_n_ref] = x[ROW.mr_init_norm_sum] / x[ROW.mr_init_count]
+            x[ROW.mr_dip_ref] = x[ROW.mr_init_dip_sum] / x[ROW.mr_init_count]
+            x[ROW.mr_ready] = 1.0
         mdens = mag_variance
     else:
         if omega_norm <= pv[_PI.mag_mu]:
             mdens = mag_variance + pv[_PI.mag_innov_scale] * max(residual - mag_innov_thr, 0.0)
         else:
             mdens = mag_variance + pv[_PI.mag_incl_scale] * max(incl_change - pv[_PI.mag_incl_threshold], 0.0)
-        gated = (
-            abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_n_ref] - 1.0) > norm_gate
-            or abs(dip - X[s, ROW.mr_dip_ref]) > dip_gate
-        )
+        gated = abs(x[ROW.mr_n_fast] / x[ROW.mr_n_ref] - 1.0) > norm_gate or abs(dip - x[ROW.mr_dip_ref]) > dip_gate
         if not gated:
-            X[s, ROW.mr_reject_time] = 0.0
-            X[s, ROW.mr_cand_time] = 0.0
+            x[ROW.mr_reject_time] = 0.0
+            x[ROW.mr_cand_time] = 0.0
             if converged:  # accepted against an unconverged up says nothing of the reference
-                X[s, ROW.mr_confirm_time] += dt_m
+                x[ROW.mr_confirm_time] += dt_m
             if mdens <= 2.0 * mag_variance:
-                a_ref = _alpha(dt_m, dt_nom, pv[_PI.mag_ref_tau], al_nom, s, 6)
-                X[s, ROW.mr_n_ref] += a_ref * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_n_ref])
-                X[s, ROW.mr_dip_ref] += a_ref * (dip - X[s, ROW.mr_dip_ref])
+                a_ref = _alpha(dt_m, dt_nom, pv[_PI.mag_ref_tau], blend, 6)
+                x[ROW.mr_n_ref] += a_ref * (x[ROW.mr_n_fast] - x[ROW.mr_n_ref])
+                x[ROW.mr_dip_ref] += a_ref * (dip - x[ROW.mr_dip_ref])
             if mdens > 2.0 * mag_variance:
                 disturbed = True
         else:
             disturbed = True
-            X[s, ROW.mr_reject_time] += dt_m
+            x[ROW.mr_reject_time] += dt_m
             stable = (
-                X[s, ROW.mr_cand_time] > 0.0
-                and abs(X[s, ROW.mr_n_fast] / X[s, ROW.mr_cand_norm] - 1.0) < 0.5 * norm_gate
-                and abs(dip - X[s, ROW.mr_cand_dip]) < 0.5 * dip_gate
+                x[ROW.mr_cand_time] > 0.0
+                and abs(x[ROW.mr_n_fast] / x[ROW.mr_cand_norm] - 1.0) < 0.5 * norm_gate
+                and abs(dip - x[ROW.mr_cand_dip]) < 0.5 * dip_gate
                 and residual < mag_innov_thr
             )
             if stable:
-                X[s, ROW.mr_cand_norm] += a_slow * (X[s, ROW.mr_n_fast] - X[s, ROW.mr_cand_norm])
-                X[s, ROW.mr_cand_dip] += a_slow * (dip - X[s, ROW.mr_cand_dip])
-                X[s, ROW.mr_cand_time] += dt_m
+                x[ROW.mr_cand_norm] += a_slow * (x[ROW.mr_n_fast] - x[ROW.mr_cand_norm])
+                x[ROW.mr_cand_dip] += a_slow * (dip - x[ROW.mr_cand_dip])
+                x[ROW.mr_cand_time] += dt_m
             else:
-                X[s, ROW.mr_cand_norm] = X[s, ROW.mr_n_fast]
-                X[s, ROW.mr_cand_dip] = dip
-                X[s, ROW.mr_cand_time] = dt_m
+                x[ROW.mr_cand_norm] = x[ROW.mr_n_fast]
+                x[ROW.mr_cand_dip] = dip
+                x[ROW.mr_cand_time] = dt_m
             new_field = (
-                X[s, ROW.mr_reject_time] >= pv[_PI.mag_max_reject_s]
-                and X[s, ROW.mr_cand_time] >= pv[_PI.mag_new_field_s]
+                x[ROW.mr_reject_time] >= pv[_PI.mag_max_reject_s] and x[ROW.mr_cand_time] >= pv[_PI.mag_new_field_s]
             )
             # never confirmed: re-seat norm and dip on the stable field, keep ψ_ref
             reseat = (
                 converged
-                and X[s, ROW.mr_confirm_time] < pv[_PI.mag_confirm_s]
-                and X[s, ROW.mr_cand_time] >= pv[_PI.mag_reseat_s]
+                and x[ROW.mr_confirm_time] < pv[_PI.mag_confirm_s]
+                and x[ROW.mr_cand_time] >= pv[_PI.mag_reseat_s]
             )
             if new_field or reseat:
-                X[s, ROW.mr_n_ref] = X[s, ROW.mr_cand_norm]
-                X[s, ROW.mr_dip_ref] = X[s, ROW.mr_cand_dip]
-                X[s, ROW.mr_reject_time] = 0.0
-                X[s, ROW.mr_cand_time] = 0.0
+                x[ROW.mr_n_ref] = x[ROW.mr_cand_norm]
+                x[ROW.mr_dip_ref] = x[ROW.mr_cand_dip]
+                x[ROW.mr_reject_time] = 0.0
+                x[ROW.mr_cand_time] = 0.0
                 ref_reset = new_field
             else:
                 use = False
@@ -1107,14 +1135,14 @@ def _mag_gate_step(
 
 
 @nb.njit(inline="always", **_JIT)
-def _heading_residual_step(X, s, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv):
+def _heading_residual_step(x, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv):
     """5. heading residual (mag_update.heading_residual) of the unit field u against ψ_ref, and its
     measurement row H = [hx, hy, 1] (hx = hy = 0 with mag_heading_only); on a reference reset the
     smoothed field's current heading becomes ψ_ref (residual 0). Returns (zm rad, hx, hy, h² the
     field's horizontal fraction squared)."""
     uxw, uyw, uzw = _rotate(qw, qx, qy, qz, mux, muy, muz)
     h2 = uxw * uxw + uyw * uyw
-    psi = X[s, ROW.mr_psi_ref]
+    psi = x[ROW.mr_psi_ref]
     if psi == 0.0:
         zm = math.atan2(uxw, uyw)
     else:  # heading relative to ψ_ref without wrapping: turn u by −ψ_ref first
@@ -1126,9 +1154,9 @@ def _heading_residual_step(X, s, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv):
         hx = -uzw * uxw / h2
         hy = -uzw * uyw / h2
     if ref_reset:  # the smoothed field's current heading becomes the reference
-        pfx, pfy, pfz = _get3(X, s, ROW.mr_m_fast)
+        pfx, pfy, pfz = _get3(x, ROW.mr_m_fast)
         fwx, fwy, _ = _rotate(qw, qx, qy, qz, pfx, pfy, pfz)
-        X[s, ROW.mr_psi_ref] = math.atan2(fwx, fwy)
+        x[ROW.mr_psi_ref] = math.atan2(fwx, fwy)
         zm = 0.0
     return zm, hx, hy, h2
 
@@ -1138,144 +1166,125 @@ def _heading_update(d0, d1, d2, a00, a01, a02, a11, a12, a22, hx, hy, zm, rm):
     """The heading block of the joint update in sequential form: residual zm rad relative to the acc
     correction d, H = [hx, hy, 1], variance rm rad², on the acc posterior A (upper triangle).
     Returns (d [3], A [6])."""
-    innov = zm - (hx * d0 + hy * d1 + d2)
-    # PHᵀ with H = [hx, hy, 1]
-    ph0 = a00 * hx + a01 * hy + a02
-    ph1 = a01 * hx + a11 * hy + a12
-    ph2 = a02 * hx + a12 * hy + a22
-    sm = hx * ph0 + hy * ph1 + ph2 + rm
-    km0, km1, km2 = ph0 / sm, ph1 / sm, ph2 / sm
-    d0 += km0 * innov
-    d1 += km1 * innov
-    d2 += km2 * innov
-    # (I − K H) P_a, symmetrised
-    b00 = a00 - km0 * ph0
-    b11 = a11 - km1 * ph1
-    b22 = a22 - km2 * ph2
-    b01 = 0.5 * ((a01 - km0 * ph1) + (a01 - km1 * ph0))
-    b02 = 0.5 * ((a02 - km0 * ph2) + (a02 - km2 * ph0))
-    b12 = 0.5 * ((a12 - km1 * ph2) + (a12 - km2 * ph1))
-    return d0, d1, d2, b00, b01, b02, b11, b12, b22
+    return _scalar_update(d0, d1, d2, a00, a01, a02, a11, a12, a22, hx, hy, 1.0, zm, rm)
 
 
 @nb.njit(inline="always", **_JIT)
-def _mag_carry(X, s, dw, dx, dy, dz, long_absent):
+def _mag_carry(x, dw, dx, dy, dz, long_absent):
     """No field sample: carry the smoothed fields by the gyroscope (eq. 4.19) for a short absence,
     restart them after a long one."""
-    if long_absent or X[s, ROW.mr_smooth_ok] < 0.5:
-        X[s, ROW.mr_smooth_ok] = 0.0
+    if long_absent or x[ROW.mr_smooth_ok] < 0.5:
+        x[ROW.mr_smooth_ok] = 0.0
     else:
         for o in (ROW.mr_m_fast, ROW.mr_m_slow):
-            vx, vy, vz = _rotate(dw, -dx, -dy, -dz, X[s, o], X[s, o + 1], X[s, o + 2])
+            vx, vy, vz = _rotate(dw, -dx, -dy, -dz, x[o], x[o + 1], x[o + 2])
             vn = math.sqrt(vx * vx + vy * vy + vz * vz)
-            X[s, o], X[s, o + 1], X[s, o + 2] = vx / vn, vy / vn, vz / vn
+            x[o], x[o + 1], x[o + 2] = vx / vn, vy / vn, vz / vn
 
 
 @nb.njit(inline="always", **_JIT)
-def _apply_step(X, s, qw, qx, qy, qz, d0, d1, d2, a00, a01, a02, a11, a12, a22):
+def _apply_step(x, qw, qx, qy, qz, d0, d1, d2, a00, a01, a02, a11, a12, a22):
     """6. apply the fused correction d rad to the prediction q⁻ multiplicatively, renormalise, and
     store q and the posterior covariance A (upper triangle). Returns the new q."""
     ew, ex, ey, ez = _expmap(d0, d1, d2)
     qw, qx, qy, qz = _qmul(ew, ex, ey, ez, qw, qx, qy, qz)
     qw, qx, qy, qz = _normalize4(qw, qx, qy, qz)
-    X[s, ROW.q], X[s, ROW.q + 1], X[s, ROW.q + 2], X[s, ROW.q + 3] = qw, qx, qy, qz
-    X[s, ROW.P], X[s, ROW.P + 1], X[s, ROW.P + 2] = a00, a01, a02
-    X[s, ROW.P + 3], X[s, ROW.P + 4], X[s, ROW.P + 5] = a01, a11, a12
-    X[s, ROW.P + 6], X[s, ROW.P + 7], X[s, ROW.P + 8] = a02, a12, a22
+    x[ROW.q], x[ROW.q + 1], x[ROW.q + 2], x[ROW.q + 3] = qw, qx, qy, qz
+    x[ROW.P], x[ROW.P + 1], x[ROW.P + 2] = a00, a01, a02
+    x[ROW.P + 3], x[ROW.P + 4], x[ROW.P + 5] = a01, a11, a12
+    x[ROW.P + 6], x[ROW.P + 7], x[ROW.P + 8] = a02, a12, a22
     return qw, qx, qy, qz
 
 
 @nb.njit(inline="always", **_JIT)
-def _convergence_step(X, s, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, al_nom, pv):
+def _convergence_step(x, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, blend, pv):
     """6. initial convergence: converged once the low-passed tilt (cza, if has_za) and heading (czm,
     if has_zm) residuals seen while converging are below converge_sigma (or after converge_max_s);
     converge again when the posterior tilt σ grows past 3·converge_sigma (e.g. a long gap)."""
     conv_sigma = pv[_PI.converge_sigma]
     conv_s = pv[_PI.converge_s]
-    tilt_sigma = math.sqrt(max(X[s, ROW.P], X[s, ROW.P + 4]))
+    tilt_sigma = math.sqrt(max(x[ROW.P], x[ROW.P + 4]))
     if not converged:  # converged once the low-passed residuals are small
-        a_c = _alpha(dt, dt_nom, conv_s, al_nom, s, 7)
-        first = X[s, ROW.conv_age] == 0.0
+        a_c = _alpha(dt, dt_nom, conv_s, blend, 7)
+        first = x[ROW.conv_age] == 0.0
         if has_za:
             if first:
-                X[s, ROW.conv_za], X[s, ROW.conv_za + 1] = cza0, cza1
+                x[ROW.conv_za], x[ROW.conv_za + 1] = cza0, cza1
             else:
-                X[s, ROW.conv_za] += a_c * (cza0 - X[s, ROW.conv_za])
-                X[s, ROW.conv_za + 1] += a_c * (cza1 - X[s, ROW.conv_za + 1])
+                x[ROW.conv_za] += a_c * (cza0 - x[ROW.conv_za])
+                x[ROW.conv_za + 1] += a_c * (cza1 - x[ROW.conv_za + 1])
         if has_zm:  # heading residuals come once per field sample (dt_m apart)
-            a_m = _alpha(dt_m, dt_nom, conv_s, al_nom, s, 7)
-            X[s, ROW.conv_zm] = czm if first else X[s, ROW.conv_zm] + a_m * (czm - X[s, ROW.conv_zm])
-        X[s, ROW.conv_age] += dt
-        small = (
-            max(abs(X[s, ROW.conv_za]), abs(X[s, ROW.conv_za + 1])) < conv_sigma and abs(X[s, ROW.conv_zm]) < conv_sigma
-        )
-        if (small and X[s, ROW.conv_age] >= 2.0 * conv_s) or X[s, ROW.conv_age] >= pv[_PI.converge_max_s]:
-            X[s, ROW.converged] = 1.0
+            a_m = _alpha(dt_m, dt_nom, conv_s, blend, 7)
+            x[ROW.conv_zm] = czm if first else x[ROW.conv_zm] + a_m * (czm - x[ROW.conv_zm])
+        x[ROW.conv_age] += dt
+        small = max(abs(x[ROW.conv_za]), abs(x[ROW.conv_za + 1])) < conv_sigma and abs(x[ROW.conv_zm]) < conv_sigma
+        if (small and x[ROW.conv_age] >= 2.0 * conv_s) or x[ROW.conv_age] >= pv[_PI.converge_max_s]:
+            x[ROW.converged] = 1.0
     elif tilt_sigma > 3.0 * conv_sigma:  # lost (e.g. a long gap): converge again
-        X[s, ROW.converged] = 0.0
-        X[s, ROW.conv_age] = 0.0
+        x[ROW.converged] = 0.0
+        x[ROW.conv_age] = 0.0
 
 
 @nb.njit(inline="always", **_JIT)
-def _motion_bias_step(X, s, qw, qx, qy, qz, d0, d1, quasi_static, pv):
+def _motion_bias_step(x, qw, qx, qy, qz, d0, d1, quasi_static, pv):
     """6. option, gyro bias during motion (gyro_bias.motion_bias_step, off while bias_motion_tau is 0):
     outside quasi-static intervals, once converged, the bias takes back the tilt part (d0, d1 rad,
     world) of the correction, turned into the sensor frame by q, with time constant bias_motion_tau."""
     tau = pv[_PI.bias_motion_tau]
-    if tau > 0.0 and X[s, ROW.converged] > 0.5 and not quasi_static:
+    if tau > 0.0 and x[ROW.converged] > 0.5 and not quasi_static:
         e0, e1, e2 = _rotate(qw, -qx, -qy, -qz, d0, d1, 0.0)
-        X[s, ROW.bg] -= e0 / tau
-        X[s, ROW.bg + 1] -= e1 / tau
-        X[s, ROW.bg + 2] -= e2 / tau
+        x[ROW.bg] -= e0 / tau
+        x[ROW.bg + 1] -= e1 / tau
+        x[ROW.bg + 2] -= e2 / tau
 
 
 @nb.njit(inline="always", **_JIT)
-def _acc_calib_update(X, s, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv):
+def _acc_calib_update(x, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv):
     """7. accelerometer bias (online_calibration.AccBiasEstimator, eq. 4.18): one Gauss–Newton step
     per acc_calib_interval_s of undisturbed quasi-static time, against the corrected up."""
     if pv[_PI.acc_calib] > 0.5 and quasi_static and not acc_disturbed:
-        X[s, ROW.ba_qs_time] += dt
-        if X[s, ROW.ba_qs_time] >= pv[_PI.acc_calib_interval_s]:
-            step_time = X[s, ROW.ba_qs_time]
-            X[s, ROW.ba_qs_time] = 0.0
+        x[ROW.ba_qs_time] += dt
+        if x[ROW.ba_qs_time] >= pv[_PI.acc_calib_interval_s]:
+            step_time = x[ROW.ba_qs_time]
+            x[ROW.ba_qs_time] = 0.0
             gx2, gy2, gz2 = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
-            _acc_calib_step(X, s, step_time, gx2, gy2, gz2, tilt_var, pv)
+            _acc_calib_step(x, step_time, gx2, gy2, gz2, tilt_var, pv)
     else:
-        X[s, ROW.ba_qs_time] = 0.0
+        x[ROW.ba_qs_time] = 0.0
 
 
 @nb.njit(inline="always", **_JIT)
-def _set_mag_anchor(X, s, mx, my, mz):
+def _set_mag_anchor(x, mx, my, mz):
     """The hard-iron estimator's new anchor: this field sample m µT, no rotation since."""
-    X[s, ROW.bm_anchor_m], X[s, ROW.bm_anchor_m + 1], X[s, ROW.bm_anchor_m + 2] = mx, my, mz
-    _set4(X, s, ROW.bm_anchor_q, 1.0, 0.0, 0.0, 0.0)
-    X[s, ROW.bm_anchor_time] = 0.0
+    x[ROW.bm_anchor_m], x[ROW.bm_anchor_m + 1], x[ROW.bm_anchor_m + 2] = mx, my, mz
+    _set4(x, ROW.bm_anchor_q, 1.0, 0.0, 0.0, 0.0)
+    x[ROW.bm_anchor_time] = 0.0
 
 
 @nb.njit(inline="always", **_JIT)
-def _mag_calib_update(X, s, dt, dt_m, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, tan_half, tan_quarter, pv):
+def _mag_calib_update(x, dt, dt_m, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, tan_half, tan_quarter, pv):
     """7. magnetometer hard iron (online_calibration.MagBiasEstimator, eq. 4.18): the field m µT
     (lag-compensated) against the anchor sample turned by the gyro; a Gauss–Newton step once the
     sensor turned mag_bias_angle (tan_half = tan(θ/2), tan_quarter = tan(θ/4)) or after
     mag_bias_max_s. A changed applied offset restarts the field smoothing."""
     if not mag_ok:
         if long_absent:
-            X[s, ROW.bm_has_anchor] = 0.0
-        elif X[s, ROW.bm_has_anchor] > 0.5:  # keep turning the anchor until the next field sample
-            _turn_anchor(X, s, ROW.bm_anchor_q, ROW.bm_anchor_time, dw, dx, dy, dz, dt)
-    elif X[s, ROW.bm_has_anchor] < 0.5:
-        _set_mag_anchor(X, s, mx, my, mz)
-        X[s, ROW.bm_has_anchor] = 1.0
+            x[ROW.bm_has_anchor] = 0.0
+        elif x[ROW.bm_has_anchor] > 0.5:  # keep turning the anchor until the next field sample
+            _turn_anchor(x, ROW.bm_anchor_q, ROW.bm_anchor_time, dw, dx, dy, dz, dt)
+    elif x[ROW.bm_has_anchor] < 0.5:
+        _set_mag_anchor(x, mx, my, mz)
+        x[ROW.bm_has_anchor] = 1.0
     else:
-        cw, cx, cy, cz = _turn_anchor(X, s, ROW.bm_anchor_q, ROW.bm_anchor_time, dw, dx, dy, dz, dt)
+        cw, cx, cy, cz = _turn_anchor(x, ROW.bm_anchor_q, ROW.bm_anchor_time, dw, dx, dy, dz, dt)
         vn = math.sqrt(cx * cx + cy * cy + cz * cz)
         # turn ≥ θ  ⇔  |v| ≥ tan(θ/2)·|w|  (no atan2 per sample)
-        if vn >= tan_half * abs(cw) or X[s, ROW.bm_anchor_time] >= pv[_PI.mag_bias_max_s]:
+        if vn >= tan_half * abs(cw) or x[ROW.bm_anchor_time] >= pv[_PI.mag_bias_max_s]:
             turn = 2.0 * math.atan2(vn, abs(cw))
             if vn >= tan_quarter * abs(cw):
-                if _mag_calib_step(X, s, mx, my, mz, turn, dt_m, pv):
-                    X[s, ROW.mr_smooth_ok] = 0.0
-            _set_mag_anchor(X, s, mx, my, mz)
+                if _mag_calib_step(x, mx, my, mz, turn, dt_m, pv):
+                    x[ROW.mr_smooth_ok] = 0.0
+            _set_mag_anchor(x, mx, my, mz)
 
 
 @nb.njit(inline="always", **_JIT)
@@ -1296,13 +1305,14 @@ def _blend_factors(X, pv):
 
 
 @nb.njit(**_JIT)
-def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
+def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, params, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
     t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
 
     # blend factors at each sensor's nominal correction period (recomputed only for an off-nominal one)
+    pv = _ptr(params, 0)
     al_nom = _blend_factors(X, pv)
     # constants of the 4.19 residual and the hard-iron turn test (not per sample)
     sin_innov_thr = math.sin(pv[_PI.mag_innov_threshold])
@@ -1310,54 +1320,57 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
     tan_quarter = math.tan(0.25 * pv[_PI.mag_bias_angle])
     for t in range(T):
         for s in range(S):
+            x = _ptr(X, s)  # sensor s's state row
+            blend = _ptr(al_nom, s)
             # ---- 1. inputs and time
-            dt, gap, flags = _time_step(X, s, t, t_prev, t_ns, has_time, pv)
+            dt, gap, flags = _time_step(x, t_ns[t, s] if has_time else 0, _ptr(t_prev, s), has_time, pv)
             if dt <= 0.0:  # time not advancing: the state is left untouched
-                _output_state(X, s, t, out_q, out_P, out_b)
+                _output_state(x, t, s, out_q, out_P, out_b)
                 out_flags[t, s] = flags
                 continue
+            gx, gy, gz = gyr[t, s, 0], gyr[t, s, 1], gyr[t, s, 2]
             ax, ay, az = acc[t, s, 0], acc[t, s, 1], acc[t, s, 2]
             mx, my, mz = mag[t, s, 0], mag[t, s, 1], mag[t, s, 2]
             acc_ok = _valid3(ax, ay, az, pv[_PI.acc_range], pv[_PI.acc_min_norm])
             mag_ok = _valid3(mx, my, mz, pv[_PI.mag_range], pv[_PI.mag_min_norm])
-            gyr_ok, gx, gy, gz, wx, wy, wz, extra_q, flags = _gyro_input_step(X, s, t, gyr, dt, gap, flags, pv)
+            gyr_ok, gx, gy, gz, wx, wy, wz, extra_q, flags = _gyro_input_step(x, gx, gy, gz, dt, gap, flags, pv)
             # ---- 1b. strapdown window: correct once per win_k samples, integrate the gyro at every one
-            dt_nom = X[s, ROW.dt_nom]
-            windowed = X[s, ROW.win_k] > 1.5
+            dt_nom = x[ROW.dt_nom]
+            windowed = x[ROW.win_k] > 1.5
             sample_flags = flags
             if windowed:
-                _window_add(X, s, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pv)
+                _window_add(x, dt, gx, gy, gz, wx, wy, wz, ax, ay, az, acc_ok, mx, my, mz, mag_ok, extra_q, pv)
                 sample_flags |= (0 if acc_ok else _F_ACC_INV) | (0 if mag_ok else _F_MAG_INV)
-                if X[s, ROW.win_n] < X[s, ROW.win_k]:
-                    _window_output(X, s, t, out_q, out_P, out_b)
-                    out_flags[t, s] = sample_flags | int(X[s, ROW.win_flags])
+                if x[ROW.win_n] < x[ROW.win_k]:
+                    _window_output(x, t, s, out_q, out_P, out_b)
+                    out_flags[t, s] = sample_flags | int(x[ROW.win_flags])
                     continue
                 w_dt, gx, gy, gz, ax, ay, az, mx, my, mz, dw, dx, dy, dz, omega_norm, qvar = _window_close(
-                    X, s, dt_nom * X[s, ROW.win_k]
+                    x, dt_nom * x[ROW.win_k]
                 )
-                dt, dt_nom = w_dt, dt_nom * X[s, ROW.win_k]
+                dt, dt_nom = w_dt, dt_nom * x[ROW.win_k]
                 gyr_ok = True  # held samples are in qvar
                 acc_ok = _valid3(ax, ay, az, pv[_PI.acc_range], pv[_PI.acc_min_norm])
                 mag_ok = _valid3(mx, my, mz, pv[_PI.mag_range], pv[_PI.mag_min_norm])
                 flags = 0
-            dt_m, long_absent = _field_interval_step(X, s, dt, mag_ok, pv)
+            dt_m, long_absent = _field_interval_step(x, dt, mag_ok, pv)
             # ---- 2. node side: quasi-static detection, gravity magnitude, gyro bias (eq. 4.5–4.7)
-            quasi_static = _quasi_static_step(X, s, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, al_nom, pv)
+            quasi_static = _quasi_static_step(x, dt, dt_nom, gx, gy, gz, ax, ay, az, gyr_ok, acc_ok, blend, pv)
             if quasi_static:
                 flags |= _F_QS
             _gyro_bias_step(
-                X, s, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent,
-                al_nom, pv,
+                x, dt, dt_m, dt_nom, gx, gy, gz, ax, ay, az, mx, my, mz, acc_ok, mag_ok, quasi_static, long_absent,
+                blend, pv,
             )  # fmt: skip
             # ---- 3. prediction (eq. 4.8–4.10)
             if not windowed:  # (windowed: the window's rotation, mean rate and variance)
-                dw, dx, dy, dz, omega_norm, qvar = _strapdown(X, s, dt, wx, wy, wz, extra_q, pv)
-            qw, qx, qy, qz, p00, p01, p02, p11, p12, p22 = _predict_step(X, s, dw, dx, dy, dz, qvar, pv)
-            converged = X[s, ROW.converged] > 0.5
+                dw, dx, dy, dz, omega_norm, qvar = _strapdown(x, dt, wx, wy, wz, extra_q, pv)
+            qw, qx, qy, qz, p00, p01, p02, p11, p12, p22 = _predict_step(x, dw, dx, dy, dz, qvar, pv)
+            converged = x[ROW.converged] > 0.5
             has_za, has_zm = False, False  # residuals seen while converging
             cza0, cza1, czm = 0.0, 0.0, 0.0
             # ---- magnetometer lag (mag_latency.MagLatency), then turn the reading forward over it
-            mx, my, mz = _mag_lag_step(X, s, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, pv)
+            mx, my, mz = _mag_lag_step(x, dt, dt_m, gx, gy, gz, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, pv)
             # predicted up in the sensor frame (eq. 4.11)
             upx, upy, upz = _rotate(qw, -qx, -qy, -qz, 0.0, 0.0, 1.0)
             tilt_var = max(p00, p11)
@@ -1369,14 +1382,14 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             aux, auy, auz = 0.0, 0.0, 0.0
             if acc_ok:
                 zx, zy, r, aux, auy, auz, acc_disturbed, has_za = _acc_step(
-                    X, s, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt_var, converged, al_nom, pv
+                    x, dt, dt_nom, ax, ay, az, dw, dx, dy, dz, qw, qx, qy, qz, tilt_var, converged, blend, pv
                 )
                 if has_za:
                     cza0, cza1 = zx, zy
                 d0, d1, d2, a00, a01, a02, a11, a12, a22 = _tilt_update(p00, p01, p02, p11, p12, p22, zx, zy, r)
             else:
                 flags |= _F_ACC_INV
-                _acc_carry(X, s, dw, dx, dy, dz)
+                _acc_carry(x, dw, dx, dy, dz)
             if acc_disturbed:
                 flags |= _F_ACC_D
             # ---- 5. magnetometer (eq. 4.19–4.21): reference gate and evidence, heading update, on m − b_m
@@ -1384,30 +1397,30 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             m_use = False
             cmx, cmy, cmz = 0.0, 0.0, 0.0
             if mag_ok:
-                cmx, cmy, cmz = mx - X[s, ROW.bm], my - X[s, ROW.bm + 1], mz - X[s, ROW.bm + 2]
+                cmx, cmy, cmz = mx - x[ROW.bm], my - x[ROW.bm + 1], mz - x[ROW.bm + 2]
                 m_use = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz) >= pv[_PI.mag_min_norm]
             if m_use:
-                X[s, ROW.mag_seen] = 1.0
+                x[ROW.mag_seen] = 1.0
                 n = math.sqrt(cmx * cmx + cmy * cmy + cmz * cmz)
                 mux, muy, muz = cmx / n, cmy / n, cmz / n
                 if pv[_PI.ekf1_mode] > 0.5:
                     d0, d1, d2, a00, a01, a02, a11, a12, a22, czm = _field_update_3d_step(
-                        X, s, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, a01, a02, a11, a12, a22, dt_m, pv
+                        x, qw, qx, qy, qz, mux, muy, muz, d0, d1, d2, a00, a01, a02, a11, a12, a22, dt_m, pv
                     )
                     has_zm = True
                     heading_from_mag = True
                 else:
                     residual, incl_change, dip, a_slow = _mag_evidence_step(
-                        X, s, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx, upy, upz, sin_innov_thr, al_nom, pv
+                        x, dt_m, dt_nom, dw, dx, dy, dz, mux, muy, muz, n, upx, upy, upz, sin_innov_thr, blend, pv
                     )
                     use, ref_reset, mdens, mag_disturbed = _mag_gate_step(
-                        X, s, dt_m, dt_nom, mux, muy, muz, n, aux, auy, auz, acc_ok, upx, upy, upz, residual,
-                        incl_change, dip, a_slow, omega_norm, converged, al_nom, pv,
+                        x, dt_m, dt_nom, mux, muy, muz, n, aux, auy, auz, acc_ok, upx, upy, upz, residual,
+                        incl_change, dip, a_slow, omega_norm, converged, blend, pv,
                     )  # fmt: skip
                     if mag_disturbed:
                         flags |= _F_MAG_D
                     if use:
-                        zm, hx, hy, h2 = _heading_residual_step(X, s, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv)
+                        zm, hx, hy, h2 = _heading_residual_step(x, qw, qx, qy, qz, mux, muy, muz, ref_reset, pv)
                         if ref_reset:
                             flags |= _F_RESET
                         has_zm, czm = True, zm
@@ -1418,25 +1431,25 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
                             heading_from_mag = True
             else:
                 flags |= _F_MAG_INV
-                _mag_carry(X, s, dw, dx, dy, dz, long_absent)
+                _mag_carry(x, dw, dx, dy, dz, long_absent)
             if not heading_from_mag:
                 flags |= _F_GYRO_ONLY
             # ---- 6. apply the fused correction and renormalise; initial convergence
-            qw, qx, qy, qz = _apply_step(X, s, qw, qx, qy, qz, d0, d1, d2, a00, a01, a02, a11, a12, a22)
-            _convergence_step(X, s, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, al_nom, pv)
-            if X[s, ROW.converged] < 0.5:
+            qw, qx, qy, qz = _apply_step(x, qw, qx, qy, qz, d0, d1, d2, a00, a01, a02, a11, a12, a22)
+            _convergence_step(x, dt, dt_m, dt_nom, converged, has_za, cza0, cza1, has_zm, czm, blend, pv)
+            if x[ROW.converged] < 0.5:
                 flags |= _F_CONV
-            _motion_bias_step(X, s, qw, qx, qy, qz, d0, d1, quasi_static, pv)
+            _motion_bias_step(x, qw, qx, qy, qz, d0, d1, quasi_static, pv)
             # ---- 7. online calibration (eq. 4.18)
-            _acc_calib_update(X, s, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv)
+            _acc_calib_update(x, dt, quasi_static, acc_disturbed, qw, qx, qy, qz, tilt_var, pv)
             if pv[_PI.mag_calib] > 0.5:
                 _mag_calib_update(
-                    X, s, dt, dt_m, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, tan_half, tan_quarter, pv
+                    x, dt, dt_m, mx, my, mz, mag_ok, long_absent, dw, dx, dy, dz, tan_half, tan_quarter, pv
                 )
             # ---- outputs
-            _output_state(X, s, t, out_q, out_P, out_b)
+            _output_state(x, t, s, out_q, out_P, out_b)
             if windowed:
-                X[s, ROW.win_flags] = flags & _F_STATE
+                x[ROW.win_flags] = flags & _F_STATE
                 flags = sample_flags | (flags & (_F_STATE | _F_RESET))
             out_flags[t, s] = flags
 
