@@ -1305,14 +1305,14 @@ def _blend_factors(X, pv):
 
 
 @nb.njit(**_JIT)
-def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, params, out_q, out_P, out_b, out_flags):
+def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
-    t_ns [T, S] int64 (ignored unless has_time), pv params vector; outputs [T, S, 4|9|3] and [T, S]."""
+    t_ns [T, S] int64 (ignored unless has_time), pv the params vector as a tuple (constant: LLVM keeps
+    its values out of the loop); outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
 
     # blend factors at each sensor's nominal correction period (recomputed only for an off-nominal one)
-    pv = _ptr(params, 0)
     al_nom = _blend_factors(X, pv)
     # constants of the 4.19 residual and the hard-iron turn test (not per sample)
     sin_innov_thr = math.sin(pv[_PI.mag_innov_threshold])
@@ -1464,7 +1464,7 @@ def _run_packed(X, t_prev, gyr, acc, mag, t_ns, pv) -> dict[str, np.ndarray]:
     out_P = np.empty((T, S, 9))
     out_b = np.empty((T, S, 3))
     out_flags = np.empty((T, S), dtype=np.uint16)
-    _run_block(X, t_prev, gyr, acc, mag, tt, has_time, pv, out_q, out_P, out_b, out_flags)
+    _run_block(X, t_prev, gyr, acc, mag, tt, has_time, tuple(pv), out_q, out_P, out_b, out_flags)
     return {
         "q_world_from_sensor": out_q,
         "cov": out_P.reshape(T, S, 3, 3),
