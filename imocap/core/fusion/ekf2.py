@@ -21,8 +21,8 @@ the two equal sample by sample. What differs is only how it is computed:
   ``_convergence_step``) and online calibration (``_acc_calib_update``, ``_mag_calib_update``).
   Each step reads its own parameters from the params vector (positions ``_PI``) and its state from
   x, the sensor's row of X (``x[ROW.bg + 1]``: rows ``state.ROW``, one name per quantity, the names
-  of state.FIELDS); both come as pointers (``_ptr``), not arrays, so that inlining a step costs no
-  reference counting;
+  of state.FIELDS). The row comes as a pointer (``_ptr``), not an array, so that inlining a step
+  costs no reference counting, and the params vector as a tuple, whose values stay out of the loop;
 - rare events (solving a quasi-static interval, a Gauss–Newton calibration step) call small
   helper functions;
 - in throughput mode (correction_window.py) a sample of an open window takes a short path —
@@ -33,8 +33,8 @@ Why numba: a numpy version batched over sensors spends ~1 µs per array operatio
 the prediction and accelerometer update alone reach at most 0.4 M sensor-samples/s for 60 sensors
 (measured by ``imocap bench fusion-speed``), against ~4–5 M/s here. Each sensor's step is scalar
 code (not SIMD across sensors; see docs/fusion.md, "Speed"). Compiled with ``cache=True``; the
-first call in a fresh environment compiles for ~90 s of CPU on the 2-core VM
-(bench/fusion_kernel_compile.py).
+first call in a fresh environment compiles for ~46 s of CPU on the 2-core VM at low load, more
+under load (bench/fusion_kernel_compile.py).
 """
 
 from __future__ import annotations
@@ -78,11 +78,12 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": {"arcp
 def _ptr(typingctx, a, i):
     """Pointer to row i of a C-contiguous array a (element i of a 1-D one), indexed ``p[k]`` = a[i, k].
 
-    The steps get their state row, blend factors and parameters this way, not as arrays: numba
-    counts references to an array each time it is passed to an inlined function (an atomic
-    increment and decrement, which also drain the store buffer), and in the branchy loop most of
-    those pairs survive its pruning (~130 NRT_incref/NRT_decref calls in the loop, the cut
-    kernel 17–21 % slower than the single function). Like ``X[s, k]`` it is not bounds-checked.
+    The steps get their state row and blend factors this way, not as arrays: numba counts
+    references to an array each time it is passed to an inlined function (an atomic increment and
+    decrement, which also drain the store buffer), and in the branchy loop most of those pairs
+    survive its pruning (~130 NRT_incref/NRT_decref calls were left in the loop, and the kernel cut
+    into steps ran 17–21 % slower than the single function). Like ``X[s, k]`` it is not
+    bounds-checked.
     """
     sig = types.CPointer(a.dtype)(a, i)
 
