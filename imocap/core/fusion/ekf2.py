@@ -50,7 +50,7 @@ from numba.extending import intrinsic
 
 from imocap.core.fusion.flags import STATE, Flag
 from imocap.core.fusion.params import DEFAULT, Ekf2Params, param_index, params_array
-from imocap.core.fusion.state import ROW, Ekf2State
+from imocap.core.fusion.state import N_ROWS, ROW, Ekf2State
 
 _PI = namedtuple("ParamIndex", list(param_index()))(**param_index())  # field positions in the params vector
 
@@ -85,6 +85,8 @@ def _ptr(typingctx, a, i):
     into steps ran 17–21 % slower than the single function). Like ``X[s, k]`` it is not
     bounds-checked.
     """
+    if not (isinstance(a, types.Array) and a.layout == "C"):
+        return None  # C-contiguous arrays only (their rows' elements are adjacent)
     sig = types.CPointer(a.dtype)(a, i)
 
     def codegen(context, builder, signature, args):
@@ -1455,10 +1457,25 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             out_flags[t, s] = flags
 
 
+def _check_packed(X, t_prev, S: int) -> None:
+    """The kernel steps through X and t_prev by raw pointers (``_ptr``): both must be C-contiguous,
+    X float64 [S, N_ROWS] and t_prev int64 [S], S the data's sensors; else a ValueError that says so."""
+    if not (isinstance(X, np.ndarray) and X.dtype == np.float64 and X.ndim == 2 and X.flags.c_contiguous):
+        raise ValueError(
+            "fusion: the packed state X must be a C-contiguous float64 [S, N_ROWS] array (Ekf2State.pack())"
+        )
+    if X.shape != (S, N_ROWS):
+        raise ValueError(f"fusion: the packed state X is {X.shape}, the data needs ({S}, {N_ROWS})")
+    ok = isinstance(t_prev, np.ndarray) and t_prev.dtype == np.int64 and t_prev.shape == (X.shape[0],)
+    if not (ok and t_prev.flags.c_contiguous):
+        raise ValueError("fusion: t_prev must be a C-contiguous int64 array with one time stamp per row of X")
+
+
 def _run_packed(X, t_prev, gyr, acc, mag, t_ns, pv) -> dict[str, np.ndarray]:
     """Run the compiled block on packed X [S, N_ROWS] and t_prev [S] int64 (both in place);
     gyr/acc/mag [T, S, 3] C-contiguous float64, t_ns [T, S] C-contiguous int64 or None."""
     T, S = gyr.shape[:2]
+    _check_packed(X, t_prev, S)
     has_time = t_ns is not None
     tt = t_ns if has_time else np.zeros((1, S), dtype=np.int64)
     out_q = np.empty((T, S, 4))

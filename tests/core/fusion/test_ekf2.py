@@ -280,6 +280,27 @@ def test_step_packed_in_place_equals_run_block_and_pads_with_repeated_time():
     assert np.array_equal(q, ref["q_world_from_sensor"])
 
 
+def test_step_packed_refuses_a_state_it_cannot_step_through_by_pointer():
+    """The kernel reads X and t_prev through raw row pointers: a strided, mis-typed or mis-sized
+    state must be refused with a message, not read out of place."""
+    from imocap.core.fusion.ekf2 import step_packed
+
+    g = np.zeros((4, 2, 3))
+    a = np.zeros((4, 2, 3))
+    a[..., 2] = 9.81
+    m = np.full((4, 2, 3), 30.0)
+    st = Ekf2State.initial(2, 100.0)
+    X, tp = st.pack(), st.t_prev_ns.copy()
+    with pytest.raises(ValueError, match="C-contiguous float64"):
+        step_packed(np.asfortranarray(X), tp, g, a, m)
+    with pytest.raises(ValueError, match="the data needs"):
+        step_packed(X[:1].copy(), tp[:1].copy(), g, a, m)
+    with pytest.raises(ValueError, match="t_prev"):
+        step_packed(X, tp.astype(np.int32), g, a, m)
+    with pytest.raises(ValueError, match="t_prev"):
+        step_packed(X, np.zeros(4, dtype=np.int64)[::2], g, a, m)
+
+
 def _walk_1khz(mag_rate_hz: float, seconds: float = 10.0):
     from imocap.core.sim import synthesize_recording
 
