@@ -10,7 +10,9 @@ Cases: the 14 shared BROAD trials (defaults, whole length), two of them in throu
 with the field at half rate; the synthetic hard case of tests/core/fusion/test_ekf2.py (rest, motion,
 a magnet, absent field samples, a gap) under the defaults, EKF#1 and one switch per branch of the
 kernel; a 1-kHz walk with the field at 500 Hz (six sensors, time stamps); 40 batched noisy
-streams; garbage input; ``step_packed`` in three calls with a padded row.
+streams; garbage input; ``step_packed`` in three calls with a padded row; a switch-on gyro bias of
+0.03 rad/s at rest, then motion (the detector's bias-σ limit, 472243b: without it the sensor is
+never seen at rest, so the other cases do not reach that branch).
 
     .venv/bin/python bench/fusion_kernel_golden.py --save /tmp/ekf2_golden.npz   # before the change
     .venv/bin/python bench/fusion_kernel_golden.py --check /tmp/ekf2_golden.npz  # after it
@@ -114,6 +116,8 @@ def cases() -> dict[str, np.ndarray]:
         x[rng.integers(0, 2000, 20)] = 0.0
         x[rng.integers(0, 2000, 10), 0] = np.inf
     _run(out, "garbage", *bad, rate, t_ns[:2000])
+    d = synth(seconds=20.0, rate=100.0, rate_fn=lambda t: wobble(t) * (t > 12.0)[:, None], gyr_bias=0.03, seed=2)
+    _run(out, "switch_on_bias", d["gyr"], d["acc"], d["mag"], 100.0)
     # step_packed: three calls, the second one a padded row (time not advancing)
     st = Ekf2State.initial(1, rate)
     X, tp = st.pack(), st.t_prev_ns.copy()
