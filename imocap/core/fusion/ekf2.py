@@ -22,7 +22,8 @@ the two equal sample by sample. What differs is only how it is computed:
   Each step reads its own parameters from the params vector (positions ``_PI``) and its state from
   x, the sensor's row of X (``x[ROW.bg + 1]``: rows ``state.ROW``, one name per quantity, the names
   of state.FIELDS). The row comes as a pointer (``_ptr``), not an array, so that inlining a step
-  costs no reference counting, and the params vector as a tuple, whose values stay out of the loop;
+  costs no reference counting; the params vector is read into a tuple once per block (``_as_tuple``),
+  whose values stay out of the loop;
 - rare events (solving a quasi-static interval, a Gauss–Newton calibration step) call small
   helper functions;
 - in throughput mode (correction_window.py) a sample of an open window takes a short path —
@@ -53,6 +54,7 @@ from imocap.core.fusion.params import DEFAULT, Ekf2Params, param_index, params_a
 from imocap.core.fusion.state import N_ROWS, ROW, Ekf2State
 
 _PI = namedtuple("ParamIndex", list(param_index()))(**param_index())  # field positions in the params vector
+_N_PARAMS = len(_PI)
 
 _F_QS = int(Flag.QUASI_STATIC)
 _F_ACC_D = int(Flag.ACC_DISTURBED)
@@ -94,6 +96,30 @@ def _ptr(typingctx, a, i):
         index = [args[1]] + [context.get_constant(types.intp, 0)] * (signature.args[0].ndim - 1)
         shape, strides = cgutils.unpack_tuple(builder, ary.shape), cgutils.unpack_tuple(builder, ary.strides)
         return cgutils.get_item_pointer2(context, builder, ary.data, shape, strides, "C", index)
+
+    return sig, codegen
+
+
+@intrinsic
+def _as_tuple(typingctx, a, n):
+    """The n (a constant) first values of a C-contiguous 1-D array as a tuple.
+
+    _run_block reads the params vector this way once per block: as a tuple its values are constants
+    of the loop (LLVM keeps them out of it, as the original's hoisted locals were), where loads from
+    an array must be repeated after every store to X that might alias them.
+    """
+    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and isinstance(n, types.IntegerLiteral)):
+        return None
+    k = n.literal_value
+    sig = types.UniTuple(a.dtype, k)(a, n)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        tup = cgutils.get_null_value(context.get_value_type(signature.return_type))
+        for j in range(k):
+            value = builder.load(builder.gep(ary.data, [context.get_constant(types.intp, j)]))
+            tup = builder.insert_value(tup, value, j)
+        return tup
 
     return sig, codegen
 
@@ -1308,13 +1334,13 @@ def _blend_factors(X, pv):
 
 
 @nb.njit(**_JIT)
-def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b, out_flags):
+def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, params, out_q, out_P, out_b, out_flags):
     """Run EKF#2 over a block: X [S, N_ROWS] (in/out), t_prev [S] int64 (in/out), gyr/acc/mag [T, S, 3],
-    t_ns [T, S] int64 (ignored unless has_time), pv the params vector as a tuple (constant: LLVM keeps
-    its values out of the loop); outputs [T, S, 4|9|3] and [T, S]."""
+    t_ns [T, S] int64 (ignored unless has_time), params the params vector; outputs [T, S, 4|9|3] and [T, S]."""
     T = gyr.shape[0]
     S = gyr.shape[1]
 
+    pv = _as_tuple(params, _N_PARAMS)  # constants of the loop
     # blend factors at each sensor's nominal correction period (recomputed only for an off-nominal one)
     al_nom = _blend_factors(X, pv)
     # constants of the 4.19 residual and the hard-iron turn test (not per sample)
@@ -1457,9 +1483,10 @@ def _run_block(X, t_prev, gyr, acc, mag, t_ns, has_time, pv, out_q, out_P, out_b
             out_flags[t, s] = flags
 
 
-def _check_packed(X, t_prev, S: int) -> None:
-    """The kernel steps through X and t_prev by raw pointers (``_ptr``): both must be C-contiguous,
-    X float64 [S, N_ROWS] and t_prev int64 [S], S the data's sensors; else a ValueError that says so."""
+def _check_packed(X, t_prev, pv, S: int) -> None:
+    """The kernel reads X, t_prev and pv unchecked (``_ptr``, ``_as_tuple``): X must be C-contiguous
+    float64 [S, N_ROWS], t_prev int64 [S], pv float64 [n params], S the data's sensors; else a
+    ValueError that says so."""
     if not (isinstance(X, np.ndarray) and X.dtype == np.float64 and X.ndim == 2 and X.flags.c_contiguous):
         raise ValueError(
             "fusion: the packed state X must be a C-contiguous float64 [S, N_ROWS] array (Ekf2State.pack())"
@@ -1469,20 +1496,22 @@ def _check_packed(X, t_prev, S: int) -> None:
     ok = isinstance(t_prev, np.ndarray) and t_prev.dtype == np.int64 and t_prev.shape == (X.shape[0],)
     if not (ok and t_prev.flags.c_contiguous):
         raise ValueError("fusion: t_prev must be a C-contiguous int64 array with one time stamp per row of X")
+    if not (isinstance(pv, np.ndarray) and pv.dtype == np.float64 and pv.shape == (_N_PARAMS,)):
+        raise ValueError(f"fusion: the params vector must be float64 [{_N_PARAMS}] (params_array(params))")
 
 
 def _run_packed(X, t_prev, gyr, acc, mag, t_ns, pv) -> dict[str, np.ndarray]:
     """Run the compiled block on packed X [S, N_ROWS] and t_prev [S] int64 (both in place);
     gyr/acc/mag [T, S, 3] C-contiguous float64, t_ns [T, S] C-contiguous int64 or None."""
     T, S = gyr.shape[:2]
-    _check_packed(X, t_prev, S)
+    _check_packed(X, t_prev, pv, S)
     has_time = t_ns is not None
     tt = t_ns if has_time else np.zeros((1, S), dtype=np.int64)
     out_q = np.empty((T, S, 4))
     out_P = np.empty((T, S, 9))
     out_b = np.empty((T, S, 3))
     out_flags = np.empty((T, S), dtype=np.uint16)
-    _run_block(X, t_prev, gyr, acc, mag, tt, has_time, tuple(pv), out_q, out_P, out_b, out_flags)
+    _run_block(X, t_prev, gyr, acc, mag, tt, has_time, pv, out_q, out_P, out_b, out_flags)
     return {
         "q_world_from_sensor": out_q,
         "cov": out_P.reshape(T, S, 3, 3),
