@@ -239,6 +239,22 @@ def imu_orientation_bundle(subject: str) -> str:
     return build("orientation_bundle", subject=subject)
 
 
+#: per-sensor kind of each bundle kind (a bundle's batch is what the per-sensor key carries)
+BUNDLED = {"raw_bundle": "raw", "orientation_bundle": "orientation"}
+
+
+def batch_key(bundle_key: str, sensor: str) -> str:
+    """The per-sensor key one batch of a bundle would have alone.
+
+    >>> batch_key("mocap/demo/s01/imu/raw", "left_wrist")
+    'mocap/demo/s01/imu/left_wrist/raw'
+    """
+    p = parse(bundle_key)
+    if p is None or p.kind not in BUNDLED:
+        raise BadKey(f"{bundle_key!r} is not a bundle key (mocap/<site>/<person>/imu/raw or .../imu/orientation)")
+    return build(BUNDLED[p.kind], subject=p.subject, sensor=sensor)
+
+
 def segments(subject: str) -> str:
     return build("segments", subject=subject)
 

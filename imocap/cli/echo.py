@@ -100,6 +100,48 @@ def summary(key: str, payload: bytes) -> str:
     return f"{key}  {type(m).__name__}"
 
 
+def bundle_view(keyexpr: str) -> tuple[str, str] | None:
+    """For a per-sensor raw or orientation key expression (``.../imu/<sensor>/raw``, the sensor chunk a name or
+    ``*``), the bundles' key expression and the sensor pattern, so that watching one sensor still works now that
+    ingest and fusion put one bundle per subject; None for any other key expression.
+
+    >>> bundle_view("mocap/demo/s01/imu/left_wrist/raw")
+    ('mocap/demo/s01/imu/raw', 'left_wrist')
+    """
+    chunks = keyexpr.rstrip("/").split("/")
+    if len(chunks) < 3 or chunks[-1] not in ("raw", "orientation") or chunks[-3] not in ("imu", "*", "**"):
+        return None
+    sensor = chunks[-2]
+    if sensor != "*" and not _is_name(sensor):
+        return None
+    return "/".join([*chunks[:-2], chunks[-1]]), sensor
+
+
+def _is_name(chunk: str) -> bool:
+    from imocap.bus import keys
+
+    try:
+        keys.validate_name("sensor", chunk)
+    except keys.BadKey:
+        return False
+    return True
+
+
+def bundled_batches(key: str, payload: bytes, sensor: str) -> list[tuple[str, bytes]]:
+    """The batches of a bundle on ``key`` whose sensor matches ``sensor`` (a name or ``*``), each with its
+    per-sensor key and payload; nothing for a message that is not a bundle or does not decode."""
+    from imocap.bus import codec, keys
+
+    p = keys.parse(key)
+    if p is None or p.kind not in keys.BUNDLED:
+        return []
+    try:
+        batches = codec.decode(key, payload)
+    except codec.CodecError:
+        return []
+    return [(keys.batch_key(key, b.sensor), codec.encode(b)) for b in batches if sensor in ("*", b.sensor)]
+
+
 def full(key: str, payload: bytes) -> str:
     from google.protobuf.json_format import MessageToDict
 
@@ -121,6 +163,9 @@ def echo(
     config: str = typer.Option(None, "--config", "-c", help="json5 configuration file."),
 ) -> None:
     """Print live messages on KEYEXPR, decoded by key (like mosquitto_sub or ros2 topic echo).
+
+    A per-sensor key such as 'mocap/demo/s01/imu/left_wrist/raw' (or '.../imu/*/orientation') also shows that
+    sensor's batches out of the subject's bundles, which is how ingest and fusion publish them (docs/keys.md).
 
     Liveliness tokens under imocap/alive/** are shown as '+' (appeared) and '-' (gone).
     """
@@ -157,6 +202,12 @@ def echo(
         key = str(s.key_expr)
         out(fmt(key, s.payload.to_bytes()))
 
+    view = bundle_view(keyexpr)
+
+    def on_bundle(s) -> None:
+        for key, payload in bundled_batches(str(s.key_expr), s.payload.to_bytes(), view[1]):
+            out(fmt(key, payload))
+
     def on_token(s) -> None:
         sign = "+" if s.kind == zenoh.SampleKind.PUT else "-"
         out(f"{s.key_expr}  alive {sign}")
@@ -174,6 +225,8 @@ def echo(
         return
     try:
         session.declare_subscriber(ke, on_sample)
+        if view is not None:  # one sensor's raw or orientations: also its batches in the subject's bundles
+            session.declare_subscriber(view[0], on_bundle)
         if ke.intersects(zenoh.KeyExpr("imocap/alive/**")):
             session.liveliness().declare_subscriber(ke, on_token, history=True)
         print(f"echo: listening on {keyexpr} via {', '.join(cfg.connect)}", file=sys.stderr, flush=True)

@@ -62,3 +62,10 @@ def test_docs_keys_md_lists_every_key_and_message():
         assert f"`{shown}`" in text, f"docs/keys.md lacks {shown}"
         if kind.message:
             assert kind.message in text
+
+
+def test_a_bundled_batch_has_the_key_it_would_have_alone():
+    assert keys.batch_key("mocap/demo/s01/imu/raw", "left_wrist") == keys.imu_raw("demo/s01", "left_wrist")
+    assert keys.batch_key(keys.imu_orientation_bundle("a/b"), "x") == "mocap/a/b/imu/x/orientation"
+    with pytest.raises(keys.BadKey, match="not a bundle key"):
+        keys.batch_key("mocap/demo/s01/pose", "x")

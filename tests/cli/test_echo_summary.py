@@ -25,3 +25,18 @@ def test_an_orientation_bundle_and_a_broken_bundle_are_summed_up_without_a_trace
     line = summary(keys.imu_orientation_bundle("demo/s01"), codec.encode_orientation_bundle("demo/s01", [o]))
     assert "OrientationBundle 1 batches of 1 sensors, 2 samples" in line and "q=(1, 0, 0, 0)" in line
     assert "not a valid ImuBundle" in summary(keys.imu_raw_bundle("demo/s01"), b"\xff\xff")
+
+
+def test_watching_one_sensor_finds_its_batches_in_the_subjects_bundles():
+    from imocap.cli.echo import bundle_view, bundled_batches
+
+    assert bundle_view("mocap/demo/s01/imu/left_wrist/raw") == ("mocap/demo/s01/imu/raw", "left_wrist")
+    assert bundle_view("mocap/demo/*/imu/*/orientation") == ("mocap/demo/*/imu/orientation", "*")
+    assert bundle_view("mocap/**") is None and bundle_view("mocap/demo/s01/imu/raw") is None
+    payload = codec.encode_imu_bundle("demo/s01", [_imu("pelvis", 0), _imu("left_wrist", 0), _imu("left_wrist", 10)])
+    got = bundled_batches(keys.imu_raw_bundle("demo/s01"), payload, "left_wrist")
+    assert [k for k, _ in got] == ["mocap/demo/s01/imu/left_wrist/raw"] * 2
+    assert summary(*got[1]).startswith("mocap/demo/s01/imu/left_wrist/raw  ImuBatch T=10 t=0.010..0.019 s")
+    assert len(bundled_batches(keys.imu_raw_bundle("demo/s01"), payload, "*")) == 3
+    assert bundled_batches(keys.imu_raw_bundle("demo/s01"), b"\xff", "*") == []  # garbage: nothing, no traceback
+    assert bundled_batches(keys.imu_raw("demo/s01", "pelvis"), codec.encode(_imu("pelvis", 0)), "*") == []

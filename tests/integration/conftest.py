@@ -188,9 +188,7 @@ def _per_sensor(bundle_key: str, batches: list) -> list[tuple[str, object]]:
     """A bundle's batches with the per-sensor key each would have alone."""
     from imocap.bus import keys
 
-    p = keys.parse(bundle_key)
-    kind = {"raw_bundle": "raw", "orientation_bundle": "orientation"}[p.kind]
-    return [(keys.build(kind, subject=p.subject, sensor=b.sensor), b) for b in batches]
+    return [(keys.batch_key(bundle_key, b.sensor), b) for b in batches]
 
 
 class Collector:

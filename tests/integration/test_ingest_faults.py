@@ -79,11 +79,18 @@ def test_echo_prints_decoded_messages(router, processes, tmp_path, recording_fil
     hub = processes.hub_sim(recording_file(), ("--pty", str(pty)), 200.0)
     hub.wait_for("waiting for START")
     echo = processes.start("echo", "echo", "mocap/**", "--count", "5", "--router", router.endpoint)
+    one = processes.start(
+        "echo-one", "echo", "mocap/demo/s01/imu/head/raw", "--count", "3", "--router", router.endpoint
+    )
     echo.wait_for("echo: listening")
+    one.wait_for("echo: listening")
     processes.start("ingest", "ingest", "--port", str(pty), "--router", router.endpoint).wait_for("publishing")
-    assert echo.wait(timeout=20) == 0
+    assert echo.wait(timeout=20) == 0 and one.wait(timeout=20) == 0
     lines = [ln for ln in echo.output.splitlines() if "ImuBundle" in ln]
     assert len(lines) == 5 and "mocap/demo/s01/imu/raw  ImuBundle" in lines[0] and "acc=(" in lines[0]
+    # one sensor's key still shows that sensor, out of the subject's bundles
+    heads = [ln for ln in one.output.splitlines() if "ImuBatch" in ln]
+    assert len(heads) == 3 and all(ln.startswith("mocap/demo/s01/imu/head/raw  ImuBatch T=") for ln in heads), heads
 
 
 @pytest.mark.skipif(shutil.which("docker-compose") is None, reason="docker-compose is not installed")
