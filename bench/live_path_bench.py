@@ -109,6 +109,7 @@ def _dump(path: Path, got: dict[str, list[tuple[int, str, bytes]]]) -> None:
     ori: dict[str, list] = {}
     n = {"raw": [], "orientation": []}
     raw_arrival: dict[tuple[str, int], int] = {}
+
     def batches(key, payload) -> list:
         m = codec.decode(key, payload)
         return m if isinstance(m, list) else [m]  # a bundle, or one sensor's batch
