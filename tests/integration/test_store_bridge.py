@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import select
 import socket
 import struct
 import sys
@@ -54,6 +55,10 @@ class WsClient:
         out, self.buf = self.buf[:n], self.buf[n:]
         return out
 
+    def ready(self, wait: float) -> bool:
+        """Whether a frame's first bytes are here or arrive within ``wait`` seconds."""
+        return bool(self.buf) or bool(select.select([self.sock], [], [], wait)[0])
+
     def recv(self) -> tuple[int, bytes]:
         b0, b1 = self._read(2)
         n = b1 & 0x7F
@@ -84,19 +89,28 @@ def test_foxglove_client_sees_channels_with_schemas_and_gets_the_payloads(router
     sub_id = 7
     got = []
     deadline = time.monotonic() + 20
+    subscribed_at = None
+
+    def subscribe() -> float:
+        pose = channels["mocap/clinic/p09/pose"]
+        ws.send_text(json.dumps({"op": "subscribe", "subscriptions": [{"id": sub_id, "channelId": pose["id"]}]}))
+        return time.monotonic()
+
     while time.monotonic() < deadline and len(got) < 5:
+        if not ws.ready(0.5):
+            # the SDK may refuse a subscription to a channel it has just advertised ("unknown channel", seen once
+            # in CI): ask again, with the same id (a repeat of a subscription that held is refused harmlessly)
+            if subscribed_at is not None and not got and time.monotonic() - subscribed_at > 2.0:
+                subscribed_at = subscribe()
+            continue
         op, data = ws.recv()
         if op == 1:
             msg = json.loads(data)
             if msg.get("op") == "advertise":
                 for ch in msg["channels"]:
                     channels[ch["topic"]] = ch
-                pose = channels.get("mocap/clinic/p09/pose")
-                if pose is not None and not got and "subscribed" not in channels:
-                    channels["subscribed"] = {}
-                    ws.send_text(
-                        json.dumps({"op": "subscribe", "subscriptions": [{"id": sub_id, "channelId": pose["id"]}]})
-                    )
+                if "mocap/clinic/p09/pose" in channels and subscribed_at is None:
+                    subscribed_at = subscribe()
         elif op == 2 and data[0] == 1:  # message data: opcode, subscription id, log time, payload
             sid, _ = struct.unpack("<IQ", data[1:13])
             assert sid == sub_id
