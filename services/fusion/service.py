@@ -46,7 +46,6 @@ log = logging.getLogger("imocap.fusion")
 #: A sensor that sent nothing for this long is not waited for when a tick is gathered.
 ACTIVE_S = 0.5
 _UNROUTED = object()
-_BUNDLE = object()  # route of a raw bundle key: its batches are routed one by one
 
 
 def _block(batches: list[ImuSamples]) -> Block:
@@ -74,7 +73,9 @@ class Fusion:
         self.svc: Service | None = None
         self._cond = threading.Condition()
         self._pending: dict[SensorKey, deque[Pending]] = {}
-        self._routes: dict[str, SensorKey | None] = {}  # raw key → its sensor, None when not this replica's
+        # raw key → its sensor (per-sensor key), its subject (bundle key: the batches are routed one by one), or
+        # None when not this replica's
+        self._routes: dict[str, SensorKey | str | None] = {}
         self._owned: dict[SensorKey, bool] = {}  # bundled sensor → whether this replica owns it
         self._bundled: set[SensorKey] = set()  # sensors whose raw comes in bundles (answered in bundles)
         self._bundle_pubs: dict[str, object] = {}  # subject → its orientation bundle publisher
@@ -191,7 +192,8 @@ class Fusion:
             return
         recv = time.time_ns()
         try:
-            if k is _BUNDLE:
+            bundled = isinstance(k, str)
+            if bundled:
                 got = [b for b in decode_imu_bundle(sample.payload.to_bytes(), extras=False) if len(b)]
             else:
                 b = decode_imu(sample.payload.to_bytes(), extras=False)
@@ -200,7 +202,7 @@ class Fusion:
             svc.counters.inc("messages_bad")
             self._bad(f"fusion: undecodable message on {key} skipped ({type(e).__name__}: {e})")
             return
-        mine = [(self._own(b), b) for b in got] if k is _BUNDLE else [(k, b) for b in got]
+        mine = [(self._own(k, b.sensor), b) for b in got] if bundled else [(k, b) for b in got]
         mine = [(sk, b) for sk, b in mine if sk is not None]
         if not mine:
             svc.counters.inc("messages_empty" if not got else "messages_other_shards")
@@ -208,7 +210,7 @@ class Fusion:
         with self._cond:
             now = time.monotonic()
             for sk, b in mine:
-                if k is _BUNDLE:
+                if bundled:
                     self._bundled.add(sk)
                 q = self._pending.get(sk)
                 if q is None:
@@ -222,23 +224,31 @@ class Fusion:
             if len(self._pending) == len(mine) or len(self._pending) >= self._n_active:
                 self._cond.notify()
 
-    def _route(self, key: str):
-        """The sensor a per-sensor raw key belongs to when this replica owns it, _BUNDLE for a subject's raw
-        bundle (its batches are routed one by one), else None (kept per key: parsing and hashing every
-        message's key cost more than its decode)."""
+    def _route(self, key: str) -> SensorKey | str | None:
+        """The sensor a per-sensor raw key belongs to when this replica owns it, the subject of a raw bundle
+        key (its batches are routed one by one, by the key's subject: the key is authoritative, as for
+        per-sensor keys), else None (kept per key: parsing and hashing every message's key cost more than
+        its decode)."""
         p = keys.parse(key)
         if p is not None and p.kind == "raw_bundle":
-            return _BUNDLE
+            return p.subject
         if p is None or p.kind != "raw" or not self.cfg.owns(p.subject, p.sensor):
             return None
         return (p.subject, p.sensor)
 
-    def _own(self, b: ImuSamples) -> SensorKey | None:
-        """A bundled batch's sensor when this replica owns it (kept per sensor, as _route)."""
-        sk = (b.subject, b.sensor)
+    def _own(self, subject: str, sensor: str) -> SensorKey | None:
+        """A bundled batch's sensor when this replica owns it (kept per sensor, as _route). Its name comes from
+        the payload, not from a key: one that is not a valid key chunk is refused (it would name files)."""
+        sk = (subject, sensor)
         owned = self._owned.get(sk)
         if owned is None:
-            owned = self._owned[sk] = self.cfg.owns(*sk)
+            try:
+                keys.validate_name("sensor", sensor)
+                owned = self.cfg.owns(*sk)
+            except keys.BadKey as e:
+                self._bad(f"fusion: a raw bundle of {subject} has a batch of a bad sensor name, skipped ({e})")
+                owned = False
+            self._owned[sk] = owned
         return sk if owned else None
 
     def _on_miss(self, miss) -> None:

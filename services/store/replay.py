@@ -56,6 +56,8 @@ def _move(topic: str, data: bytes, subject: str) -> tuple[str, bytes]:
         msg = DECODERS[name][1].FromString(data)
         if hasattr(msg, "subject"):
             msg.subject = subject
+            for batch in getattr(msg, "batches", ()):  # a bundle's batches name their subject too
+                batch.subject = subject
             data = msg.SerializeToString()
     return new_topic, data
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from imocap.bus import keys
-from imocap.bus.codec import ImuBatch, ImuSamples, encode_imu
+from imocap.bus.codec import ImuBatch, ImuSamples, encode_imu, encode_imu_bundle
 from imocap.bus.lossless import declare_lossless_publisher
 from imocap.core.fusion.flags import Flag
 
@@ -91,3 +91,30 @@ def test_nan_inf_garbage_and_backward_time_are_flagged_or_skipped_and_the_servic
 
     assert status.wait(lambda c: counters(c).get("messages_bad", 0) == 2, timeout=5), counters(status)
     assert "undecodable message" in fus.output
+
+
+def test_a_bundle_is_fused_under_its_keys_subject_and_a_batch_of_a_bad_sensor_name_is_skipped(
+    router, processes, collector, bus_session, tmp_path
+):
+    """The key is authoritative (as for per-sensor keys): a bundle replayed under another subject, whose batches
+    still name the old one, is fused under the key's. A sensor name comes from the payload here, so one that is
+    not a key chunk (it would name checkpoint files) is refused, and the other batches go on."""
+    subject = "test/p02"
+    got = collector(keys.pattern("orientation_bundle", subject=subject))
+    other = collector("mocap/other/**")
+    fus = processes.start(
+        "fusion", "fusion", "serve", "--router", router.endpoint, "--state-dir", str(tmp_path / "state")
+    )
+    fus.wait_for("fusion: shard 0/1")
+    pub = declare_lossless_publisher(bus_session, keys.imu_raw_bundle(subject))
+    for k in range(30):
+        head, bad = _batch("head", 10 * k, 10), _batch("../evil", 10 * k, 10)
+        head.subject = bad.subject = "other/old"  # as a replay under a new subject leaves the batches
+        pub.put(encode_imu_bundle("other/old", [head, bad]))
+    assert got.wait(lambda c: c.n_samples() >= 300, timeout=20), f"{got.n_samples()} of 300 orientations"
+    msgs = got.snapshot()
+    assert list(msgs) == [keys.imu_orientation(subject, "head")] and got.bundles >= 1
+    assert np.array_equal(np.concatenate([m.t_ns for m in msgs[keys.imu_orientation(subject, "head")]]),
+                          np.arange(300) * 10_000_000)  # fmt: skip
+    assert other.n_samples() == 0 and fus.proc.poll() is None
+    assert "bad sensor name" in fus.output and not (tmp_path / "evil").exists()
