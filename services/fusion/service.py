@@ -329,7 +329,7 @@ class Fusion:
             published = [self._publish(k, take, outs[k], bundles) for k, take in parts.items()]
             for subject, group in bundles.items():
                 self._bundle_pubs[subject].put(encode_orientation_bundle(subject, group))
-            c.inc("messages_published", len(bundles) + sum(len(t) for k, t in parts.items() if k not in self._bundled))
+            c.inc("messages_published", len(bundles) + sum(len(t) for k, t in parts.items() if k in self._pubs))
             c.inc("samples_published", sum(published))
 
     def _start_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
