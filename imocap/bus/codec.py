@@ -171,16 +171,16 @@ def decode_imu_bundle(payload: bytes, *, extras: bool = True) -> list[ImuSamples
 
 
 #: ImuBatch's packed arrays for a joined decode: (name, its ``_le`` field's getter, wire dtype, shape of one
-#: sample, bytes a sample); the ones fusion needs, then all.
-_JOINED_FUSED = tuple(
-    (f, operator.attrgetter(f + "_le"), dt, one, 8 * math.prod(one))
-    for f, dt, one in (("t_ns", "<i8", ()), ("acc", "<f8", (3,)), ("gyr", "<f8", (3,)), ("mag", "<f8", (3,)),
-                       ("rx_ns", "<i8", ()))
-)  # fmt: skip
-_JOINED_ALL = _JOINED_FUSED + tuple(
-    (f, operator.attrgetter(f + "_le"), dt, (), size)
-    for f, dt, size in (("temp", "<f8", 8), ("status", "<u4", 4), ("seq", "<u8", 8))
-)
+#: sample, bytes a sample), from PACKED; the ones fusion needs, then all.
+_SAMPLE_SHAPE = {"acc": (3,), "gyr": (3,), "mag": (3,)}
+
+
+def _joined_fields(names: tuple[str, ...]) -> tuple:
+    out = []
+    for f in names:
+        dt, one = PACKED["ImuBatch"][f], _SAMPLE_SHAPE.get(f, ())
+        out.append((f, operator.attrgetter(f + "_le"), dt, one, np.dtype(dt).itemsize * math.prod(one)))
+    return tuple(out)
 
 
 def _imu_joined(batches, fields) -> list[ImuSamples] | None:
@@ -591,7 +591,9 @@ def decode_message(key: str, payload: bytes) -> Any:
         raise CodecError(f"{key}: payload is not a valid {name} ({e})") from e
 
 
-_BUNDLED = {"ImuBundle": "ImuBatch", "OrientationBundle": "OrientationBatch"}
+_BUNDLED = {keys.KIND[b].message: keys.KIND[one].message for b, one in keys.BUNDLED.items()}  # bundle → batch
+_JOINED_FUSED = _joined_fields(("t_ns", "acc", "gyr", "mag", "rx_ns"))
+_JOINED_ALL = _JOINED_FUSED + _joined_fields(("temp", "status", "seq"))
 
 
 def _batches(m, name: str) -> list[tuple[Any, str]]:
