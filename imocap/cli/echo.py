@@ -129,17 +129,18 @@ def _is_name(chunk: str) -> bool:
 
 def bundled_batches(key: str, payload: bytes, sensor: str) -> list[tuple[str, bytes]]:
     """The batches of a bundle on ``key`` whose sensor matches ``sensor`` (a name or ``*``), each with its
-    per-sensor key and payload; nothing for a message that is not a bundle or does not decode."""
+    per-sensor key and its payload as the bundle carries it; nothing for a message that is not a bundle or
+    does not parse."""
     from imocap.bus import codec, keys
 
     p = keys.parse(key)
     if p is None or p.kind not in keys.BUNDLED:
         return []
     try:
-        batches = codec.decode(key, payload)
-    except codec.CodecError:
+        bundle = codec.DECODERS[keys.KIND[p.kind].message][1].FromString(payload)
+    except Exception:  # noqa: BLE001 - protobuf's DecodeError: garbage shows nothing here
         return []
-    return [(keys.batch_key(key, b.sensor), codec.encode(b)) for b in batches if sensor in ("*", b.sensor)]
+    return [(keys.batch_key(key, b.sensor), b.SerializeToString()) for b in bundle.batches if sensor in ("*", b.sensor)]
 
 
 def full(key: str, payload: bytes) -> str:
