@@ -34,25 +34,14 @@ from procs import free_port as _free_port  # noqa: E402
 
 from imocap.cli._proc import command_argv  # noqa: E402
 from imocap.core.hub.decoder import HubDecoder, ReferenceHubDecoder  # noqa: E402
-from imocap.core.hub.frame import encode_frames  # noqa: E402
+from imocap.core.hub.frame import random_frames  # noqa: E402
 
 N_NODES = 7
 SENSORS = [f"n{i}" for i in range(1, N_NODES + 1)]
 
 
 def stream(F: int, seed: int = 0) -> bytes:
-    rng = np.random.default_rng(seed)
-    a = encode_frames(
-        seq=np.arange(F),
-        time_us=np.arange(F) * 1000,
-        node_ids=np.arange(1, N_NODES + 1),
-        acc=rng.integers(-4000, 4000, (F, N_NODES, 3)),
-        gyr=rng.integers(-4000, 4000, (F, N_NODES, 3)),
-        mag=rng.integers(-4000, 4000, (F, N_NODES, 3)),
-        temp=rng.integers(0, 999, (F, N_NODES)),
-        status=np.full((F, N_NODES), 3),
-    )
-    return a.tobytes()
+    return random_frames(F, N_NODES, seed=seed).tobytes()
 
 
 def bench_decoder(F: int, chunk: int = 65536) -> dict:

@@ -42,19 +42,9 @@ NODES, RATE_HZ, BATCH = 12, 1000, 10
 
 def hub_stream(frames: int, nodes: int = NODES, seed: int = 0) -> tuple[bytes, int]:
     """``frames`` hub frames of ``nodes`` nodes (random counts) and the size of one frame, bytes."""
-    from imocap.core.hub.frame import encode_frames
+    from imocap.core.hub.frame import random_frames
 
-    rng = np.random.default_rng(seed)
-    a = encode_frames(
-        seq=np.arange(frames) % 65536,
-        time_us=np.arange(frames) * (1_000_000 // RATE_HZ),
-        node_ids=np.arange(1, nodes + 1),
-        acc=rng.integers(-4000, 4000, (frames, nodes, 3)),
-        gyr=rng.integers(-4000, 4000, (frames, nodes, 3)),
-        mag=rng.integers(-4000, 4000, (frames, nodes, 3)),
-        temp=rng.integers(0, 999, (frames, nodes)),
-        status=np.full((frames, nodes), 3),
-    )
+    a = random_frames(frames, nodes, period_us=1_000_000 // RATE_HZ, seed=seed)
     return a.tobytes(), a.itemsize
 
 

@@ -58,6 +58,23 @@ def encode_frames(
     return out
 
 
+def random_frames(frames: int, n_nodes: int, *, period_us: int = 1000, seed: int = 0) -> np.ndarray:
+    """``frames`` frames of nodes 1…n_nodes with random counts (acc, gyr, mag ±4000, temp 0–999; magnetometer and
+    temperature valid), one every ``period_us`` µs: the benchmarks' stream."""
+    rng = np.random.default_rng(seed)
+    F, N = frames, n_nodes
+    return encode_frames(
+        seq=np.arange(F),
+        time_us=np.arange(F) * period_us,
+        node_ids=np.arange(1, N + 1),
+        acc=rng.integers(-4000, 4000, (F, N, 3)),
+        gyr=rng.integers(-4000, 4000, (F, N, 3)),
+        mag=rng.integers(-4000, 4000, (F, N, 3)),
+        temp=rng.integers(0, 999, (F, N)),
+        status=np.full((F, N), 3),
+    )
+
+
 def encode_frame(*, seq: int, time_us: int, records: np.ndarray, hub_id: int = 1) -> bytes:
     """One frame from a RECORD_DTYPE array of its node records (any length 0–16)."""
     records = np.asarray(records)
