@@ -9,7 +9,8 @@ ours from the bus's (the put and the delivery, which that bench's thread figures
 give). CPU time (process time) per sensor-sample:
 
 - ingest: 12 nodes' hub frames arriving one per 1-ms read, decoded per batch of reads (HubDecoder.feed_reads),
-  the pipeline's scaling and batching (IngestPipeline.process), and each batch's protobuf (encode_imu);
+  the pipeline's scaling and batching and the tick's bundle, as the service runs them (IngestPipeline.batches
+  and its writer's bundles; on trees before them, IngestPipeline.process and encode_imu_bundle or encode_imu);
 - fusion: the service's receive callback (Fusion._on_raw) on 12 sensors' 10-sample ImuBatch payloads, then
   one tick (Fusion._process: bank step, OrientationBatch encode). Its publishers are stand-ins that drop
   the payload, so the put is not counted; no checkpoints are written.
@@ -62,6 +63,7 @@ def ingest_cost(frames: int) -> dict[str, float]:
         for i in range(1, NODES + 1)
     }
     decoder, pipeline = HubDecoder(), IngestPipeline(IngestConfig(nodes=nodes, port="bench"))
+    columns = hasattr(pipeline, "batches")  # trees after the ingest fast path (services/ingest/batches.py)
     spent = {"decode": 0.0, "pipeline": 0.0, "encode": 0.0}
     rx = time.time_ns()
     for f0 in range(0, frames, BATCH):
@@ -69,13 +71,18 @@ def ingest_cost(frames: int) -> dict[str, float]:
         c0 = time.process_time()
         decoded = decoder.feed_reads(reads)
         c1 = time.process_time()
-        batches = pipeline.process(decoded)
-        c2 = time.process_time()
-        if hasattr(codec, "encode_imu_bundle"):  # trees after issue 14's bundles
-            codec.encode_imu_bundle("bench/s01", batches)
+        if columns:  # what the service runs: the batches as columns, one bundle per subject from them
+            batches = pipeline.batches(decoded)
+            c2 = time.process_time()
+            pipeline.writer.bundles(batches)
         else:
-            for b in batches:
-                codec.encode_imu(b)
+            batches = pipeline.process(decoded)
+            c2 = time.process_time()
+            if hasattr(codec, "encode_imu_bundle"):  # trees after issue 14's bundles
+                codec.encode_imu_bundle("bench/s01", batches)
+            else:
+                for b in batches:
+                    codec.encode_imu(b)
         c3 = time.process_time()
         spent["decode"] += c1 - c0
         spent["pipeline"] += c2 - c1

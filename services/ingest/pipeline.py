@@ -5,11 +5,19 @@ applied where one is given (x = S⁻¹(y − b) per triad, imocap.core.calibrati
 or temperature field the frame marks absent becomes NaN; a record flagged NODE_ERROR is all NaN.
 Samples are grouped per sensor into batches of ``batch_samples`` (a partial batch leaves when its
 oldest sample has waited ``max_batch_latency_ms``).
+
+Two paths with the same results (tests/services/ingest/test_ingest_fast_path.py holds outputs and state
+equal on random and faulty streams). The general one, the reference, takes any records: flattened, grouped
+by node with a sort. The frame path takes the live case: reads whose frames all carry the same known,
+uncalibrated nodes in the same order (DecodedFrames.grid [F, K]); their records wait as they came, and a
+whole batch is scaled [K, M, 3] at once and cut without grouping. Anything else (unknown or duplicate nodes,
+a node missing or added, calibration, the BLE path, records of the general path still waiting) goes the
+general way, which first turns the frames waiting into its own records.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,6 +25,7 @@ from imocap.bus.codec import ImuSamples
 from imocap.core.calibration.triad import SensorCalibration
 from imocap.core.hub.decoder import DecodedFrames
 from imocap.core.hub.protocol import NodeStatus
+from services.ingest.batches import COLUMNS, Batches, BatchWriter
 from services.ingest.config import IngestConfig, NodeConfig
 
 
@@ -62,6 +71,56 @@ class _Records:
         return _Records(*(np.concatenate([getattr(p, f) for p in parts]) for f in _Records.__dataclass_fields__))
 
 
+@dataclass
+class _Frames:
+    """Frames waiting for their batch on the frame path, as decoded: records [F, K] RECORD_DTYPE (the node
+    list of ``_FramePlan``), t_ns, rx_ns, seq [F] of each frame."""
+
+    records: np.ndarray
+    t_ns: np.ndarray
+    rx_ns: np.ndarray
+    seq: np.ndarray
+
+    def __len__(self) -> int:
+        return self.records.shape[0]
+
+    def __getitem__(self, rows: slice) -> _Frames:
+        return _Frames(self.records[rows], self.t_ns[rows], self.rx_ns[rows], self.seq[rows])
+
+    @staticmethod
+    def concat(parts: list[_Frames]) -> _Frames:
+        if len(parts) == 1:
+            return parts[0]
+        return _Frames(*(np.concatenate([getattr(p, f) for p in parts]) for f in _Frames.__dataclass_fields__))
+
+
+@dataclass
+class _FramePlan:
+    """One node list as frames carry it (all known, none twice, none calibrated), worked out once.
+
+    index [K]: each record column's node (index into the pipeline's nodes); order [K]: the columns in node
+    order (batches leave in node order); where: ``index``, or every node (a slice) when the list holds them
+    all, for the per-node state; acc/gyr/mag LSB [K, 1, 1] and temperature LSB, offset [K, 1] in node order.
+    """
+
+    index: np.ndarray
+    order: np.ndarray
+    where: np.ndarray | slice
+    lsb: tuple[np.ndarray, ...]
+    layouts: dict[int, tuple[list[int], list[int]]] = field(default_factory=dict)
+
+    def layout(self, per_node: int, batch_samples: int) -> tuple[list[int], list[int]]:
+        """(node, counts) of ``per_node`` batches of each node, in node order."""
+        got = self.layouts.get(per_node)
+        if got is None:
+            nodes = sorted(self.index.tolist())
+            got = self.layouts[per_node] = (
+                [k for k in nodes for _ in range(per_node)],
+                [batch_samples] * (per_node * len(nodes)),
+            )
+        return got
+
+
 class IngestPipeline:
     """Per-node scaling, calibration and batching. ``process(frames)`` → complete batches.
 
@@ -69,9 +128,15 @@ class IngestPipeline:
     frames. So a read only counts its records per node and keeps them in counts; the records are scaled,
     calibrated and cut into batches, all nodes at once, when some node has a whole batch (or a partial one
     is due). The per-read cost is a few array operations whatever the number of nodes.
+
+    ``batches(fr)`` and the ``*_batches`` flushes give the batches as columns (Batches, what the service
+    encodes); ``process``, ``flush_due`` and ``flush_all`` the same as ImuSamples. ``fast=False``: the general
+    path only (the tests' reference).
     """
 
-    def __init__(self, cfg: IngestConfig, calibrations: dict[str, SensorCalibration] | None = None) -> None:
+    def __init__(
+        self, cfg: IngestConfig, calibrations: dict[str, SensorCalibration] | None = None, *, fast: bool = True
+    ) -> None:
         self.cfg = cfg
         self.nodes: list[NodeConfig] = [cfg.nodes[k] for k in sorted(cfg.nodes)]
         self._lut = np.full(256, -1, np.int64)
@@ -91,14 +156,36 @@ class IngestPipeline:
         self.unknown_nodes: set[int] = set()
         self.last_rx = np.zeros(K, np.int64)  # receive time of each node's latest record
         self.hub_id = 0
+        self.fast = fast
+        self.writer = BatchWriter(self.nodes, [c is not None for c in self._cal])
+        self._plans: dict[bytes, _FramePlan | None] = {}  # a frame's node ids → its plan (None: general path)
+        self._frames: list[_Frames] = []  # the frame path's waiting frames (then _waiting is empty)
+        self._frames_plan: _FramePlan | None = None
+        self._frames_n = 0
 
     def calibrated(self, k: int) -> bool:
         return self._cal[k] is not None
 
     def process(self, fr: DecodedFrames) -> list[ImuSamples]:
         """Keep the records of ``fr``; return every batch that is complete now (scaled and calibrated)."""
+        return self.writer.samples(self.batches(fr))
+
+    def flush_due(self, now_ns: int) -> list[ImuSamples]:
+        """Partial batches whose oldest sample has waited longer than max_batch_latency_ms."""
+        return self.writer.samples(self.due_batches(now_ns))
+
+    def flush_all(self) -> list[ImuSamples]:
+        return self.writer.samples(self.all_batches())
+
+    def batches(self, fr: DecodedFrames) -> Batches:
+        """``process`` as columns: keep the records of ``fr``; the batches complete now."""
         if fr.n_records == 0:
-            return []
+            return _NONE
+        if self.fast and fr.grid is not None and not self._waiting:
+            plan = self._plan(fr.grid)
+            if plan is not None and (not self._frames or plan is self._frames_plan):
+                return self._take_frames(fr, plan)
+        self._unframe()
         self.hub_id = int(fr.hub_id[-1])
         idx = self._lut[fr.node_id]
         known = idx >= 0
@@ -124,29 +211,125 @@ class IngestPipeline:
         self.samples_in += counts
         self._waiting.append(rec)
         due = present & (self._n >= self.cfg.batch_samples)
-        return self._emit(due, whole_only=True) if due.any() else []
+        return self._emit(due, whole_only=True) if due.any() else _NONE
 
     def records_to_next_batch(self) -> int:
         """How many more records the nodes nearest a whole batch need (frames, when every frame holds every node)."""
         return int(self.cfg.batch_samples - (self._n.max() if self._n.size else 0))
 
-    def flush_due(self, now_ns: int) -> list[ImuSamples]:
-        """Partial batches whose oldest sample has waited longer than max_batch_latency_ms."""
+    def due_batches(self, now_ns: int) -> Batches:
+        """``flush_due`` as columns."""
         limit = int(self.cfg.max_batch_latency_ms * 1e6)
         due = (self._n > 0) & (now_ns - self._oldest_rx >= limit)
-        return self._emit(due, whole_only=False) if due.any() else []
+        return self._emit(due, whole_only=False) if due.any() else _NONE
 
-    def flush_all(self) -> list[ImuSamples]:
+    def all_batches(self) -> Batches:
+        """``flush_all`` as columns."""
         due = self._n > 0
-        return self._emit(due, whole_only=False) if due.any() else []
+        return self._emit(due, whole_only=False) if due.any() else _NONE
 
-    def _emit(self, due: np.ndarray, whole_only: bool) -> list[ImuSamples]:
+    # --- the frame path
+
+    def _plan(self, grid: np.ndarray) -> _FramePlan | None:
+        """The plan of frames ``grid`` [F, K] when all carry the same node list and it has one, else None."""
+        ids = grid["node_id"]
+        first = ids[0]
+        if ids.shape[0] > 1 and not (ids == first).all():
+            return None
+        key = first.tobytes()
+        if key not in self._plans:
+            self._plans[key] = self._make_plan(first)
+        return self._plans[key]
+
+    def _make_plan(self, ids: np.ndarray) -> _FramePlan | None:
+        index = self._lut[ids]
+        if (index < 0).any() or np.unique(index).shape[0] != index.shape[0] or any(self._cal[k] for k in index):
+            return None
+        order = np.argsort(index)
+        by_node = index[order]
+        every = by_node.tolist() == list(range(len(self.nodes)))
+        lsb = (
+            *(self._scale[by_node, i][:, None, None] for i in range(3)),
+            *(self._temp[by_node, i][:, None] for i in range(2)),
+        )
+        return _FramePlan(index, order, slice(None) if every else index, lsb)
+
+    def _take_frames(self, fr: DecodedFrames, plan: _FramePlan) -> Batches:
+        """``batches`` for frames that all carry ``plan``'s nodes, with nothing else waiting but such frames:
+        each node has the same records waiting, so all reach a batch together (state as the general path)."""
+        where, F = plan.where, fr.n_frames
+        self.hub_id = int(fr.hub_id[-1])
+        if not self._frames:
+            self._oldest_rx[where] = fr.rx_ns[0]
+        self.last_rx[where] = fr.rx_ns[-1]
+        self._n[where] += F
+        self.samples_in[where] += F
+        self._frames.append(_Frames(fr.grid, fr.t_ns, fr.rx_ns, fr.seq))
+        self._frames_plan = plan
+        self._frames_n += F
+        B = self.cfg.batch_samples
+        if self._frames_n < B:
+            return _NONE
+        frames = _Frames.concat(self._frames)
+        m = self._frames_n // B * B
+        self._n[where] -= m
+        self._frames_n -= m
+        if self._frames_n:
+            self._frames = [frames[m:]]
+            self._oldest_rx[where] = frames.rx_ns[m]
+        else:
+            self._frames = []
+        return self._frame_batches(frames[:m] if self._frames_n else frames, plan)
+
+    def _frame_batches(self, frames: _Frames, plan: _FramePlan) -> Batches:
+        """Whole batches of M frames of ``plan``'s nodes: records [K, M] in node order, scaled at once."""
+        r = frames.records.T[plan.order]
+        K, M = r.shape
+        acc, gyr, mag, temp = _scaled(r["acc"], r["gyr"], r["mag"], r["temp"], *plan.lsb)
+        st = r["status"].astype(np.uint32)
+        _mark_absent(st, acc, gyr, mag, temp)
+        times = np.empty((3, K, M), np.int64)
+        times[0], times[1], times[2] = frames.t_ns, frames.rx_ns, frames.seq
+        node, counts = plan.layout(M // self.cfg.batch_samples, self.cfg.batch_samples)
+        columns = {
+            "t_ns": times[0].reshape(-1), "rx_ns": times[1].reshape(-1), "seq": times[2].reshape(-1).view(np.uint64),
+            "acc": acc.reshape(-1, 3), "gyr": gyr.reshape(-1, 3), "mag": mag.reshape(-1, 3), "temp": temp.reshape(-1),
+            "status": st.reshape(-1),
+        }  # fmt: skip
+        return Batches(node, counts, columns, self.hub_id)
+
+    def _unframe(self) -> None:
+        """The frame path's waiting frames as the general path's records (before it takes over)."""
+        if not self._frames:
+            return
+        f, index = _Frames.concat(self._frames), self._frames_plan.index
+        F, K = f.records.shape
+        rec = f.records.reshape(-1)
+        self._waiting.append(
+            _Records(
+                np.tile(index, F),
+                np.repeat(f.t_ns, K),
+                np.repeat(f.rx_ns, K),
+                np.repeat(f.seq, K),
+                rec["acc"],
+                rec["gyr"],
+                rec["mag"],
+                rec["temp"],
+                rec["status"],
+            )  # fmt: skip
+        )
+        self._frames, self._frames_plan, self._frames_n = [], None, 0
+
+    # --- the general path
+
+    def _emit(self, due: np.ndarray, whole_only: bool) -> Batches:
         """Batches of the nodes in ``due`` [K] bool: whole ones only, or everything they have waiting.
 
         All nodes at once: the waiting records are grouped by node (stable, so each node's stay in stream
         order), each record's rank in its node says its batch (rank // batch_samples), and scaling and
         calibration run once over every record taken; only the batch objects are made per batch.
         """
+        self._unframe()
         rec = _Records.concat(self._waiting)
         B = self.cfg.batch_samples
         K = len(self.nodes)
@@ -158,13 +341,14 @@ class IngestPipeline:
         rank = np.arange(node.shape[0]) - group_start[node]
         picked = rank < take_n[node]
         if not picked.any():
-            return []
+            return _NONE
         pick, pick_node = order[picked], node[picked]
         cols = self._si(rec.take(pick), pick_node)
         batch_id = pick_node * (rec.node.shape[0] + 1) + rank[picked] // B
         starts = [0, *(np.flatnonzero(batch_id[1:] != batch_id[:-1]) + 1).tolist()]
         ends = [*starts[1:], pick.shape[0]]
-        out = [self._batch(k, cols, s, e) for k, s, e in zip(pick_node[starts].tolist(), starts, ends, strict=True)]
+        counts = [e - s for s, e in zip(starts, ends, strict=True)]
+        out = Batches(pick_node[starts].tolist(), counts, dict(zip(COLUMNS, cols, strict=True)), self.hub_id)
         self._n -= take_n
         if pick.shape[0] == rec.node.shape[0]:
             self._waiting = []
@@ -182,12 +366,10 @@ class IngestPipeline:
         where absent: t, rx, seq, acc, gyr, mag, temp, status. Scaling runs over all nodes at once; a
         calibration runs per calibrated node on its rows (the same arithmetic as for that node alone)."""
         st = r.status.astype(np.uint32)
-        scale = self._scale[node]
-        acc = r.acc * scale[:, 0:1]
-        gyr = r.gyr * scale[:, 1:2]
-        mag = r.mag * scale[:, 2:3]
-        tc = self._temp[node]
-        temp = r.temp * tc[:, 0] + tc[:, 1]
+        scale, tc = self._scale[node], self._temp[node]
+        acc, gyr, mag, temp = _scaled(
+            r.acc, r.gyr, r.mag, r.temp, scale[:, 0:1], scale[:, 1:2], scale[:, 2:3], tc[:, 0], tc[:, 1]
+        )
         if self._any_cal:
             starts = np.flatnonzero(np.r_[True, node[1:] != node[:-1]])
             for s, e in zip(starts.tolist(), [*starts[1:].tolist(), node.shape[0]], strict=True):
@@ -196,30 +378,25 @@ class IngestPipeline:
                     acc[s:e] = (acc[s:e] - cal[0].b) @ cal[0].S_inv_T
                     gyr[s:e] = (gyr[s:e] - cal[1].b) @ cal[1].S_inv_T
                     mag[s:e] = (mag[s:e] - cal[2].b) @ cal[2].S_inv_T
-        mag[(st & _MAG_VALID) == 0] = np.nan
-        temp[(st & _TEMP_VALID) == 0] = np.nan
-        err = (st & _NODE_ERROR) != 0
-        if err.any():
-            acc[err] = gyr[err] = mag[err] = np.nan
-            temp[err] = np.nan
+        _mark_absent(st, acc, gyr, mag, temp)
         return r.t_ns, r.rx_ns, r.seq.astype(np.uint64), acc, gyr, mag, temp, st
 
-    def _batch(self, k: int, cols: tuple[np.ndarray, ...], s: int, e: int) -> ImuSamples:
-        t, rx, seq, acc, gyr, mag, temp, st = (c[s:e] for c in cols)
-        node = self.nodes[k]
-        return ImuSamples(
-            subject=node.subject,
-            sensor=node.sensor,
-            t_ns=t,
-            acc=acc,
-            gyr=gyr,
-            mag=mag,
-            temp=temp,
-            status=st,
-            rx_ns=rx,
-            seq=seq,
-            node_id=node.node_id,
-            hub_id=self.hub_id,
-            part=node.part.name,
-            calibrated=self._cal[k] is not None,
-        )
+
+_NONE = Batches()
+
+
+def _scaled(acc, gyr, mag, temp, acc_lsb, gyr_lsb, mag_lsb, temp_lsb, temp_offset) -> tuple[np.ndarray, ...]:
+    """Counts (acc, gyr, mag [..., 3], temp [...] int16) → m/s², rad/s, µT, °C by LSBs that broadcast against
+    them (per record or per node): acc, gyr, mag [..., 3], temp [...] float64, new arrays."""
+    return acc * acc_lsb, gyr * gyr_lsb, mag * mag_lsb, temp * temp_lsb + temp_offset
+
+
+def _mark_absent(status, acc, gyr, mag, temp) -> None:
+    """NaN, in place, where ``status`` [...] says a field is absent (mag, temp) or the record is an error
+    (everything); acc, gyr, mag [..., 3], temp [...]."""
+    mag[(status & _MAG_VALID) == 0] = np.nan
+    temp[(status & _TEMP_VALID) == 0] = np.nan
+    err = (status & _NODE_ERROR) != 0
+    if err.any():
+        acc[err] = gyr[err] = mag[err] = np.nan
+        temp[err] = np.nan

@@ -16,12 +16,13 @@ import logging
 import time
 
 from imocap.bus import keys
-from imocap.bus.codec import Event, encode_imu_bundle
+from imocap.bus.codec import Event
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher
 from imocap.bus.service import DEGRADED, RUNNING, Service, StartupError
 from imocap.core.hub.decoder import HubDecoder
 from imocap.core.hub.protocol import HEADER_SIZE, RECORD_SIZE, Command, encode_command
+from services.ingest.batches import Batches
 from services.ingest.config import IngestConfig
 from services.ingest.pipeline import IngestPipeline
 from services.ingest.port import PortError, SerialPort, check_port_url
@@ -129,7 +130,7 @@ class Ingest:
                 self._loop(deadline)
             finally:
                 self._decode()
-                self._publish(self.pipeline.flush_all())
+                self._publish(self.pipeline.all_batches())
                 if self.port is not None:
                     self.port.close()
                 self._status_hook(svc)
@@ -160,7 +161,7 @@ class Ingest:
                 if fr.n_frames:
                     self._handle(fr)
             now = time.time_ns()
-            self._publish(self.pipeline.flush_due(now))
+            self._publish(self.pipeline.due_batches(now))
             if time.monotonic() >= self._next_check:
                 self._next_check = time.monotonic() + 0.1
                 self._check_nodes(now)
@@ -206,7 +207,7 @@ class Ingest:
         self._last_frame_rx = int(fr.rx_ns[-1])
         if self._first_frame_mono is None:
             self._first_frame_mono = time.monotonic()
-        batches = self.pipeline.process(fr)
+        batches = self.pipeline.batches(fr)
         new_unknown = self.pipeline.unknown_nodes - self._warned_unknown
         if new_unknown:
             self._unknown_nodes(sorted(new_unknown))
@@ -224,19 +225,17 @@ class Ingest:
         self._warned_unknown.update(ids)
         self.svc.error(msg + " (its records are dropped)")
 
-    def _publish(self, batches: list) -> None:
-        """Put ``batches`` (ImuSamples, any subjects) as one ImuBundle per subject."""
+    def _publish(self, batches: Batches) -> None:
+        """Put ``batches`` (any subjects) as one ImuBundle per subject."""
         if not batches:
             return
-        by_subject: dict[str, list] = {}
-        for b in batches:
-            by_subject.setdefault(b.subject, []).append(b)
-        for subject, group in by_subject.items():
-            self._pubs[subject].put(encode_imu_bundle(subject, group))
+        bundles = self.pipeline.writer.bundles(batches)
+        for subject, payload in bundles:
+            self._pubs[subject].put(payload)
         c = self.svc.counters
-        c.inc("messages_published", len(by_subject))
+        c.inc("messages_published", len(bundles))
         c.inc("batches_published", len(batches))
-        c.inc("samples_published", sum(len(b) for b in batches))
+        c.inc("samples_published", batches.n_samples)
 
     # --- port loss and node silence
 
@@ -247,7 +246,7 @@ class Ingest:
         svc.info["port_state"] = "lost"
         svc.set_state(DEGRADED)
         self._decode()  # what was read before the loss is the hub's data
-        self._publish(self.pipeline.flush_all())
+        self._publish(self.pipeline.all_batches())
         self.port.close()
         self.decoder.reset_buffer()
         for s in self.cfg.subjects:

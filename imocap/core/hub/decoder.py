@@ -8,7 +8,9 @@ byte, so a frame that follows garbage, a false sync or a corrupted frame is stil
 in an accepted frame are skipped (counted; a run of them before a frame is one resync). The
 decoder never raises on input bytes. Sequence and clock handling is :mod:`timeline`.
 
-``HubDecoder`` finds candidates and extracts records with numpy over the whole buffer;
+``HubDecoder`` finds candidates and extracts records with numpy over the whole buffer; a buffer of
+whole frames of one size, back to back from its start (the live case: reads of an intact stream), is
+recognised with a few checks over all of it and taken at once (``_scan_frames``).
 ``ReferenceHubDecoder`` is the plain byte-by-byte version of the same rules (the documentation of
 the logic; a test holds the two equal on random corrupted streams).
 """
@@ -21,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from imocap.core.hub.protocol import (
+    CRC_SIZE,
     HEADER_SIZE,
     MAX_NODES,
     RECORD_DTYPE,
@@ -77,6 +80,8 @@ class DecodedFrames:
     gyr: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int16))
     mag: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int16))
     temp: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int16))
+    #: [F, K] RECORD_DTYPE, the same records frame by frame, when every frame has K records (else None).
+    grid: np.ndarray | None = field(default=None, compare=False)
 
     @property
     def n_frames(self) -> int:
@@ -87,7 +92,8 @@ class DecodedFrames:
         return int(self.node_id.shape[0])
 
     def equals(self, other: DecodedFrames) -> bool:
-        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in self.__dataclass_fields__)
+        """Whether the frames and records are equal (``grid`` is another view of them and not compared)."""
+        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in _ARRAY_FIELDS)
 
     @staticmethod
     def concat(parts: list[DecodedFrames]) -> DecodedFrames:
@@ -100,22 +106,34 @@ class DecodedFrames:
         for p in parts:
             frames.append(p.frame + offset)
             offset += p.n_frames
-        for k in DecodedFrames.__dataclass_fields__:
+        for k in _ARRAY_FIELDS:
             out[k] = np.concatenate(frames) if k == "frame" else np.concatenate([getattr(p, k) for p in parts])
         return DecodedFrames(**out)
+
+
+_ARRAY_FIELDS = tuple(k for k in DecodedFrames.__dataclass_fields__ if k != "grid")
 
 
 @dataclass(frozen=True)
 class _ReadTimes:
     """Receive times of several reads in one buffer: read i's bytes end at buffer offset ``ends[i]``."""
 
-    ends: np.ndarray
-    times: np.ndarray
+    ends: list[int]
+    times: list[int]
 
     def at(self, frame_ends: np.ndarray) -> np.ndarray:
         """[F] receive time of the read holding each frame's last byte (``frame_ends``: exclusive offsets)."""
-        i = np.searchsorted(self.ends, frame_ends, side="left")
-        return self.times[np.minimum(i, self.times.shape[0] - 1)]
+        i = np.searchsorted(np.asarray(self.ends, np.int64), frame_ends, side="left")
+        return np.asarray(self.times, np.int64)[np.minimum(i, len(self.times) - 1)]
+
+    def every(self, size: int, count: int) -> list[int]:
+        """``at`` for ``count`` frames of ``size`` bytes from offset 0, all within the reads (the frame path)."""
+        out, i, ends = [], 0, self.ends
+        for end in range(size, size * count + 1, size):
+            while ends[i] < end:
+                i += 1
+            out.append(self.times[i])
+        return out
 
 
 def _rx(rx_ns, frame_ends: np.ndarray) -> np.ndarray:
@@ -174,7 +192,7 @@ class _Base:
             times.append(rx_ns)
         if not ends:
             return DecodedFrames()
-        return self._scan(_ReadTimes(np.asarray(ends, np.int64), np.asarray(times, np.int64)), final=False)
+        return self._scan(_ReadTimes(ends, times), final=False)
 
     @property
     def buffered(self) -> int:
@@ -192,11 +210,19 @@ class _Base:
 class HubDecoder(_Base):
     """Vectorised streaming decoder. ``feed(bytes, rx_ns)`` → DecodedFrames; ``flush()`` at end of stream."""
 
+    def __init__(self, *, max_nodes: int = MAX_NODES, hub_id: int | None = None, fast: bool = True) -> None:
+        super().__init__(max_nodes=max_nodes, hub_id=hub_id)
+        self.fast = fast  # False: every buffer takes the general scan (the tests' reference for _scan_frames)
+
     def _scan(self, rx_ns: int, final: bool) -> DecodedFrames:
         buf = self._buf
         n = len(buf)
         if n == 0:
             return DecodedFrames()
+        if self.fast and not final:
+            out = self._scan_frames(rx_ns)
+            if out is not None:
+                return out
         arr = np.frombuffer(buf, dtype=np.uint8)
         cand = np.flatnonzero((arr[:-1] == SYNC0) & (arr[1:] == SYNC1)) if n >= 2 else np.zeros(0, np.int64)
         has_header = cand + HEADER_SIZE <= n
@@ -250,6 +276,54 @@ class HubDecoder(_Base):
         self._buf = bytearray(buf[keep_from:])
         return out
 
+    def _scan_frames(self, rx_ns: int | _ReadTimes) -> DecodedFrames | None:
+        """The buffer as F whole frames of one size from its start, then at most the start of the next one;
+        None (and nothing changed) unless every frame has the first one's valid header (sync, version, record
+        count, flags), a good CRC and the configured hub, and the tail is what the general scan keeps waiting.
+
+        The general scan accepts exactly these frames then (each candidate inside an accepted frame is
+        skipped), so the stats and the frames are the same; only the search for candidates is left out. The
+        checks run per frame on Python ints (a read-batch holds ~10 frames: fewer operations than arrays).
+        """
+        buf = self._buf
+        n = len(buf)
+        if n < HEADER_SIZE or buf[0] != SYNC0 or buf[1] != SYNC1:
+            return None
+        K = buf[10]
+        if not _plausible(buf[2], K, buf[11], self.max_nodes):
+            return None
+        L = frame_size(K)
+        F = n // L
+        if F == 0 or not _waits_for_more(buf, F * L, self.max_nodes):
+            return None
+        hubs, seqs, times = [], [], []
+        for o in range(0, F * L, L):
+            sync, version, hub, seq, t, count, flags = _HEADER.unpack_from(buf, o)
+            if sync != SYNC or version != VERSION or count != K or flags or (self.hub_id not in (None, hub)):
+                return None
+            if crc16(buf[o + 2 : o + L - 2]) != buf[o + L - 2] | buf[o + L - 1] << 8:
+                return None
+            hubs.append(hub)
+            seqs.append(seq)
+            times.append(t)
+        if self._skipping:  # _accept_at for the first frame; the others follow the frame before
+            self.stats.resyncs += 1
+            self._skipping = False
+        self.stats.frames += F
+        rx = np.array(rx_ns.every(L, F) if isinstance(rx_ns, _ReadTimes) else [rx_ns] * F, np.int64)
+        keep, useq, t_ns = self.timeline.process(seqs, times, rx)
+        self._sync_stats()
+        u8 = np.frombuffer(buf, np.uint8, count=F * L).reshape(F, L)
+        grid = u8[:, HEADER_SIZE : L - CRC_SIZE].copy().view(RECORD_DTYPE)  # [F, K]
+        del u8
+        self._buf = bytearray(buf[F * L :])
+        hub = np.array(hubs, np.uint8)
+        if keep.all():
+            return _from_grid(grid, hub, useq, t_ns, rx)
+        if not keep.any():
+            return DecodedFrames()
+        return _from_grid(grid[keep], hub[keep], useq[keep], t_ns[keep], rx[keep])
+
     def _extract(self, arr: np.ndarray, starts: list[int], ns: list[int], rx_ns: int) -> DecodedFrames:
         F = len(starts)
         if F == 0:
@@ -277,21 +351,18 @@ class HubDecoder(_Base):
         idx = idx[k2]
         useq, t_ns = useq[k2], t_ns[k2]
         self._sync_stats()
-        # records: contiguous run of equal-size frames → zero-copy view; else gather
+        # records: contiguous run of equal-size frames → one [F, K] copy (the grid); else gather
         P, N = P[idx], N[idx]
         if idx.shape[0] == 0:
             return DecodedFrames()
         if np.all(N == N[0]) and (idx.shape[0] == 1 or np.all(np.diff(P) == frame_size(int(N[0])))):
             k = int(N[0])
             frames = np.frombuffer(arr, dtype=frame_dtype(k), count=P.shape[0], offset=int(P[0]))
-            rec = frames["records"].reshape(-1)
-        else:
-            total = int(N.sum())
-            rec_starts = np.repeat(P + HEADER_SIZE, N) + RECORD_SIZE * (
-                np.arange(total) - np.repeat(np.cumsum(N) - N, N)
-            )
-            gather = rec_starts[:, None] + np.arange(RECORD_SIZE)[None, :]
-            rec = arr[gather].view(RECORD_DTYPE).reshape(-1)
+            return _from_grid(frames["records"].copy(), hub[idx], useq, t_ns, rx[idx])
+        total = int(N.sum())
+        rec_starts = np.repeat(P + HEADER_SIZE, N) + RECORD_SIZE * (np.arange(total) - np.repeat(np.cumsum(N) - N, N))
+        gather = rec_starts[:, None] + np.arange(RECORD_SIZE)[None, :]
+        rec = arr[gather].view(RECORD_DTYPE).reshape(-1)
         frame_index = np.repeat(np.arange(P.shape[0]), N)
         return DecodedFrames(
             hub_id=hub[idx].copy(),
@@ -306,6 +377,61 @@ class HubDecoder(_Base):
             mag=rec["mag"].copy(),
             temp=rec["temp"].copy(),
         )
+
+
+#: Header bytes every frame of a run must share with the first: sync, version, record count, flags.
+_CHECKED_HEADER = np.array([0, 1, 2, 10, 11])
+
+
+def _waits_for_more(buf: bytearray, pos: int, max_nodes: int) -> bool:
+    """Whether the general scan, with a frame accepted up to ``pos``, would keep ``buf[pos:]`` waiting with no
+    byte skipped and no error counted: nothing, a lone first sync byte, or the start of a plausible frame."""
+    rest = len(buf) - pos
+    if rest == 0:
+        return True
+    if rest == 1:
+        return buf[pos] == SYNC0
+    if buf[pos] != SYNC0 or buf[pos + 1] != SYNC1:
+        return False
+    if rest < HEADER_SIZE:
+        return True
+    count = buf[pos + 10]
+    return _plausible(buf[pos + 2], count, buf[pos + 11], max_nodes) and frame_size(count) > rest
+
+
+def _from_grid(grid: np.ndarray, hub, seq, t_ns, rx_ns) -> DecodedFrames:
+    """DecodedFrames of F frames of K records each, ``grid`` [F, K] RECORD_DTYPE (C-contiguous); the record
+    arrays are views of it."""
+    F, K = grid.shape
+    rec = grid.reshape(-1)
+    return DecodedFrames(
+        hub_id=hub,
+        seq=seq,
+        t_ns=t_ns,
+        rx_ns=rx_ns,
+        frame=_frame_index(F, K),
+        node_id=rec["node_id"],
+        status=rec["status"],
+        acc=rec["acc"],
+        gyr=rec["gyr"],
+        mag=rec["mag"],
+        temp=rec["temp"],
+        grid=grid,
+    )
+
+
+_FRAME_INDEX: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _frame_index(F: int, K: int) -> np.ndarray:
+    """[F·K] int64: each record's frame, for F frames of K records (read-only, kept per shape)."""
+    got = _FRAME_INDEX.get((F, K))
+    if got is None:
+        got = np.repeat(np.arange(F, dtype=np.int64), K)
+        got.flags.writeable = False
+        if len(_FRAME_INDEX) < 64:
+            _FRAME_INDEX[(F, K)] = got
+    return got
 
 
 _HEADER = struct.Struct("<2sBBHIBB")
@@ -365,7 +491,7 @@ class ReferenceHubDecoder(_Base):
         return self._build(frames, rx_ns)
 
     def _build(self, frames, rx_ns: int | _ReadTimes) -> DecodedFrames:
-        cols: dict[str, list] = {k: [] for k in DecodedFrames.__dataclass_fields__}
+        cols: dict[str, list] = {k: [] for k in _ARRAY_FIELDS}
         f_out = 0
         for hub, seq, t, records, end in frames:
             if self.hub_id is not None and hub != self.hub_id:

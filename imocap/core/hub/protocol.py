@@ -25,6 +25,7 @@ bytes 2–3. A hub started in wait mode streams after START.
 from __future__ import annotations
 
 import binascii
+import functools
 from enum import IntEnum, IntFlag
 
 import numpy as np
@@ -79,8 +80,9 @@ def frame_size(n_nodes: int) -> int:
     return HEADER_SIZE + RECORD_SIZE * n_nodes + CRC_SIZE
 
 
+@functools.cache
 def frame_dtype(n_nodes: int) -> np.dtype:
-    """A packed structured dtype of one whole frame with ``n_nodes`` records."""
+    """A packed structured dtype of one whole frame with ``n_nodes`` records (made once per count)."""
     return np.dtype(
         [
             ("sync", "u1", (2,)),

@@ -17,7 +17,8 @@ expected step so that hub time stays continuous and strictly increasing. After
 ``RELEARN_AFTER`` jumps in a row the period is learnt anew (the hub's rate really changed).
 
 ``step`` is the readable reference; ``process`` is the same logic vectorised for the common case
-(no anomaly in a chunk) and falls back to ``step`` frame by frame otherwise. A test holds them equal.
+(no anomaly in a chunk) and falls back to ``step`` frame by frame otherwise; a chunk of frames exactly one
+period apart, consecutive in sequence, takes a shorter check still (``_regular``). A test holds them equal.
 """
 
 from __future__ import annotations
@@ -110,12 +111,17 @@ class Timeline:
         self._seq, self._time, self._rx = seq, time_us, rx_ns
         return True, self._useq, self._ut * 1000
 
-    def process(self, seq: np.ndarray, time_us: np.ndarray, rx_ns: np.ndarray) -> tuple[np.ndarray, ...]:
-        """F frames in stream order: (keep [F] bool, unwrapped seq [F] int64, hub time [F] int64 ns)."""
+    def process(self, seq, time_us, rx_ns) -> tuple[np.ndarray, ...]:
+        """F frames in stream order (seq, time_us, rx_ns [F]: arrays or lists of ints): (keep [F] bool, unwrapped
+        seq [F] int64, hub time [F] int64 ns)."""
+        F = len(seq)
+        if F and self._seq is not None and self._period is not None and self._jumps_in_row == 0:
+            regular = self._regular(seq, time_us, rx_ns)
+            if regular is not None:
+                return regular
         seq = np.asarray(seq, dtype=np.int64)
         time_us = np.asarray(time_us, dtype=np.int64)
         rx_ns = np.asarray(rx_ns, dtype=np.int64)
-        F = seq.shape[0]
         if F and self._seq is not None and self._period is not None and self._jumps_in_row == 0:
             prev_seq = np.concatenate(([self._seq], seq[:-1]))
             d = (seq - prev_seq) & 0xFFFF
@@ -141,3 +147,43 @@ class Timeline:
         for i in range(F):
             keep[i], useq[i], t_ns[i] = self.step(seq[i], time_us[i], rx_ns[i])
         return keep, useq, t_ns
+
+    def _regular(self, seq: np.ndarray, time_us: np.ndarray, rx_ns: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """``process`` for F frames that each follow the last by one sequence number and exactly one learnt
+        period (a hub on time, the live case), else None and nothing changed. Then ``process``'s forward steps
+        are all d = 1, dtime = period: no gap, no jump, the period stays. (Checked on Python ints: for the
+        ~10 frames of a read-batch that is a few µs, a fraction of the array operations it replaces.)"""
+        period = self._period
+        if period <= 0:
+            return None
+        s, t = self._seq, self._time
+        for got_s, got_t in zip(_ints(seq), _ints(time_us), strict=True):
+            s, t = (s + 1) & 0xFFFF, (t + period) & 0xFFFFFFFF
+            if got_s != s or got_t != t:
+                return None
+        F = len(seq)
+        steps = _steps(F)
+        useq = steps + self._useq
+        t_ns = steps * (period * 1000) + self._ut * 1000
+        self._useq += F
+        self._ut += F * period
+        self._seq, self._time, self._rx = s, t, int(rx_ns[-1])
+        return np.ones(F, bool), useq, t_ns
+
+
+_STEPS: dict[int, np.ndarray] = {}
+
+
+def _steps(n: int) -> np.ndarray:
+    """[n] int64 1 … n (read-only, kept per n)."""
+    got = _STEPS.get(n)
+    if got is None:
+        got = np.arange(1, n + 1, dtype=np.int64)
+        got.flags.writeable = False
+        if len(_STEPS) < 64:
+            _STEPS[n] = got
+    return got
+
+
+def _ints(a) -> list[int]:
+    return a.tolist() if isinstance(a, np.ndarray) else a
