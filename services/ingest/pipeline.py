@@ -24,7 +24,7 @@ import numpy as np
 from imocap.bus.codec import ImuSamples
 from imocap.core.calibration.triad import SensorCalibration
 from imocap.core.hub.decoder import DecodedFrames
-from imocap.core.hub.protocol import NodeStatus
+from imocap.core.hub.protocol import RECORD_DTYPE, RECORD_SIZE, NodeStatus
 from services.ingest.batches import COLUMNS, Batches, BatchWriter
 from services.ingest.config import IngestConfig, NodeConfig
 
@@ -100,13 +100,15 @@ class _FramePlan:
 
     index [K]: each record column's node (index into the pipeline's nodes); order [K]: the columns in node
     order (batches leave in node order); where: ``index``, or every node (a slice) when the list holds them
-    all, for the per-node state; acc/gyr/mag LSB [K, 1, 1] and temperature LSB, offset [K, 1] in node order.
+    all, for the per-node state; lsb [K, 1, 10]: the LSB of each of a record's ten values (acc, gyr, mag
+    [3 each], temp) and temp_offset [K, 1] °C, in node order.
     """
 
     index: np.ndarray
     order: np.ndarray
     where: np.ndarray | slice
-    lsb: tuple[np.ndarray, ...]
+    lsb: np.ndarray
+    temp_offset: np.ndarray
     layouts: dict[int, tuple[list[int], list[int]]] = field(default_factory=dict)
 
     def layout(self, per_node: int, batch_samples: int) -> tuple[list[int], list[int]]:
@@ -232,13 +234,13 @@ class IngestPipeline:
 
     def _plan(self, grid: np.ndarray) -> _FramePlan | None:
         """The plan of frames ``grid`` [F, K] when all carry the same node list and it has one, else None."""
-        ids = grid["node_id"]
-        first = ids[0]
-        if ids.shape[0] > 1 and not (ids == first).all():
+        F, K = grid.shape
+        ids = grid.view(np.uint8).reshape(F, K * RECORD_SIZE)[:, _NODE_ID::RECORD_SIZE].tobytes()
+        key = ids[:K]
+        if ids != key * F:
             return None
-        key = first.tobytes()
         if key not in self._plans:
-            self._plans[key] = self._make_plan(first)
+            self._plans[key] = self._make_plan(np.frombuffer(key, np.uint8))
         return self._plans[key]
 
     def _make_plan(self, ids: np.ndarray) -> _FramePlan | None:
@@ -248,11 +250,8 @@ class IngestPipeline:
         order = np.argsort(index)
         by_node = index[order]
         every = by_node.tolist() == list(range(len(self.nodes)))
-        lsb = (
-            *(self._scale[by_node, i][:, None, None] for i in range(3)),
-            *(self._temp[by_node, i][:, None] for i in range(2)),
-        )
-        return _FramePlan(index, order, slice(None) if every else index, lsb)
+        lsb = np.concatenate([np.repeat(self._scale[by_node], 3, axis=1), self._temp[by_node, :1]], axis=1)
+        return _FramePlan(index, order, slice(None) if every else index, lsb[:, None, :], self._temp[by_node, 1:])
 
     def _take_frames(self, fr: DecodedFrames, plan: _FramePlan) -> Batches:
         """``batches`` for frames that all carry ``plan``'s nodes, with nothing else waiting but such frames:
@@ -282,19 +281,22 @@ class IngestPipeline:
         return self._frame_batches(frames[:m] if self._frames_n else frames, plan)
 
     def _frame_batches(self, frames: _Frames, plan: _FramePlan) -> Batches:
-        """Whole batches of M frames of ``plan``'s nodes: records [K, M] in node order, scaled at once."""
-        r = frames.records.T[plan.order]
-        K, M = r.shape
-        acc, gyr, mag, temp = _scaled(r["acc"], r["gyr"], r["mag"], r["temp"], *plan.lsb)
-        st = r["status"].astype(np.uint32)
-        _mark_absent(st, acc, gyr, mag, temp)
-        times = np.empty((3, K, M), np.int64)
+        """Whole batches of M frames of ``plan``'s nodes: the records' bytes [K, M, 22] in node order, their ten
+        int16 values scaled by one product (as ``_si``), absent ones NaN by one mask (``_ABSENT``)."""
+        F, K = frames.records.shape
+        raw = frames.records.view(_RECORD_BYTES).T[plan.order].view(np.uint8).reshape(K, F, RECORD_SIZE)
+        values = raw[:, :, _VALUES].view("<i2") * plan.lsb  # [K, M, 10]: acc, gyr, mag, temp
+        status = raw[:, :, _STATUS]
+        values[_ABSENT[status]] = np.nan
+        temp = values[:, :, 9] + plan.temp_offset
+        times = np.empty((3, K, F), np.int64)
         times[0], times[1], times[2] = frames.t_ns, frames.rx_ns, frames.seq
-        node, counts = plan.layout(M // self.cfg.batch_samples, self.cfg.batch_samples)
+        node, counts = plan.layout(F // self.cfg.batch_samples, self.cfg.batch_samples)
         columns = {
             "t_ns": times[0].reshape(-1), "rx_ns": times[1].reshape(-1), "seq": times[2].reshape(-1).view(np.uint64),
-            "acc": acc.reshape(-1, 3), "gyr": gyr.reshape(-1, 3), "mag": mag.reshape(-1, 3), "temp": temp.reshape(-1),
-            "status": st.reshape(-1),
+            "acc": values[:, :, 0:3].reshape(-1, 3), "gyr": values[:, :, 3:6].reshape(-1, 3),
+            "mag": values[:, :, 6:9].reshape(-1, 3), "temp": temp.reshape(-1),
+            "status": status.reshape(-1).astype(np.uint32),
         }  # fmt: skip
         return Batches(node, counts, columns, self.hub_id)
 
@@ -366,10 +368,12 @@ class IngestPipeline:
         where absent: t, rx, seq, acc, gyr, mag, temp, status. Scaling runs over all nodes at once; a
         calibration runs per calibrated node on its rows (the same arithmetic as for that node alone)."""
         st = r.status.astype(np.uint32)
-        scale, tc = self._scale[node], self._temp[node]
-        acc, gyr, mag, temp = _scaled(
-            r.acc, r.gyr, r.mag, r.temp, scale[:, 0:1], scale[:, 1:2], scale[:, 2:3], tc[:, 0], tc[:, 1]
-        )
+        scale = self._scale[node]
+        acc = r.acc * scale[:, 0:1]
+        gyr = r.gyr * scale[:, 1:2]
+        mag = r.mag * scale[:, 2:3]
+        tc = self._temp[node]
+        temp = r.temp * tc[:, 0] + tc[:, 1]
         if self._any_cal:
             starts = np.flatnonzero(np.r_[True, node[1:] != node[:-1]])
             for s, e in zip(starts.tolist(), [*starts[1:].tolist(), node.shape[0]], strict=True):
@@ -383,12 +387,11 @@ class IngestPipeline:
 
 
 _NONE = Batches()
-
-
-def _scaled(acc, gyr, mag, temp, acc_lsb, gyr_lsb, mag_lsb, temp_lsb, temp_offset) -> tuple[np.ndarray, ...]:
-    """Counts (acc, gyr, mag [..., 3], temp [...] int16) → m/s², rad/s, µT, °C by LSBs that broadcast against
-    them (per record or per node): acc, gyr, mag [..., 3], temp [...] float64, new arrays."""
-    return acc * acc_lsb, gyr * gyr_lsb, mag * mag_lsb, temp * temp_lsb + temp_offset
+#: Byte columns of a node record (RECORD_DTYPE): its node id, its status and its ten int16 values.
+_RECORD_BYTES = np.dtype((np.void, RECORD_SIZE))  # a record as one item: moved as bytes, not field by field
+_NODE_ID = RECORD_DTYPE.fields["node_id"][1]
+_STATUS = RECORD_DTYPE.fields["status"][1]
+_VALUES = slice(RECORD_DTYPE.fields["acc"][1], RECORD_SIZE)
 
 
 def _mark_absent(status, acc, gyr, mag, temp) -> None:
@@ -400,3 +403,16 @@ def _mark_absent(status, acc, gyr, mag, temp) -> None:
     if err.any():
         acc[err] = gyr[err] = mag[err] = np.nan
         temp[err] = np.nan
+
+
+def _absent_table() -> np.ndarray:
+    """[256, 10] bool: which of a record's ten values (acc, gyr, mag, temp) ``_mark_absent`` makes NaN, by status."""
+    st = np.arange(256, dtype=np.uint32)
+    values = np.zeros((256, 10))
+    temp = np.zeros(256)
+    _mark_absent(st, values[:, 0:3], values[:, 3:6], values[:, 6:9], temp)
+    values[:, 9] = temp
+    return np.isnan(values)
+
+
+_ABSENT = _absent_table()
