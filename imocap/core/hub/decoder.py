@@ -17,6 +17,7 @@ the logic; a test holds the two equal on random corrupted streams).
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import asdict, dataclass, field
 
@@ -297,15 +298,17 @@ class HubDecoder(_Base):
         if F == 0 or not _waits_for_more(buf, F * L, self.max_nodes):
             return None
         hubs, seqs, times = [], [], []
-        for o in range(0, F * L, L):
-            sync, version, hub, seq, t, count, flags = _HEADER.unpack_from(buf, o)
-            if sync != SYNC or version != VERSION or count != K or flags or (self.hub_id not in (None, hub)):
-                return None
-            if crc16(buf[o + 2 : o + L - 2]) != buf[o + L - 2] | buf[o + L - 1] << 8:
-                return None
-            hubs.append(hub)
-            seqs.append(seq)
-            times.append(t)
+        with memoryview(buf) as mv:
+            for o, (sync, version, hub, seq, t, count, flags, crc) in zip(
+                range(0, F * L, L), _frame_struct(K).iter_unpack(mv[: F * L]), strict=True
+            ):
+                if sync != SYNC or version != VERSION or count != K or flags or self.hub_id not in (None, hub):
+                    return None
+                if crc16(mv[o + 2 : o + L - 2]) != crc:
+                    return None
+                hubs.append(hub)
+                seqs.append(seq)
+                times.append(t)
         if self._skipping:  # _accept_at for the first frame; the others follow the frame before
             self.stats.resyncs += 1
             self._skipping = False
@@ -432,6 +435,12 @@ def _frame_index(F: int, K: int) -> np.ndarray:
         if len(_FRAME_INDEX) < 64:
             _FRAME_INDEX[(F, K)] = got
     return got
+
+
+@functools.cache
+def _frame_struct(n_nodes: int) -> struct.Struct:
+    """A whole frame of ``n_nodes`` records as struct reads it: the header's fields, the records skipped, the CRC."""
+    return struct.Struct(f"<2sBBHIBB{RECORD_SIZE * n_nodes}xH")
 
 
 _HEADER = struct.Struct("<2sBBHIBB")

@@ -161,27 +161,26 @@ class Timeline:
             s, t = (s + 1) & 0xFFFF, (t + period) & 0xFFFFFFFF
             if got_s != s or got_t != t:
                 return None
-        F = len(seq)
-        steps = _steps(F)
-        useq = steps + self._useq
-        t_ns = steps * (period * 1000) + self._ut * 1000
+        F, ut = len(seq), self._ut
+        useq = np.arange(self._useq + 1, self._useq + F + 1, dtype=np.int64)
+        t_ns = np.arange((ut + period) * 1000, (ut + F * period) * 1000 + 1, period * 1000, dtype=np.int64)
         self._useq += F
         self._ut += F * period
         self._seq, self._time, self._rx = s, t, int(rx_ns[-1])
-        return np.ones(F, bool), useq, t_ns
+        return _all_kept(F), useq, t_ns
 
 
-_STEPS: dict[int, np.ndarray] = {}
+_KEPT: dict[int, np.ndarray] = {}
 
 
-def _steps(n: int) -> np.ndarray:
-    """[n] int64 1 … n (read-only, kept per n)."""
-    got = _STEPS.get(n)
+def _all_kept(n: int) -> np.ndarray:
+    """[n] bool, all True (read-only, kept per n)."""
+    got = _KEPT.get(n)
     if got is None:
-        got = np.arange(1, n + 1, dtype=np.int64)
+        got = np.ones(n, bool)
         got.flags.writeable = False
-        if len(_STEPS) < 64:
-            _STEPS[n] = got
+        if len(_KEPT) < 64:
+            _KEPT[n] = got
     return got
 
 
