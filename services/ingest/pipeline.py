@@ -46,8 +46,21 @@ _TEMP_VALID = int(NodeStatus.TEMP_VALID)
 _NODE_ERROR = int(NodeStatus.NODE_ERROR)
 
 
+class _Rows:
+    """A dataclass of arrays with one row per item: rows taken, or several joined, all arrays alike."""
+
+    def take(self, sel):
+        return type(self)(*(getattr(self, f)[sel] for f in self.__dataclass_fields__))
+
+    @classmethod
+    def concat(cls, parts: list):
+        if len(parts) == 1:
+            return parts[0]
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
+
+
 @dataclass
-class _Records:
+class _Records(_Rows):
     """Node records waiting for their batch, in stream order, still in counts: node [R] (index into the
     pipeline's nodes), t_ns, rx_ns, seq [R] (of each record's frame), acc, gyr, mag [R, 3] int16, temp, status [R]."""
 
@@ -61,18 +74,9 @@ class _Records:
     temp: np.ndarray
     status: np.ndarray
 
-    def take(self, sel) -> _Records:
-        return _Records(*(getattr(self, f)[sel] for f in self.__dataclass_fields__))
-
-    @staticmethod
-    def concat(parts: list[_Records]) -> _Records:
-        if len(parts) == 1:
-            return parts[0]
-        return _Records(*(np.concatenate([getattr(p, f) for p in parts]) for f in _Records.__dataclass_fields__))
-
 
 @dataclass
-class _Frames:
+class _Frames(_Rows):
     """Frames waiting for their batch on the frame path, as decoded: records [F, K] RECORD_DTYPE (the node
     list of ``_FramePlan``), t_ns, rx_ns, seq [F] of each frame."""
 
@@ -80,18 +84,6 @@ class _Frames:
     t_ns: np.ndarray
     rx_ns: np.ndarray
     seq: np.ndarray
-
-    def __len__(self) -> int:
-        return self.records.shape[0]
-
-    def __getitem__(self, rows: slice) -> _Frames:
-        return _Frames(self.records[rows], self.t_ns[rows], self.rx_ns[rows], self.seq[rows])
-
-    @staticmethod
-    def concat(parts: list[_Frames]) -> _Frames:
-        if len(parts) == 1:
-            return parts[0]
-        return _Frames(*(np.concatenate([getattr(p, f) for p in parts]) for f in _Frames.__dataclass_fields__))
 
 
 @dataclass
@@ -217,11 +209,15 @@ class IngestPipeline:
 
     def records_to_next_batch(self) -> int:
         """How many more records the nodes nearest a whole batch need (frames, when every frame holds every node)."""
+        if not self._waiting:  # only the frame path's frames, if any, wait: each of its nodes has _frames_n
+            return self.cfg.batch_samples - self._frames_n
         return int(self.cfg.batch_samples - (self._n.max() if self._n.size else 0))
 
     def due_batches(self, now_ns: int) -> Batches:
         """``flush_due`` as columns."""
         limit = int(self.cfg.max_batch_latency_ms * 1e6)
+        if not self._waiting and (not self._frames or now_ns - int(self._frames[0].rx_ns[0]) < limit):
+            return _NONE  # the frame path's nodes share their oldest record, the others have none: none due
         due = (self._n > 0) & (now_ns - self._oldest_rx >= limit)
         return self._emit(due, whole_only=False) if due.any() else _NONE
 
@@ -274,11 +270,11 @@ class IngestPipeline:
         self._n[where] -= m
         self._frames_n -= m
         if self._frames_n:
-            self._frames = [frames[m:]]
+            self._frames = [frames.take(slice(m, None))]
             self._oldest_rx[where] = frames.rx_ns[m]
         else:
             self._frames = []
-        return self._frame_batches(frames[:m] if self._frames_n else frames, plan)
+        return self._frame_batches(frames.take(slice(m)) if self._frames_n else frames, plan)
 
     def _frame_batches(self, frames: _Frames, plan: _FramePlan) -> Batches:
         """Whole batches of M frames of ``plan``'s nodes: the records' bytes [K, M, 22] in node order, their ten
