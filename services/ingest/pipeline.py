@@ -257,18 +257,17 @@ class IngestPipeline:
         if not self._frames:
             self._oldest_rx[where] = fr.rx_ns[0]
         self.last_rx[where] = fr.rx_ns[-1]
-        self._n[where] += F
         self.samples_in[where] += F
         self._frames.append(_Frames(fr.grid, fr.t_ns, fr.rx_ns, fr.seq))
         self._frames_plan = plan
         self._frames_n += F
         B = self.cfg.batch_samples
-        if self._frames_n < B:
+        m = self._frames_n // B * B
+        self._frames_n -= m
+        self._n[where] = self._frames_n  # what each of these nodes has waiting (the others: none)
+        if m == 0:
             return _NONE
         frames = _Frames.concat(self._frames)
-        m = self._frames_n // B * B
-        self._n[where] -= m
-        self._frames_n -= m
         if self._frames_n:
             self._frames = [frames.take(slice(m, None))]
             self._oldest_rx[where] = frames.rx_ns[m]

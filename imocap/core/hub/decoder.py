@@ -314,14 +314,15 @@ class HubDecoder(_Base):
             self._skipping = False
         self.stats.frames += F
         rx = np.array(rx_ns.every(L, F) if isinstance(rx_ns, _ReadTimes) else [rx_ns] * F, np.int64)
-        keep, useq, t_ns = self.timeline.process(seqs, times, rx)
+        regular = self.timeline.regular(seqs, times, rx)
+        keep, useq, t_ns = (None, *regular) if regular else self.timeline.process(seqs, times, rx)
         self._sync_stats()
         u8 = np.frombuffer(buf, np.uint8, count=F * L).reshape(F, L)
         grid = u8[:, HEADER_SIZE : L - CRC_SIZE].copy().view(RECORD_DTYPE)  # [F, K]
         del u8
         self._buf = bytearray(buf[F * L :])
         hub = np.array(hubs, np.uint8)
-        if keep.all():
+        if keep is None or keep.all():
             return _from_grid(grid, hub, useq, t_ns, rx)
         if not keep.any():
             return DecodedFrames()

@@ -18,7 +18,7 @@ expected step so that hub time stays continuous and strictly increasing. After
 
 ``step`` is the readable reference; ``process`` is the same logic vectorised for the common case
 (no anomaly in a chunk) and falls back to ``step`` frame by frame otherwise; a chunk of frames exactly one
-period apart, consecutive in sequence, takes a shorter check still (``_regular``). A test holds them equal.
+period apart, consecutive in sequence, takes a shorter check still (``regular``). A test holds them equal.
 """
 
 from __future__ import annotations
@@ -115,10 +115,9 @@ class Timeline:
         """F frames in stream order (seq, time_us, rx_ns [F]: arrays or lists of ints): (keep [F] bool, unwrapped
         seq [F] int64, hub time [F] int64 ns)."""
         F = len(seq)
-        if F and self._seq is not None and self._period is not None and self._jumps_in_row == 0:
-            regular = self._regular(seq, time_us, rx_ns)
-            if regular is not None:
-                return regular
+        regular = self.regular(seq, time_us, rx_ns) if F else None
+        if regular is not None:
+            return _all_kept(F), *regular
         seq = np.asarray(seq, dtype=np.int64)
         time_us = np.asarray(time_us, dtype=np.int64)
         rx_ns = np.asarray(rx_ns, dtype=np.int64)
@@ -148,13 +147,14 @@ class Timeline:
             keep[i], useq[i], t_ns[i] = self.step(seq[i], time_us[i], rx_ns[i])
         return keep, useq, t_ns
 
-    def _regular(self, seq: np.ndarray, time_us: np.ndarray, rx_ns: np.ndarray) -> tuple[np.ndarray, ...] | None:
-        """``process`` for F frames that each follow the last by one sequence number and exactly one learnt
-        period (a hub on time, the live case), else None and nothing changed. Then ``process``'s forward steps
-        are all d = 1, dtime = period: no gap, no jump, the period stays. (Checked on Python ints: for the
-        ~10 frames of a read-batch that is a few µs, a fraction of the array operations it replaces.)"""
+    def regular(self, seq, time_us, rx_ns) -> tuple[np.ndarray, np.ndarray] | None:
+        """``process`` for F ≥ 1 frames that each follow the last by one sequence number and exactly one learnt
+        period (a hub on time, the live case): (unwrapped seq, hub time ns), all kept; else None and nothing
+        changed. Then ``process``'s forward steps are all d = 1, dtime = period: no gap, no jump, the period
+        stays. (Checked on Python ints: for the ~10 frames of a read-batch that is a few µs, a fraction of the
+        array operations it replaces.)"""
         period = self._period
-        if period <= 0:
+        if self._seq is None or period is None or period <= 0 or self._jumps_in_row:
             return None
         s, t = self._seq, self._time
         for got_s, got_t in zip(_ints(seq), _ints(time_us), strict=True):
@@ -167,7 +167,7 @@ class Timeline:
         self._useq += F
         self._ut += F * period
         self._seq, self._time, self._rx = s, t, int(rx_ns[-1])
-        return _all_kept(F), useq, t_ns
+        return useq, t_ns
 
 
 _KEPT: dict[int, np.ndarray] = {}
