@@ -2,6 +2,8 @@
 
     .venv/bin/python bench/ingest_loop_bench.py                   # ~20 s: 12 nodes at 1 kHz, 10-s run
     .venv/bin/python bench/ingest_loop_bench.py --tree /tmp/old   # the same on another checkout (A/B)
+    .venv/bin/python bench/ingest_loop_bench.py --split           # also the thread's CPU per step of the loop
+    .venv/bin/python bench/ingest_loop_bench.py --read-pause 10 8192  # the loop's read pause caps: ms, bytes
 
 Between bench/live_path_python.py (the tick's code in a tight loop, no bus, no waiting) and
 bench/live_path_bench.py (every service a process, ~90 s and both cores): a real router and ``imocap hub-sim
@@ -40,8 +42,33 @@ from procs import free_port, start  # noqa: E402
 NODES = 12
 
 
-def loop_cost(seconds: float, skip: float) -> tuple[float, int]:
-    """(µs of the loop thread's CPU per sensor-sample, sensor-samples counted)."""
+#: With --split: the loop's steps, each timed (thread CPU, all calls after the start-up) where the tree has it.
+STEPS = ("port.read", "_decode_due", "_pause_for_batch", "decoder.feed_reads", "pipeline.batches",
+         "pipeline.process", "pipeline.due_batches", "pipeline.flush_due", "_publish", "_check_nodes")  # fmt: skip
+
+
+def _time_steps(ingest, spent: dict[str, int], counting) -> None:
+    """Wrap each of STEPS that ``ingest`` has so that its thread CPU (ns) adds up in ``spent`` once ``counting()``."""
+    for step in STEPS:
+        owner_name, _, name = step.rpartition(".")
+        owner = getattr(ingest, owner_name) if owner_name else ingest
+        f = getattr(owner, name, None)
+        if f is None:
+            continue
+
+        def timed(*a, _f=f, _step=step, **k):
+            t0 = time.thread_time_ns()
+            try:
+                return _f(*a, **k)
+            finally:
+                if counting():
+                    spent[_step] = spent.get(_step, 0) + time.thread_time_ns() - t0
+
+        setattr(owner, name, timed)
+
+
+def loop_cost(seconds: float, skip: float, split: bool = False, read_pause=None) -> tuple[float, int, dict]:
+    """(µs of the loop thread's CPU per sensor-sample, sensor-samples counted, {step: µs per sensor-sample})."""
     from imocap.bus.config import BusConfig, read_file
     from imocap.cli._proc import command_argv, stop_process
     from services.ingest import service
@@ -58,8 +85,13 @@ def loop_cost(seconds: float, skip: float) -> tuple[float, int]:
     hub = start(command_argv(*hub_args), "waiting for START", logs["hub"], env=env, cwd=TREE)
     try:
         cfg = load_ingest_config(read_file(tmp / "i.json5"), {}, port=str(tmp / "hub"))
+        if read_pause:
+            service.READ_PAUSE_MAX_S, service.READ_PAUSE_MAX_BYTES = read_pause[0] / 1000, int(read_pause[1])
         ingest = service.Ingest(cfg, BusConfig(connect=(ep,)))
         mark: dict[str, float] = {}
+        spent: dict[str, int] = {}
+        if split:
+            _time_steps(ingest, spent, lambda: "cpu" in mark and "cpu_end" not in mark)
         decode, loop, t_start = ingest._decode, ingest._loop, time.monotonic()
 
         def counted_decode() -> None:  # the first decode after ``skip`` starts the count
@@ -73,8 +105,9 @@ def loop_cost(seconds: float, skip: float) -> tuple[float, int]:
 
         ingest._decode, ingest._loop = counted_decode, counted_loop
         ingest.run(seconds=seconds)
-        samples = int(mark["frames_end"] - mark["frames"]) * NODES
-        return (mark["cpu_end"] - mark["cpu"]) / max(samples, 1) * 1e6, samples
+        samples = max(int(mark["frames_end"] - mark["frames"]) * NODES, 1)
+        steps = {k: v / 1e3 / samples for k, v in spent.items()}
+        return (mark["cpu_end"] - mark["cpu"]) / samples * 1e6, samples, steps
     finally:
         stop_process(hub)
         stop_process(router)
@@ -85,12 +118,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="how long the loop runs (default 10)")
     ap.add_argument("--skip", type=float, default=2.0, help="seconds of the loop not counted (default 2)")
     ap.add_argument("--tree", type=Path, default=ROOT, help="checkout whose code runs (default this)")
+    ap.add_argument("--split", action="store_true", help="also the CPU of each step of the loop (adds a little)")
+    ap.add_argument("--read-pause", nargs=2, type=float, metavar=("MS", "BYTES"), default=None,
+                    help="caps on the pause between reads (default the service's: 4 ms, 2048)")  # fmt: skip
     a = ap.parse_args(argv)
     if a.seconds <= a.skip:
         ap.error("--seconds must be longer than --skip")
-    us, n = loop_cost(a.seconds, a.skip)
+    us, n, steps = loop_cost(a.seconds, a.skip, a.split, a.read_pause)
     print(f"ingest loop ({TREE}): {us:.2f} us CPU of its thread per sensor-sample ({n} samples), "
           f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    if steps:
+        print("  of which " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items()) + " (nested steps count in both)")
     return 0
 
 

@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/live_path_python.py                 # ~30 s: ingest and fusion, 12 sensors at 1 kHz
     .venv/bin/python bench/live_path_python.py --tree /tmp/old # the same on another checkout (A/B)
+    .venv/bin/python bench/live_path_python.py --only ingest   # one service (fusion's warm-up compile left out)
     .venv/bin/python /tmp/old/bench/live_path_python.py       # a checkout before Resume.for_config: its own bench
 
 bench/live_path_bench.py measures the services as processes on a real bus; this splits the part that is
@@ -49,8 +50,9 @@ def hub_stream(frames: int, nodes: int = NODES, seed: int = 0) -> tuple[bytes, i
     return a.tobytes(), a.itemsize
 
 
-def ingest_cost(frames: int) -> dict[str, float]:
-    """µs of CPU per sensor-sample: decode, pipeline, encode."""
+def ingest_cost(frames: int, pause_s: float = 0.0) -> dict[str, float]:
+    """µs of CPU per sensor-sample: decode, pipeline, encode (``pause_s``: sleep before each tick, not timed, as
+    the service sleeps between reads: what cold caches add)."""
     from imocap.bus import codec
     from imocap.core.hub.decoder import HubDecoder
     from imocap.core.hub.parts import part_model
@@ -68,6 +70,8 @@ def ingest_cost(frames: int) -> dict[str, float]:
     rx = time.time_ns()
     for f0 in range(0, frames, BATCH):
         reads = [(data[(f0 + j) * size : (f0 + j + 1) * size], rx + (f0 + j) * 1_000_000) for j in range(BATCH)]
+        if pause_s:
+            time.sleep(pause_s)
         c0 = time.process_time()
         decoded = decoder.feed_reads(reads)
         c1 = time.process_time()
@@ -177,13 +181,17 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=20_000, help="hub frames for ingest (default 20000)")
     ap.add_argument("--ticks", type=int, default=1000, help="fusion ticks of 12 sensors x 10 samples (default 1000)")
     ap.add_argument("--tree", type=Path, default=ROOT, help="checkout whose code runs (default this)")
+    ap.add_argument("--only", choices=("ingest", "fusion"), default=None, help="measure one service (default both)")
+    ap.add_argument("--pause-ms", type=float, default=0.0, help="ingest: sleep before each tick, untimed (default 0)")
     a = ap.parse_args(argv)
-    ing = ingest_cost(a.frames)
-    print(
-        f"ingest: decode {ing['decode']:.2f} + pipeline {ing['pipeline']:.2f} + encode {ing['encode']:.2f} "
-        f"= {sum(ing.values()):.2f} us CPU per sensor-sample"
-    )
-    print(f"fusion: callback + tick {fusion_cost(a.ticks):.2f} us CPU per sensor-sample (no bus, no checkpoints)")
+    if a.only != "fusion":
+        ing = ingest_cost(a.frames, a.pause_ms / 1000)
+        print(
+            f"ingest: decode {ing['decode']:.2f} + pipeline {ing['pipeline']:.2f} + encode {ing['encode']:.2f} "
+            f"= {sum(ing.values()):.2f} us CPU per sensor-sample"
+        )
+    if a.only != "ingest":
+        print(f"fusion: callback + tick {fusion_cost(a.ticks):.2f} us CPU per sensor-sample (no bus, no checkpoints)")
     return 0
 
 
