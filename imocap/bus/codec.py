@@ -13,6 +13,7 @@ docs/keys.md "Array layout"). Their decoders also read layout 0, the repeated fi
 
 from __future__ import annotations
 
+import itertools
 import math
 import operator
 from collections.abc import Callable
@@ -167,7 +168,37 @@ def decode_imu_bundle(payload: bytes, *, extras: bool = True) -> list[ImuSamples
     decoding batch by batch); otherwise batch by batch, which also says what is wrong."""
     batches = ImuBundle.FromString(bytes(payload)).batches
     joined = _imu_joined(batches, _JOINED_ALL if extras else _JOINED_FUSED) if len(batches) > 1 else None
+    return joined.samples() if joined is not None else [_imu_samples(b, extras) for b in batches]
+
+
+def decode_imu_columns(payload: bytes, *, extras: bool = True) -> ImuColumns | list[ImuSamples]:
+    """An ImuBundle payload as :class:`ImuColumns` when it can be decoded joined (see
+    :func:`decode_imu_bundle`), else as its batches one by one."""
+    batches = ImuBundle.FromString(bytes(payload)).batches
+    joined = _imu_joined(batches, _JOINED_ALL if extras else _JOINED_FUSED)
     return joined if joined is not None else [_imu_samples(b, extras) for b in batches]
+
+
+@dataclass
+class ImuColumns:
+    """A bundle's B batches as one array per field: ``columns[f]`` [N, ...] (N = sum(counts)), batch i's
+    ``counts[i]`` rows from ``starts[i]``; ``meta[i]`` its scalar fields (ImuSamples' names)."""
+
+    columns: dict[str, np.ndarray]
+    counts: list[int]
+    starts: list[int]
+    meta: list[dict[str, Any]]
+
+    def __len__(self) -> int:
+        return len(self.counts)
+
+    def sample(self, i: int) -> ImuSamples:
+        """Batch i, its arrays views of the columns."""
+        a, n = self.starts[i], self.counts[i]
+        return ImuSamples(**self.meta[i], **{f: c[a : a + n] for f, c in self.columns.items()})
+
+    def samples(self) -> list[ImuSamples]:
+        return [self.sample(i) for i in range(len(self.counts))]
 
 
 #: ImuBatch's packed arrays for a joined decode: (name, its ``_le`` field's getter, wire dtype, shape of one
@@ -183,7 +214,7 @@ def _joined_fields(names: tuple[str, ...]) -> tuple:
     return tuple(out)
 
 
-def _imu_joined(batches, fields) -> list[ImuSamples] | None:
+def _imu_joined(batches, fields) -> ImuColumns | None:
     """``batches`` decoded with one array per field for all of them, or None unless each is layout 2 with every
     one of ``fields`` present and exactly as long as its times say."""
     checks = [(get, size) for _, get, _, _, size in fields]
@@ -199,13 +230,13 @@ def _imu_joined(batches, fields) -> list[ImuSamples] | None:
         counts.append(n)
     N = sum(counts)
     cols = {f: _from_le(b"".join(map(get, batches)), dt, (N, *one), "ImuBatch." + f) for f, get, dt, one, _ in fields}
-    out, start = [], 0
-    for b, n in zip(batches, counts, strict=True):
-        end = start + n
-        out.append(ImuSamples(subject=b.subject, sensor=b.sensor, node_id=b.node_id, hub_id=b.hub_id, part=b.part,
-                              calibrated=b.calibrated, **{f: c[start:end] for f, c in cols.items()}))  # fmt: skip
-        start = end
-    return out
+    starts = [0, *itertools.accumulate(counts)][:-1]
+    meta = [
+        dict(subject=b.subject, sensor=b.sensor, node_id=b.node_id, hub_id=b.hub_id, part=b.part,
+             calibrated=b.calibrated)
+        for b in batches
+    ]  # fmt: skip
+    return ImuColumns(cols, counts, starts, meta)
 
 
 def _imu_samples(m: ImuBatch, extras: bool) -> ImuSamples:

@@ -27,6 +27,7 @@ import numpy as np
 from imocap.core.fusion.ekf2 import step_packed
 from imocap.core.fusion.params import DEFAULT, Ekf2Params, params_array
 from imocap.core.fusion.state import N_ROWS, OFFSETS, Ekf2State
+from services.fusion.checkpoint import PackedState
 
 SensorKey = tuple[str, str]  # (subject, sensor)
 
@@ -90,6 +91,11 @@ class SensorBank:
         i = self.index[key]
         return Ekf2State.unpack(self.X[i : i + 1], self.t_prev[i : i + 1])
 
+    def packed(self, key: SensorKey) -> PackedState:
+        """The current state of one sensor as packed (a copy of its row), e.g. to save it without unpacking."""
+        i = self.index[key]
+        return PackedState(self.X[i].copy(), int(self.t_prev[i]))
+
     def step(self, blocks: dict[SensorKey, Block]) -> dict[SensorKey, BlockOutput]:
         """Run every sensor's block of this tick in one filter call; returns each sensor's outputs.
 
@@ -99,25 +105,33 @@ class SensorBank:
         if not items:
             return {}
         idx = np.array([self.index[k] for k, _ in items], dtype=np.intp)
-        t_prev = self.t_prev[idx].copy()
         blocks_ = [b for _, b in items]
         if all(len(b) == len(blocks_[0]) for b in blocks_):  # the usual tick: no padding
             g, a, m = (np.stack([getattr(b, f) for b in blocks_], axis=1) for f in ("gyr", "acc", "mag"))
             tt = np.stack([np.asarray(b.t_ns, dtype=np.int64) for b in blocks_], axis=1)
         else:
-            g, a, m, tt = self._padded(blocks_, idx, t_prev)
-        X = np.ascontiguousarray(self.X[idx])
-        o = step_packed(X, t_prev, g, a, m, tt, self.params, params_vector=self._pv)
-        self.X[idx] = X
-        self.t_prev[idx] = t_prev
-        # sensor-major copies ([S, T, ...], one per output), so that each sensor's rows are one contiguous view
-        q, cov, bias, flags = (
-            np.ascontiguousarray(o[f].swapaxes(0, 1)) for f in ("q_world_from_sensor", "cov", "gyro_bias", "flags")
-        )
+            g, a, m, tt = self._padded(blocks_, idx, self.t_prev[idx])
+        q, cov, bias, flags = self.step_arrays(idx, g, a, m, tt)
         return {
             k: BlockOutput(q[s, :n], cov[s, :n], bias[s, :n], flags[s, :n])
             for s, (k, n) in enumerate((k, len(b)) for k, b in items)
         }
+
+    def step_arrays(
+        self, idx: np.ndarray, gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray, t_ns: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One filter call for the sensors in rows ``idx`` [S] of the bank: gyr rad/s, acc m/s², mag µT
+        [T, S, 3], t_ns [T, S] int64 hub time (padded as :meth:`step` pads). Returns sensor-major copies
+        ([S, T, ...], so that each sensor's rows are one contiguous view): q_world_from_sensor [S, T, 4],
+        cov [S, T, 3, 3] rad², gyro_bias [S, T, 3] rad/s, flags [S, T] uint16."""
+        t_prev = self.t_prev[idx]  # a copy (fancy index), stepped in place
+        X = np.ascontiguousarray(self.X[idx])
+        o = step_packed(X, t_prev, gyr, acc, mag, t_ns, self.params, params_vector=self._pv)
+        self.X[idx] = X
+        self.t_prev[idx] = t_prev
+        return tuple(
+            np.ascontiguousarray(o[f].swapaxes(0, 1)) for f in ("q_world_from_sensor", "cov", "gyro_bias", "flags")
+        )
 
     def _padded(self, blocks: list[Block], idx: np.ndarray, t_prev: np.ndarray) -> tuple[np.ndarray, ...]:
         """A ragged tick's inputs [T, S, 3] and times [T, S], T the longest block, the rest padded (module

@@ -22,6 +22,7 @@ core for 12 sensors. A format 1 ``<sensor>.npz`` is still read when no ``.ckpt``
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import struct
@@ -31,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from imocap.core.fusion.state import Ekf2State
+from imocap.core.fusion.state import FIELDS, N_ROWS, OFFSETS, Ekf2State
 
 FORMAT = 2
 MAGIC = b"IMOCAP-CKPT\n"
@@ -61,11 +62,47 @@ class Mark:
         return old
 
 
+@dataclass(frozen=True)
+class PackedState:
+    """One sensor's state as the bank holds it: its packed row [N_ROWS] (imocap.core.fusion.state's OFFSETS)
+    and t_prev_ns. A checkpoint is written from it as it is: the row holds the fields in FIELDS order, float64,
+    so its bytes are the file's arrays; unpacking ~90 fields first cost ~0.6 ms of the ~1.2 ms of a save."""
+
+    row: np.ndarray
+    t_prev_ns: int
+
+
+@functools.cache
+def _packed_index() -> str:
+    """The ``arrays`` index (JSON) of a packed one-sensor state: what :meth:`Ekf2State.to_dict` of it would
+    list, in that order (encoding it cost ~0.1 ms a save)."""
+    index = [[name, "<f8", [1, *shape], OFFSETS[name] * 8] for name, shape, _ in FIELDS]
+    index.append(["t_prev_ns", "<i8", [1], N_ROWS * 8])
+    return json.dumps(index)
+
+
+def _arrays(state: Ekf2State | PackedState) -> tuple[str, list[bytes]]:
+    """The file's ``arrays`` index (JSON) and the arrays' bytes."""
+    if isinstance(state, PackedState):
+        index = _packed_index()
+        row = np.ascontiguousarray(state.row, dtype="<f8")
+        if row.shape != (N_ROWS,):
+            raise ValueError(f"checkpoint: a packed state row has shape {row.shape}, expected ({N_ROWS},)")
+        return index, [row.tobytes(), np.array([state.t_prev_ns], "<i8").tobytes()]
+    index, blobs, offset = [], [], 0
+    for name, a in state.to_dict().items():
+        a = np.ascontiguousarray(a)
+        index.append([name, a.dtype.str, list(a.shape), offset])
+        blobs.append(a.tobytes())
+        offset += a.nbytes
+    return json.dumps(index), blobs
+
+
 @dataclass
 class Checkpoint:
     subject: str
     sensor: str
-    state: Ekf2State  # one sensor
+    state: Ekf2State | PackedState  # one sensor (loaded: an Ekf2State; saved from the bank: packed)
     t_last_ns: int
     rx_last_ns: int
     wall_ns: int
@@ -92,13 +129,8 @@ def save(state_dir: Path, ck: Checkpoint) -> Path:
     path = path_for(state_dir, ck.subject, ck.sensor)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    index, blobs, offset = [], [], 0
-    for name, a in ck.state.to_dict().items():
-        a = np.ascontiguousarray(a)
-        index.append([name, a.dtype.str, list(a.shape), offset])
-        blobs.append(a.tobytes())
-        offset += a.nbytes
-    header = json.dumps(
+    index, blobs = _arrays(ck.state)
+    meta = json.dumps(
         {
             "format": FORMAT,
             "subject": ck.subject,
@@ -109,9 +141,9 @@ def save(state_dir: Path, ck: Checkpoint) -> Path:
             "filter": ck.filter,
             "writer": ck.writer,
             "params_json": ck.params_json,
-            "arrays": index,
         }
-    ).encode()
+    )
+    header = f'{meta[:-1]}, "arrays": {index}}}'.encode()
     with open(tmp, "wb") as f:
         f.write(b"".join([MAGIC, _LEN.pack(len(header)), header, *blobs]))
     os.replace(tmp, path)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from imocap.bus.codec import Event, ImuSamples
+from imocap.bus.codec import Event, ImuColumns, ImuSamples
 from imocap.bus.service import Counters
 from imocap.core.fusion.params import Ekf2Params
 from imocap.core.fusion.state import Ekf2State
@@ -35,16 +35,37 @@ from services.fusion.config import FusionConfig
 
 log = logging.getLogger("imocap.fusion")
 
+_NEVER = np.iinfo(np.int64).max  # a mark without a receive time covers samples received at any time
+
 #: fetch(key, mark, before_t_ns) → raw batches of the sensor from the ingest's recovery cache, any order.
 FetchGap = Callable[[SensorKey, ckpt.Mark, int], list[ImuSamples]]
 
 
-@dataclass
 class Pending:
-    """One received raw message, waiting for its tick."""
+    """One received raw message, waiting for its tick. A bundled one is kept as where its samples are in the
+    bundle's columns (``bundle``, batch ``row``), for a tick that stays in arrays (services/fusion/column_tick.py);
+    its ``batch`` (views of those columns) is made only when asked for."""
 
-    batch: ImuSamples
-    recv_ns: int  # wall clock when the subscriber got it (hop latency)
+    __slots__ = ("_batch", "recv_ns", "bundle", "row")
+
+    def __init__(self, batch: ImuSamples | None, recv_ns: int, bundle: ImuColumns | None = None, row: int = 0) -> None:
+        if batch is None and bundle is None:
+            raise ValueError("Pending: a batch or a bundle's row")
+        self._batch, self.recv_ns, self.bundle, self.row = batch, recv_ns, bundle, row
+
+    @property
+    def batch(self) -> ImuSamples:
+        if self._batch is None:
+            self._batch = self.bundle.sample(self.row)
+        return self._batch
+
+    @property
+    def sensor(self) -> str:
+        return self._batch.sensor if self._batch is not None else self.bundle.meta[self.row]["sensor"]
+
+    def __len__(self) -> int:
+        """Its samples."""
+        return len(self._batch) if self._batch is not None else self.bundle.counts[self.row]
 
 
 def take_samples(b: ImuSamples, keep: np.ndarray) -> ImuSamples:
@@ -205,6 +226,20 @@ class Resume:
             out.append(m)
         return out
 
+    def none_published(self, ks: list[SensorKey], t_ns: np.ndarray, rx_ns: np.ndarray) -> bool:
+        """Whether :meth:`unpublished` would keep every sample of the sensors ``ks`` whole: t_ns, rx_ns [S, T]
+        int64, row s of sensor ``ks[s]``. False also when a sensor's mark is not known yet (its first tick)."""
+        if any(k not in self._marks for k in ks):
+            return False
+        marks = [self._marks[k] for k in ks]
+        if all(m is None for m in marks):
+            return True
+        has = np.array([m is not None for m in marks])
+        mark_t = np.array([m.t_ns if m is not None else 0 for m in marks], dtype=np.int64)
+        mark_rx = np.array([m.rx_ns if m is not None and m.rx_ns > 0 else _NEVER for m in marks], dtype=np.int64)
+        old = (t_ns <= mark_t[:, None]) & (rx_ns <= mark_rx[:, None]) & has[:, None]  # Mark.covers, every row
+        return not old.any()
+
     def start(self, k: SensorKey, msgs: list[Pending], fetch: FetchGap) -> Start | None:
         """Resume ``k`` from its checkpoint or initialise it (``msgs``: its first unpublished messages, in
         order); None while its rate is not known yet (one sample so far: wait for the next message)."""
@@ -267,6 +302,13 @@ class Resume:
             if rx > self._rx_last.get(k, 0):
                 self._rx_last[k] = rx
 
+    def published_rows(self, ks: list[SensorKey], rx_last: np.ndarray) -> None:
+        """:meth:`published` for the sensors ``ks``, each with the newest receive time of its samples
+        (``rx_last`` [S] int64 ns)."""
+        for k, rx in zip(ks, rx_last.tolist(), strict=True):
+            if rx > self._rx_last.get(k, 0):
+                self._rx_last[k] = rx
+
     def save_all(self, bank: SensorBank, *, background: bool = False) -> None:
         """Save the checkpoint of every sensor of ``bank`` whose state moved since its last save. Call only after
         publishing the orientations the states cover.
@@ -311,7 +353,7 @@ class Resume:
         return ckpt.Checkpoint(
             subject=k[0],
             sensor=k[1],
-            state=bank.state(k),
+            state=bank.packed(k),
             t_last_ns=self._t_of(bank, k),
             rx_last_ns=self._rx_last.get(k, 0),
             wall_ns=time.time_ns(),

@@ -26,10 +26,12 @@ import numpy as np
 
 from imocap.bus import keys
 from imocap.bus.codec import (
+    ImuColumns,
     ImuSamples,
     Orientations,
     decode_imu,
     decode_imu_bundle,
+    decode_imu_columns,
     encode_orientation,
     encode_orientation_bundle,
 )
@@ -38,6 +40,7 @@ from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_sub
 from imocap.bus.service import Service, StartupError, undeclare_all
 from services.fusion import checkpoint as ckpt
 from services.fusion.bank import Block, SensorBank, SensorKey, warm_up
+from services.fusion.column_tick import ColumnTick
 from services.fusion.config import FusionConfig
 from services.fusion.resume import Pending, Resume, Start
 
@@ -90,6 +93,7 @@ class Fusion:
         self._sensor_samples: dict[SensorKey, int] = {}
         self._bad_logged = 0
         self._cal_warned: set[SensorKey] = set()
+        self._column_tick: ColumnTick | None = None  # the tick in arrays, made with the first tick
 
     def _load_calibration(self):
         if not self.cfg.calibration:
@@ -193,29 +197,25 @@ class Fusion:
         recv = time.time_ns()
         try:
             bundled = isinstance(k, str)
-            if bundled:
-                got = [b for b in decode_imu_bundle(sample.payload.to_bytes(), extras=False) if len(b)]
-            else:
-                b = decode_imu(sample.payload.to_bytes(), extras=False)
-                got = [b] if len(b) else []
+            got = self._decode_raw(sample.payload.to_bytes(), recv, bundled)
         except Exception as e:  # noqa: BLE001 - a malformed message is counted and skipped
             svc.counters.inc("messages_bad")
             self._bad(f"fusion: undecodable message on {key} skipped ({type(e).__name__}: {e})")
             return
-        mine = [(self._own(k, b.sensor), b) for b in got] if bundled else [(k, b) for b in got]
-        mine = [(sk, b) for sk, b in mine if sk is not None]
+        mine = [(self._own(k, p.sensor), p) for p in got] if bundled else [(k, p) for p in got]
+        mine = [(sk, p) for sk, p in mine if sk is not None]
         if not mine:
             svc.counters.inc("messages_empty" if not got else "messages_other_shards")
             return
         with self._cond:
             now = time.monotonic()
-            for sk, b in mine:
+            for sk, p in mine:
                 if bundled:
                     self._bundled.add(sk)
                 q = self._pending.get(sk)
                 if q is None:
                     q = self._pending[sk] = deque()
-                q.append(Pending(b, recv))
+                q.append(p)
                 self._last_arrival[sk] = now
             if self._first_pending is None:
                 self._first_pending = now
@@ -223,6 +223,17 @@ class Fusion:
             # each recently active sensor (a wake-up per message cost a thread switch per message)
             if len(self._pending) == len(mine) or len(self._pending) >= self._n_active:
                 self._cond.notify()
+
+    @staticmethod
+    def _decode_raw(payload: bytes, recv: int, bundled: bool) -> list[Pending]:
+        """A raw message's non-empty batches as Pending; a bundle's keep where they are in its columns."""
+        if not bundled:
+            b = decode_imu(payload, extras=False)
+            return [Pending(b, recv)] if len(b) else []
+        got = decode_imu_columns(payload, extras=False)
+        if isinstance(got, ImuColumns):
+            return [Pending(None, recv, got, i) for i, n in enumerate(got.counts) if n]
+        return [Pending(b, recv) for b in got if len(b)]
 
     def _route(self, key: str) -> SensorKey | str | None:
         """The sensor a per-sensor raw key belongs to when this replica owns it, the subject of a raw bundle
@@ -295,7 +306,9 @@ class Fusion:
     def _process(self, batch: dict[SensorKey, list[Pending]]) -> None:
         c = self.svc.counters
         c.inc("messages_in", sum(len(msgs) for msgs in batch.values()))
-        c.inc("samples_in", sum(len(m.batch) for msgs in batch.values() for m in msgs))
+        c.inc("samples_in", sum(len(m) for msgs in batch.values() for m in msgs))
+        if self._in_arrays(batch):
+            return
         work: dict[SensorKey, deque[Pending]] = {}
         self._gap_cache.clear()
         for k, msgs in batch.items():
@@ -331,6 +344,30 @@ class Fusion:
                 self._bundle_pubs[subject].put(encode_orientation_bundle(subject, group))
             c.inc("messages_published", len(bundles) + sum(len(t) for k, t in parts.items() if k in self._pubs))
             c.inc("samples_published", sum(published))
+
+    def _in_arrays(self, batch: dict[SensorKey, list[Pending]]) -> bool:
+        """Run the tick in arrays when it has the live shape (services/fusion/column_tick.py); False: not done."""
+        if self._deferred or any(k in self._pubs for k in batch):
+            return False
+        tick = self._column_tick
+        if tick is None:
+            tick = self._column_tick = ColumnTick(self.bank, self.resume, self.cfg.filter_id, set(self.calibration))
+        msgs = tick.plan(batch)
+        answers = tick.run(list(batch), msgs) if msgs is not None else None
+        if answers is None:
+            return False
+        for a in answers:
+            self._bundle_pubs[a.subject].put(a.payload)
+        now, n = time.time_ns(), len(msgs[0])
+        for k, m in zip(batch, msgs, strict=True):
+            self._sensor_samples[k] = self._sensor_samples.get(k, 0) + n
+            self._hop_ns.append(now - m.recv_ns)
+        c = self.svc.counters
+        c.inc("filter_calls")
+        c.inc("ticks_in_arrays")
+        c.inc("messages_published", len(answers))
+        c.inc("samples_published", sum(a.samples for a in answers))
+        return True
 
     def _start_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
         """Add ``k`` to the bank, resumed or initialised (services/fusion/resume.py), with its publisher, and say

@@ -126,3 +126,18 @@ def test_a_format_1_npz_checkpoint_is_still_read(tmp_path):
     ck = ckpt.load(tmp_path, *KEY)
     assert (ck.t_last_ns, ck.rx_last_ns, ck.wall_ns, ck.params_json) == (5, 6, 7, PARAMS_JSON)
     assert all(np.array_equal(v, ck.state.to_dict()[k]) for k, v in st.to_dict().items())
+
+
+def test_a_checkpoint_saved_from_the_packed_row_is_the_file_of_the_unpacked_state(tmp_path):
+    bank = SensorBank()
+    bank.add(KEY, Ekf2State.initial(1, 1000.0))
+    z = np.zeros((20, 3))
+    bank.step({KEY: Block(z + 0.01, z + [0.0, 0.0, 9.81], z + [20.0, 0.0, -40.0], np.arange(20) * 10**6)})
+    meta = dict(subject=KEY[0], sensor=KEY[1], t_last_ns=19, rx_last_ns=4, wall_ns=7, filter="f", params_json="{}")
+    files = []
+    for i, state in enumerate((bank.packed(KEY), bank.state(KEY))):
+        path = ckpt.save(tmp_path / str(i), ckpt.Checkpoint(state=state, **meta))
+        files.append(path.read_bytes())
+    assert files[0] == files[1]
+    back = ckpt.load(tmp_path / "0", *KEY).state
+    assert all(np.array_equal(v, back.to_dict()[k]) for k, v in bank.state(KEY).to_dict().items())
