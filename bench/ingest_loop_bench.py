@@ -18,26 +18,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from procs import free_port, start, tree_from_argv  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _tree(argv: list[str]) -> Path:
-    for i, a in enumerate(argv):
-        if a == "--tree" and i + 1 < len(argv):
-            return Path(argv[i + 1]).resolve()
-    return ROOT
-
-
-TREE = _tree(sys.argv)
+TREE = tree_from_argv(sys.argv, ROOT)
 sys.path.insert(0, str(TREE))
-sys.path.insert(1, str(Path(__file__).resolve().parent))
 
 import argparse  # noqa: E402
 import os  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
-
-from procs import free_port, start  # noqa: E402
 
 NODES = 12
 

@@ -32,19 +32,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _tree_from_argv(argv: list[str]) -> Path:
-    """The checkout whose code runs (``--tree PATH``, default this one); read before anything imports imocap."""
-    for i, a in enumerate(argv):
-        if a == "--tree" and i + 1 < len(argv):
-            return Path(argv[i + 1]).resolve()
-        if a.startswith("--tree="):
-            return Path(a.split("=", 1)[1]).resolve()
-    return ROOT
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from procs import tree_from_argv  # noqa: E402
 
-
-TREE = _tree_from_argv(sys.argv)
+TREE = tree_from_argv(sys.argv, ROOT)  # the checkout whose code runs, read before anything imports imocap
 sys.path.insert(0, str(TREE))
-sys.path.insert(1, str(Path(__file__).resolve().parent))
 
 import argparse  # noqa: E402
 import json  # noqa: E402

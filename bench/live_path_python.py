@@ -28,14 +28,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _tree(argv: list[str]) -> Path:
-    for i, a in enumerate(argv):
-        if a == "--tree" and i + 1 < len(argv):
-            return Path(argv[i + 1]).resolve()
-    return ROOT
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from procs import tree_from_argv  # noqa: E402
 
-
-sys.path.insert(0, str(_tree(sys.argv)))
+sys.path.insert(0, str(tree_from_argv(sys.argv, ROOT)))
 
 import numpy as np  # noqa: E402
 

@@ -75,3 +75,14 @@ def cpu_seconds_by_thread(pid: int) -> dict[str, float]:
         fields = text.rsplit(")", 1)[1].split()
         out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick
     return out
+
+
+def tree_from_argv(argv: list[str], default: Path) -> Path:
+    """The checkout whose code a bench runs: ``--tree PATH`` (or ``--tree=PATH``) in ``argv``, else ``default``;
+    read before anything imports imocap, so that the bench can put it first on sys.path."""
+    for i, a in enumerate(argv):
+        if a == "--tree" and i + 1 < len(argv):
+            return Path(argv[i + 1]).resolve()
+        if a.startswith("--tree="):
+            return Path(a.split("=", 1)[1]).resolve()
+    return default
