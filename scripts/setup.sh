@@ -15,11 +15,13 @@ import time
 
 import numpy as np
 
+from imocap.bus.codec import warm_up_scan
 from imocap.core.fusion.run import run_filter
 from services.fusion.bank import warm_up
 
 t0 = time.monotonic()
 warm_up()  # the live service's packed step
+warm_up_scan()  # the fusion service's compiled read of raw bundles
 z = np.zeros((20, 3))
 t_ns = np.arange(20, dtype=np.int64) * 10_000_000
 # the offline filter (acc, gyr, mag) with hub times, as `imocap fusion run` and the tests call it, and without

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from imocap.bus import keys
+from imocap.bus import keys, wire_scan
 from imocap.bus.proto_gen import body_pb2, event_pb2, imu_pb2, orientation_pb2, pose_pb2, status_pb2
 
 ImuBatch = imu_pb2.ImuBatch
@@ -173,24 +173,45 @@ def decode_imu_bundle(payload: bytes, *, extras: bool = True) -> list[ImuSamples
 
 def decode_imu_columns(payload: bytes, *, extras: bool = True) -> ImuColumns | list[ImuSamples]:
     """An ImuBundle payload as :class:`ImuColumns` when it can be decoded joined (see
-    :func:`decode_imu_bundle`), else as its batches one by one."""
+    :func:`decode_imu_bundle`), else as its batches one by one.
+
+    A live bundle is read by one compiled scan of its bytes (imocap.bus.wire_scan, ~5x less CPU than the
+    protobuf runtime); anything the scan does not take (layout 0, a missing or short array, damage) is decoded
+    by the protobuf runtime, which gives the same columns or says what is wrong."""
+    fields = _JOINED_ALL if extras else _JOINED_FUSED
+    scanned = _imu_scanned(payload, fields)
+    if scanned is not None:
+        return scanned
     batches = ImuBundle.FromString(bytes(payload)).batches
-    joined = _imu_joined(batches, _JOINED_ALL if extras else _JOINED_FUSED)
+    joined = _imu_joined(batches, fields)
     return joined if joined is not None else [_imu_samples(b, extras) for b in batches]
 
 
-@dataclass
 class ImuColumns:
     """A bundle's B batches as one array per field: ``columns[f]`` [N, ...] (N = sum(counts)), batch i's
-    ``counts[i]`` rows from ``starts[i]``; ``meta[i]`` its scalar fields (ImuSamples' names)."""
+    ``counts[i]`` rows from ``starts[i]``, of sensor ``sensors[i]``; ``meta[i]`` its scalar fields (ImuSamples'
+    names, read from the batch messages when first asked for)."""
 
-    columns: dict[str, np.ndarray]
-    counts: list[int]
-    starts: list[int]
-    meta: list[dict[str, Any]]
+    def __init__(
+        self, columns: dict[str, np.ndarray], counts: list[int], sensors: tuple[str, ...], messages: Callable
+    ) -> None:
+        self.columns, self.counts, self.sensors = columns, counts, sensors
+        self.starts = [0, *itertools.accumulate(counts)][:-1]
+        self._messages = messages  # () → the batch messages (protobuf), for meta
+        self._meta: list[dict[str, Any]] | None = None
 
     def __len__(self) -> int:
         return len(self.counts)
+
+    @property
+    def meta(self) -> list[dict[str, Any]]:
+        if self._meta is None:
+            self._meta = [
+                dict(subject=b.subject, sensor=b.sensor, node_id=b.node_id, hub_id=b.hub_id, part=b.part,
+                     calibrated=b.calibrated)
+                for b in self._messages()
+            ]  # fmt: skip
+        return self._meta
 
     def sample(self, i: int) -> ImuSamples:
         """Batch i, its arrays views of the columns."""
@@ -230,13 +251,55 @@ def _imu_joined(batches, fields) -> ImuColumns | None:
         counts.append(n)
     N = sum(counts)
     cols = {f: _from_le(b"".join(map(get, batches)), dt, (N, *one), "ImuBatch." + f) for f, get, dt, one, _ in fields}
-    starts = [0, *itertools.accumulate(counts)][:-1]
-    meta = [
-        dict(subject=b.subject, sensor=b.sensor, node_id=b.node_id, hub_id=b.hub_id, part=b.part,
-             calibrated=b.calibrated)
-        for b in batches
-    ]  # fmt: skip
-    return ImuColumns(cols, counts, starts, meta)
+    return ImuColumns(cols, counts, tuple(b.sensor for b in batches), lambda: batches)
+
+
+_IMU_NUMBERS = {f.name: f.number for f in ImuBatch.DESCRIPTOR.fields}
+_IMU_REPEATED = np.array([f.number for f in ImuBatch.DESCRIPTOR.fields if f.is_repeated])  # layout 0's arrays
+_IMU_STRINGS = np.array([f.number for f in ImuBatch.DESCRIPTOR.fields if f.type == f.TYPE_STRING])
+_SCAN_FIELDS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # fields → their numbers and sizes (t_ns first)
+_SENSOR_NAMES: dict[bytes, tuple[str, ...]] = {}  # a bundle's joined sensor names and lengths → its sensors
+
+
+def _imu_scanned(payload: bytes, fields) -> ImuColumns | None:
+    """:func:`_imu_joined` of a payload read by the compiled scan (imocap.bus.wire_scan), or None when the scan
+    or its checks do not take it (the protobuf runtime decides then)."""
+    plan = _SCAN_FIELDS.get(fields)
+    if plan is None:
+        plan = _SCAN_FIELDS[fields] = (
+            np.array([_IMU_NUMBERS[f + "_le"] for f, *_ in fields]), np.array([f[-1] for f in fields])
+        )  # fmt: skip
+    got = wire_scan.packed_columns(
+        payload, *plan, name=_IMU_NUMBERS["sensor"], layout=(_IMU_NUMBERS["layout"], LAYOUT), repeated=_IMU_REPEATED,
+        strings=_IMU_STRINGS,
+    )  # fmt: skip
+    if got is None or len(got.counts) < 2:
+        return None
+    names = got.names + got.name_len.tobytes()  # the names and where they end: no two lists share a key
+    sensors = _SENSOR_NAMES.get(names)
+    if sensors is None:
+        try:
+            cuts = [0, *np.cumsum(got.name_len).tolist()]
+            sensors = tuple(got.names[a:b].decode() for a, b in zip(cuts[:-1], cuts[1:], strict=True))
+        except UnicodeDecodeError:
+            return None
+        if len(_SENSOR_NAMES) > 1000:
+            _SENSOR_NAMES.clear()
+        _SENSOR_NAMES[names] = sensors
+    counts = got.counts.tolist()
+    N = sum(counts)
+    cols = {f: data.view(dt).reshape(N, *one) for data, (f, _, dt, one, _) in zip(got.fields, fields, strict=True)}
+    return ImuColumns(cols, counts, sensors, lambda: ImuBundle.FromString(bytes(payload)).batches)
+
+
+def warm_up_scan() -> None:
+    """Load (or, in a fresh environment, compile: ~8 s of CPU) the compiled bundle scan, so that the first live
+    bundle does not wait for it."""
+    one = dict(t_ns=np.zeros(1, np.int64), rx_ns=np.zeros(1, np.int64), acc=np.zeros((1, 3)), gyr=np.zeros((1, 3)),
+               mag=np.zeros((1, 3)))  # fmt: skip
+    bundle = encode_imu_bundle("warm/up", [ImuSamples("warm/up", s, **one) for s in ("a", "b")])
+    if not isinstance(decode_imu_columns(bundle, extras=False), ImuColumns):
+        raise RuntimeError("codec: the bundle scan did not take a well-formed bundle")
 
 
 def _imu_samples(m: ImuBatch, extras: bool) -> ImuSamples:

@@ -2,8 +2,8 @@
 
 Ingest and fusion hold a tick's samples as arrays with the batches' rows one after another (sensor-major):
 ``columns[f]`` is [N, ...] for N = sum(counts) samples, batch i's rows after batch i − 1's. Encoding a bundle
-from them takes one ``tobytes`` per field and a slice per batch (imocap.bus.wire), instead of one protobuf
-object per batch; the bytes equal :func:`imocap.bus.codec.encode_imu_bundle` /
+from them puts each field's bytes into a template of the bundle at once (imocap.bus.wire), instead of one
+protobuf object per batch; the bytes equal :func:`imocap.bus.codec.encode_imu_bundle` /
 :func:`~imocap.bus.codec.encode_orientation_bundle` of the same batches (tests/bus/test_columns.py).
 
     head = imu_head("demo/s01", "left_wrist", node_id=3, hub_id=1, part="icm20602_mmc3416")
@@ -69,5 +69,5 @@ def encode_bundle(
         if a.shape[0] != n_total:
             raise CodecError(f"{message}.{f}: {a.shape[0]} rows for batches of {n_total} samples in all")
         size = itemsize * (a.size // n_total if n_total else 0)
-        arrays.append((number, wire.le_blob(a, dt), size))
-    return wire.scalar_field(1, subject) + wire.packed_batches(heads, counts, arrays)
+        arrays.append((number, wire.le_bytes(a, dt), size))
+    return wire.bundle(wire.scalar_field(1, subject), heads, counts, arrays)

@@ -2,10 +2,10 @@
 
 A bundle is a subject and B batches; each batch is a few scalar fields that stay the same for a sensor (its
 *head*: subject, sensor, ids, layout) and packed array fields (layout 2: ``bytes`` of little-endian values).
-Building B protobuf objects and serializing them costs ~15 µs a batch in Python; writing the same bytes from
-one packed blob per array field, cut per batch, costs a few µs. The bytes are exactly what
-``SerializeToString`` writes (fields in number order, proto3 defaults left out), which the tests hold equal on
-random messages; any protobuf reader decodes them.
+Building B protobuf objects and serializing them costs ~8 µs a batch in Python; writing the same bytes from
+one array per field, placed into a template of the bundle made once per shape (:func:`bundle`), ~3 µs. The
+bytes are exactly what ``SerializeToString`` writes (fields in number order, proto3 defaults left out), which
+the tests hold equal on random messages; any protobuf reader decodes them.
 
 Wire format (protobuf encoding guide): a field is its key ``number << 3 | wire_type`` as a varint, then a
 varint (type 0) or a varint length and that many bytes (type 2).
@@ -60,85 +60,62 @@ def head(fields: Sequence[tuple[int, int | bool | str | bytes]]) -> bytes:
     return b"".join(scalar_field(n, v) for n, v in fields)
 
 
-def packed_batches(
-    heads: Sequence[bytes], counts: Sequence[int], arrays: Sequence[tuple[int, bytes, int]], *, bundle_field: int = 2
+def bundle(
+    prefix: bytes, heads: Sequence[bytes], counts: Sequence[int], arrays: Sequence[tuple[int, np.ndarray, int]]
 ) -> bytes:
-    """A bundle's batches as its repeated ``bundle_field`` (each: key, length, message), joined.
+    """A bundle: ``prefix`` (its own fields before the batches), then each batch as field 2 (key, length,
+    message). Batch i is ``heads[i]`` then, for each ``(number, data, size)`` of ``arrays`` (in number order,
+    after the head's fields), its slice of ``data`` ([sum(counts) · size] uint8, the batches' bytes one after
+    another): ``counts[i]`` samples of ``size`` bytes. A slice of no bytes is left out, as protobuf does.
 
-    Batch i is ``heads[i]`` then, for each ``(number, blob, size)`` of ``arrays`` (in number order, after the
-    head's fields), that field's slice of ``blob`` for batch i: ``counts[i]`` samples of ``size`` bytes, the
-    batches one after another in ``blob``. A slice of no bytes is left out, as protobuf does.
-
-    The array fields of all batches are laid out at once as one [B, L] byte matrix when every batch has the
-    same count (a live tick), else batch by batch; the heads, which differ in length, are joined around it.
+    Where every byte goes depends only on the prefix, heads, counts and sizes, which a live stream repeats
+    every tick: that layout is made once (:func:`_layout`), and a bundle is then a copy of its template with
+    every array's bytes put in place by one indexed assignment.
     """
-    if not heads:
-        return b""
-    counts = [int(n) for n in counts]
+    counts = tuple(int(n) for n in counts)
     if len(counts) != len(heads):
-        raise ValueError(f"packed_batches: {len(heads)} heads for {len(counts)} counts")
-    if min(counts) == max(counts):
-        bodies = _equal_bodies(len(heads), counts[0], arrays)
-    else:
-        bodies = _ragged_bodies(counts, arrays)
-    outer = key(bundle_field, LEN)
-    parts = []
-    for h, body in zip(heads, bodies, strict=True):
-        parts += (outer, varint(len(h) + len(body)), h, body)
-    return b"".join(parts)
-
-
-def _field_prefix(number: int, nbytes: int) -> bytes:
-    return key(number, LEN) + varint(nbytes) if nbytes else b""
-
-
-_LAYOUTS: dict[tuple, tuple[np.ndarray, list[tuple[int, int]]]] = {}  # a tick's shape → template, data columns
-
-
-def _equal_layout(n_batches: int, n: int, arrays: Sequence[tuple[int, bytes, int]]):
-    """The [B, L] byte template of equal batches (every field's key and length filled in) and, per array, the
-    columns its data takes; made once per shape of tick."""
-    shape = (n_batches, n, tuple((number, size) for number, _, size in arrays))
-    got = _LAYOUTS.get(shape)
-    if got is None:
-        row, spans = bytearray(), []
-        for number, _, size in arrays:
-            row += _field_prefix(number, n * size)
-            spans.append((len(row), len(row) + n * size))
-            row += bytes(n * size)
-        template = np.tile(np.frombuffer(bytes(row), np.uint8), (n_batches, 1))
-        got = _LAYOUTS[shape] = (template, spans)
-        if len(_LAYOUTS) > 64:  # ticks of many shapes (a ragged stream): keep the newest
+        raise ValueError(f"wire.bundle: {len(heads)} heads for {len(counts)} counts")
+    shape = (prefix, tuple(heads), counts, tuple((number, size) for number, _, size in arrays))
+    layout = _LAYOUTS.get(shape)
+    if layout is None:
+        layout = _layout(*shape)
+        if len(_LAYOUTS) >= 64:  # ticks of many shapes (a ragged stream): keep the newest
             del _LAYOUTS[next(iter(_LAYOUTS))]
-    return got
+        _LAYOUTS[shape] = layout
+    template, where = layout
+    out = template.copy()
+    out[where] = np.concatenate([data for _, data, _ in arrays]) if arrays else b""
+    return out.tobytes()
 
 
-def _equal_bodies(n_batches: int, n: int, arrays: Sequence[tuple[int, bytes, int]]) -> list[bytes]:
-    """The array fields of ``n_batches`` batches of ``n`` samples each, one bytes per batch."""
-    template, spans = _equal_layout(n_batches, n, arrays)
-    rows = template.copy()
-    for (_, blob, _), (a, b) in zip(arrays, spans, strict=True):
-        if b > a:
-            rows[:, a:b] = np.frombuffer(blob, np.uint8).reshape(n_batches, b - a)
-    data = rows.tobytes()
-    L = rows.shape[1]
-    return [data[i * L : (i + 1) * L] for i in range(n_batches)]
+#: a bundle's shape (prefix, heads, counts, (number, size) per array) → its template and where the arrays'
+#: bytes go (all arrays' positions, array after array, each batch after batch)
+_LAYOUTS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def _ragged_bodies(counts: list[int], arrays: Sequence[tuple[int, bytes, int]]) -> list[bytes]:
-    """The array fields of batches of different ``counts``, one bytes per batch."""
-    out, start = [], 0
-    for n in counts:
-        parts = []
-        for number, blob, size in arrays:
-            pre = _field_prefix(number, n * size)
-            if pre:
-                parts += (pre, blob[start * size : (start + n) * size])
-        out.append(b"".join(parts))
-        start += n
-    return out
+def _layout(prefix: bytes, heads: tuple[bytes, ...], counts: tuple[int, ...], arrays: tuple[tuple[int, int], ...]):
+    """The bytes of a bundle of this shape with zeros for the arrays' data, and the positions of the arrays' data
+    (array after array, each batch after batch, as the data is laid out)."""
+    out, places = bytearray(prefix), [[] for _ in arrays]
+    outer = key(2, LEN)
+    for h, n in zip(heads, counts, strict=True):
+        body = bytearray(h)
+        spans = []
+        for j, (number, size) in enumerate(arrays):
+            if n * size:
+                body += key(number, LEN) + varint(n * size)
+                spans.append((j, len(body), n * size))
+                body += bytes(n * size)
+        out += outer + varint(len(body))
+        base = len(out)
+        out += body
+        for j, a, nbytes in spans:
+            places[j].append(np.arange(base + a, base + a + nbytes))
+    where = np.concatenate([np.zeros(0, np.int64)] + [a for p in places for a in p])
+    return np.frombuffer(bytes(out), np.uint8).copy(), where
 
 
-def le_blob(a: np.ndarray, dtype: str) -> bytes:
-    """``a`` as packed little-endian ``dtype`` values, C order (one blob for all batches of a field)."""
-    return np.ascontiguousarray(a, dtype=dtype).tobytes()
+def le_bytes(a: np.ndarray, dtype: str) -> np.ndarray:
+    """``a`` as packed little-endian ``dtype`` values, C order, viewed as bytes: [a.nbytes] uint8 (no copy when
+    it is already so)."""
+    return np.ascontiguousarray(a, dtype=dtype).reshape(-1).view(np.uint8)
