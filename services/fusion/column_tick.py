@@ -1,15 +1,17 @@
 """A fusion tick of bundled sensors that stays in arrays: the raw bundle's columns in, the answer's bytes out.
 
-The live tick's usual shape: every sensor of the tick came in a raw bundle (one ImuBundle per subject and
-tick), one message each with the same number of samples, every sensor already in the bank, none calibrated
-here, nothing already published. Then the tick needs no object per sensor: the bundle's columns
-(``imocap.bus.codec.ImuColumns``, [N, ...] with the batches one after another) reshape to the filter's
-[T, S, ...] inputs, one filter call (:meth:`SensorBank.step_arrays`) returns sensor-major outputs, and those
-are written as each subject's OrientationBundle directly from columns (:mod:`imocap.bus.columns`).
+A raw bundle (one ImuBundle per subject and tick) is kept whole until its tick, as a :class:`BundlePart`: the
+bundle's columns (``imocap.bus.codec.ImuColumns``, [N, ...] with the batches one after another) and which of
+its batches this replica owns. The live tick's usual shape: every message of the tick is such a part, one per
+subject, all of its batches of the same length and of different sensors, every sensor already in the bank,
+none calibrated here, nothing already published. Then the tick needs no object per sensor: the columns
+reshape to the filter's [T, S, ...] inputs, one filter call (:meth:`SensorBank.step_arrays`) returns
+sensor-major outputs, and those are written as each subject's OrientationBundle directly from columns
+(:mod:`imocap.bus.columns`).
 
 Any other tick (a sensor's first, a resumed or calibrated sensor, ragged or several messages, per-sensor
-keys) goes the general way (``Fusion._process``), which is the reference: the payloads are byte-equal
-(tests/services/fusion/test_column_tick.py).
+keys) takes the parts apart into per-sensor messages and goes the general way (``Fusion._process``), which is
+the reference: the payloads are byte-equal (tests/services/fusion/test_column_tick.py).
 """
 
 from __future__ import annotations
@@ -18,9 +20,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from imocap.bus.codec import ImuColumns
 from imocap.bus.columns import encode_bundle, orientation_head
 from services.fusion.bank import SensorBank, SensorKey
 from services.fusion.resume import Pending, Resume
+
+
+@dataclass
+class BundlePart:
+    """One raw bundle's batches this replica owns: their ``rows`` in the bundle, their sensors (``keys``)."""
+
+    bundle: ImuColumns
+    rows: list[int]
+    keys: list[SensorKey]
+    recv_ns: int  # wall clock when the subscriber got it
+
+    def __len__(self) -> int:
+        """Its samples."""
+        return sum(self.bundle.counts[r] for r in self.rows)
+
+    def pending(self) -> list[tuple[SensorKey, Pending]]:
+        """Its batches as per-sensor messages (for the general tick)."""
+        return [(k, Pending(None, self.recv_ns, self.bundle, r)) for k, r in zip(self.keys, self.rows, strict=True)]
 
 
 @dataclass
@@ -41,28 +62,27 @@ class ColumnTick:
         self._calibrated_here = calibrated  # sensor names the replica calibrates itself: never this way
         self._heads: dict[SensorKey, bytes] = {}
 
-    def plan(self, batch: dict[SensorKey, list[Pending]]) -> list[Pending] | None:
-        """The tick's messages in sensor order when the tick can run in arrays, else None."""
-        first = []
-        for k, msgs in batch.items():
-            if len(msgs) != 1 or msgs[0].bundle is None or k not in self.bank.index:
-                return None
-            first.append(msgs[0])
-        if not first:
-            return None
-        n = len(first[0])
-        if any(len(m) != n for m in first):
-            return None
-        if self._calibrated_here and any(k[1] in self._calibrated_here and not m.bundle.meta[m.row]["calibrated"]
-                                         for k, m in zip(batch, first, strict=True)):  # fmt: skip
-            return None
-        return first
+    def fits(self, parts: list[BundlePart]) -> bool:
+        """Whether the tick of ``parts`` (one per subject) can run in arrays."""
+        n = parts[0].bundle.counts[parts[0].rows[0]] if parts[0].rows else 0
+        index = self.bank.index
+        for p in parts:
+            counts = p.bundle.counts
+            if any(counts[r] != n for r in p.rows) or any(k not in index for k in p.keys):
+                return False
+            if len(set(p.keys)) != len(p.keys):  # a sensor's two batches in one bundle: one after the other
+                return False
+            if self._calibrated_here and any(k[1] in self._calibrated_here and not p.bundle.meta[r]["calibrated"]
+                                             for k, r in zip(p.keys, p.rows, strict=True)):  # fmt: skip
+                return False
+        return n > 0
 
-    def run(self, ks: list[SensorKey], msgs: list[Pending]) -> list[Answer] | None:
-        """Filter the tick (``ks`` [S] and their one message each, from :meth:`plan`); returns each subject's
-        answer, or None (nothing done) when some sample was already published (the general way drops it)."""
-        S, T = len(ks), len(msgs[0])
-        cols = _rows(msgs, ("t_ns", "rx_ns", "gyr", "acc", "mag"), T)
+    def run(self, parts: list[BundlePart]) -> list[Answer] | None:
+        """Filter the tick of ``parts`` (checked by :meth:`fits`); returns each subject's answer, or None (nothing
+        done) when some sample was already published (the general way drops it)."""
+        ks = [k for p in parts for k in p.keys]
+        S, T = len(ks), parts[0].bundle.counts[parts[0].rows[0]]
+        cols = _columns(parts, ("t_ns", "rx_ns", "gyr", "acc", "mag"), T)
         t, rx = cols["t_ns"].reshape(S, T), cols["rx_ns"].reshape(S, T)
         if not self.resume.none_published(ks, t, rx):
             return None
@@ -88,15 +108,13 @@ class ColumnTick:
         return h
 
 
-def _rows(msgs: list[Pending], fields: tuple[str, ...], T: int) -> dict[str, np.ndarray]:
-    """The columns of ``msgs``' batches, in their order ([S·T, ...]): the bundle's own arrays when the messages
-    are all of one bundle's batches in order, else gathered."""
-    b0 = msgs[0].bundle
-    if all(m.bundle is b0 for m in msgs) and [m.row for m in msgs] == list(range(len(b0))):
-        return {f: b0.columns[f] for f in fields}
-    starts = [m.bundle.starts[m.row] for m in msgs]
-    return {f: np.concatenate([m.bundle.columns[f][a : a + T] for m, a in zip(msgs, starts, strict=True)])
-            for f in fields}  # fmt: skip
+def _columns(parts: list[BundlePart], fields: tuple[str, ...], T: int) -> dict[str, np.ndarray]:
+    """The columns of the parts' batches, in their order ([S·T, ...]): the bundle's own arrays when the tick is
+    one whole bundle (the usual case), else gathered."""
+    if len(parts) == 1 and len(parts[0].rows) == len(parts[0].bundle):
+        return {f: parts[0].bundle.columns[f] for f in fields}
+    where = [(p.bundle, p.bundle.starts[r]) for p in parts for r in p.rows]
+    return {f: np.concatenate([b.columns[f][a : a + T] for b, a in where]) for f in fields}
 
 
 def _by_subject(ks: list[SensorKey]) -> dict[str, np.ndarray | slice]:

@@ -34,13 +34,14 @@ from imocap.bus.codec import (
     decode_imu_columns,
     encode_orientation,
     encode_orientation_bundle,
+    warm_up_scan,
 )
 from imocap.bus.config import BusConfig
 from imocap.bus.lossless import declare_lossless_publisher, declare_lossless_subscriber
 from imocap.bus.service import Service, StartupError, undeclare_all
 from services.fusion import checkpoint as ckpt
 from services.fusion.bank import Block, SensorBank, SensorKey, warm_up
-from services.fusion.column_tick import ColumnTick
+from services.fusion.column_tick import BundlePart, ColumnTick
 from services.fusion.config import FusionConfig
 from services.fusion.resume import Pending, Resume, Start
 
@@ -94,6 +95,7 @@ class Fusion:
         self._bad_logged = 0
         self._cal_warned: set[SensorKey] = set()
         self._column_tick: ColumnTick | None = None  # the tick in arrays, made with the first tick
+        self._layouts: dict[tuple[str, tuple[str, ...]], tuple[list[int], list[SensorKey]]] = {}  # _owned_rows
 
     def _load_calibration(self):
         if not self.cfg.calibration:
@@ -165,8 +167,10 @@ class Fusion:
         return 0
 
     def _warm_up(self) -> None:
-        """Load (or, in a fresh environment, compile) the filter before the first samples wait for it."""
+        """Load (or, in a fresh environment, compile) the filter and the bundle scan before the first samples
+        wait for them."""
         log.debug("fusion: filter ready in %.2f s", warm_up(self.cfg.params))
+        warm_up_scan()
 
     def _loop(self, deadline: float | None) -> None:
         svc = self.svc
@@ -196,44 +200,69 @@ class Fusion:
             return
         recv = time.time_ns()
         try:
-            bundled = isinstance(k, str)
-            got = self._decode_raw(sample.payload.to_bytes(), recv, bundled)
+            got = self._received(k, sample.payload.to_bytes(), recv)
         except Exception as e:  # noqa: BLE001 - a malformed message is counted and skipped
             svc.counters.inc("messages_bad")
             self._bad(f"fusion: undecodable message on {key} skipped ({type(e).__name__}: {e})")
             return
-        mine = [(self._own(k, p.sensor), p) for p in got] if bundled else [(k, p) for p in got]
-        mine = [(sk, p) for sk, p in mine if sk is not None]
-        if not mine:
-            svc.counters.inc("messages_empty" if not got else "messages_other_shards")
+        if not got:
             return
         with self._cond:
             now = time.monotonic()
-            for sk, p in mine:
-                if bundled:
-                    self._bundled.add(sk)
-                q = self._pending.get(sk)
+            for pk, p in got:
+                q = self._pending.get(pk)
                 if q is None:
-                    q = self._pending[sk] = deque()
+                    q = self._pending[pk] = deque()
                 q.append(p)
-                self._last_arrival[sk] = now
+                self._last_arrival[pk] = now
             if self._first_pending is None:
                 self._first_pending = now
             # wake the gatherer only when it has something to decide: the tick's first message, or one from
-            # each recently active sensor (a wake-up per message cost a thread switch per message)
-            if len(self._pending) == len(mine) or len(self._pending) >= self._n_active:
+            # each recently active sensor or bundle (a wake-up per message cost a thread switch per message)
+            if len(self._pending) == len(got) or len(self._pending) >= self._n_active:
                 self._cond.notify()
 
-    @staticmethod
-    def _decode_raw(payload: bytes, recv: int, bundled: bool) -> list[Pending]:
-        """A raw message's non-empty batches as Pending; a bundle's keep where they are in its columns."""
-        if not bundled:
+    def _received(self, k: SensorKey | str, payload: bytes, recv: int) -> list[tuple[SensorKey | str, object]]:
+        """A raw message as what waits for the tick, with the key it waits under: a per-sensor message under
+        its sensor; a raw bundle whole under its subject (a BundlePart of the batches this replica owns), or,
+        when it cannot be decoded joined, its batches under their sensors. Empty when nothing is for us."""
+        c = self.svc.counters
+        if not isinstance(k, str):
             b = decode_imu(payload, extras=False)
-            return [Pending(b, recv)] if len(b) else []
+            if not len(b):
+                c.inc("messages_empty")
+            return [(k, Pending(b, recv))] if len(b) else []
         got = decode_imu_columns(payload, extras=False)
         if isinstance(got, ImuColumns):
-            return [Pending(None, recv, got, i) for i, n in enumerate(got.counts) if n]
-        return [Pending(b, recv) for b in got if len(b)]
+            rows, ks = self._owned_rows(k, got)
+            if rows:
+                return [(k, BundlePart(got, rows, ks, recv))]
+            c.inc("messages_empty" if not any(got.counts) else "messages_other_shards")
+            return []
+        mine = [(self._own(k, b.sensor), Pending(b, recv)) for b in got if len(b)]
+        mine = [(sk, p) for sk, p in mine if sk is not None]
+        for sk, _ in mine:
+            self._bundled.add(sk)
+        if not mine:
+            c.inc("messages_empty" if not any(len(b) for b in got) else "messages_other_shards")
+        return mine
+
+    def _owned_rows(self, subject: str, bundle: ImuColumns) -> tuple[list[int], list[SensorKey]]:
+        """The non-empty batches of ``bundle`` this replica owns, and their sensors (the layout kept per subject
+        and sensor list: a live bundle repeats it every tick)."""
+        layout = self._layouts.get((subject, bundle.sensors))
+        if layout is None:
+            owned = [(i, self._own(subject, s)) for i, s in enumerate(bundle.sensors)]
+            layout = ([i for i, sk in owned if sk is not None], [sk for _, sk in owned if sk is not None])
+            self._bundled.update(layout[1])
+            if len(self._layouts) > 1000:
+                self._layouts.clear()
+            self._layouts[(subject, bundle.sensors)] = layout
+        rows, ks = layout
+        if all(bundle.counts[r] for r in rows):
+            return rows, ks
+        keep = [j for j, r in enumerate(rows) if bundle.counts[r]]
+        return [rows[j] for j in keep], [ks[j] for j in keep]
 
     def _route(self, key: str) -> SensorKey | str | None:
         """The sensor a per-sensor raw key belongs to when this replica owns it, the subject of a raw bundle
@@ -303,12 +332,14 @@ class Fusion:
 
     # --- processing
 
-    def _process(self, batch: dict[SensorKey, list[Pending]]) -> None:
+    def _process(self, batch: dict) -> None:
+        """One tick: ``batch`` maps each sensor to its messages and each bundled subject to its BundleParts."""
         c = self.svc.counters
-        c.inc("messages_in", sum(len(msgs) for msgs in batch.values()))
+        c.inc("messages_in", sum(len(m.rows) if isinstance(m, BundlePart) else 1 for q in batch.values() for m in q))
         c.inc("samples_in", sum(len(m) for msgs in batch.values() for m in msgs))
         if self._in_arrays(batch):
             return
+        batch = self._per_sensor(batch)
         work: dict[SensorKey, deque[Pending]] = {}
         self._gap_cache.clear()
         for k, msgs in batch.items():
@@ -345,29 +376,45 @@ class Fusion:
             c.inc("messages_published", len(bundles) + sum(len(t) for k, t in parts.items() if k in self._pubs))
             c.inc("samples_published", sum(published))
 
-    def _in_arrays(self, batch: dict[SensorKey, list[Pending]]) -> bool:
+    def _in_arrays(self, batch: dict) -> bool:
         """Run the tick in arrays when it has the live shape (services/fusion/column_tick.py); False: not done."""
-        if self._deferred or any(k in self._pubs for k in batch):
+        if not batch or self._deferred or not all(isinstance(k, str) and len(q) == 1 for k, q in batch.items()):
+            return False
+        parts = [q[0] for q in batch.values()]
+        if any(k in self._pubs for p in parts for k in p.keys):
             return False
         tick = self._column_tick
         if tick is None:
             tick = self._column_tick = ColumnTick(self.bank, self.resume, self.cfg.filter_id, set(self.calibration))
-        msgs = tick.plan(batch)
-        answers = tick.run(list(batch), msgs) if msgs is not None else None
+        answers = tick.run(parts) if tick.fits(parts) else None
         if answers is None:
             return False
         for a in answers:
             self._bundle_pubs[a.subject].put(a.payload)
-        now, n = time.time_ns(), len(msgs[0])
-        for k, m in zip(batch, msgs, strict=True):
-            self._sensor_samples[k] = self._sensor_samples.get(k, 0) + n
-            self._hop_ns.append(now - m.recv_ns)
+        now, n = time.time_ns(), parts[0].bundle.counts[parts[0].rows[0]]
+        for p in parts:
+            self._hop_ns.append(now - p.recv_ns)
+            for k in p.keys:
+                self._sensor_samples[k] = self._sensor_samples.get(k, 0) + n
         c = self.svc.counters
         c.inc("filter_calls")
         c.inc("ticks_in_arrays")
         c.inc("messages_published", len(answers))
         c.inc("samples_published", sum(a.samples for a in answers))
         return True
+
+    @staticmethod
+    def _per_sensor(batch: dict) -> dict[SensorKey, list[Pending]]:
+        """``batch`` with each BundlePart taken apart into its sensors' messages, in order of arrival."""
+        out: dict[SensorKey, list[Pending]] = {}
+        for k, msgs in batch.items():
+            if not isinstance(k, str):
+                out.setdefault(k, []).extend(msgs)
+                continue
+            for part in msgs:
+                for sk, p in part.pending():
+                    out.setdefault(sk, []).append(p)
+        return out
 
     def _start_sensor(self, k: SensorKey, msgs: list[Pending]) -> list[Pending] | None:
         """Add ``k`` to the bank, resumed or initialised (services/fusion/resume.py), with its publisher, and say
@@ -491,7 +538,7 @@ class Fusion:
         svc.counters.update({f"sensor.{s}/{n}.samples": v for (s, n), v in self._sensor_samples.items()})
         svc.info["sensors"] = ",".join(f"{s}/{n}" for s, n in self.bank.keys)
         with self._cond:
-            queued = sum(len(m.batch) for q in self._pending.values() for m in q)
+            queued = sum(len(m) for q in self._pending.values() for m in q)
         svc.rates["queued_samples"] = float(queued)
         hop = np.array(self._hop_ns, dtype=np.int64)
         if hop.size:

@@ -50,16 +50,18 @@ def rec():
 
 def _ticks(rec, rng) -> list[list[tuple[str, bytes]]]:
     """Raw bundles of two subjects (3 sensors each), mostly 10 samples a sensor and tick; some ticks ragged,
-    some with a sensor missing or sending twice, like a live stream's odd moments."""
+    some with a sensor missing or sending twice (in two bundles, or two batches in one), like a live stream's odd
+    moments."""
     T, dt = rec.n_samples, int(1e9 / RATE)
     pos = {(s, i): 0 for s in SUBJECTS for i in range(3)}
     ticks = []
     for tick in range(T // 10 - 2):
         odd = tick % 7 == 3
+        twice = tick % 13 == 8  # a sensor's two batches in one bundle (ingest cut two batches at once)
         row = []
         for subject in SUBJECTS:
             batches = []
-            for i in range(3):
+            for i in [0, 1, 2, 2] if twice else range(3):
                 n = int(rng.integers(5, 15)) if odd else 10
                 if odd and i == 1 and subject == SUBJECTS[1]:
                     n = 0  # this sensor sends nothing this tick
