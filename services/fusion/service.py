@@ -76,7 +76,7 @@ class Fusion:
         self.calibration = self._load_calibration()
         self.svc: Service | None = None
         self._cond = threading.Condition()
-        self._pending: dict[SensorKey, deque[Pending]] = {}
+        self._pending: dict[SensorKey | str, deque] = {}  # sensor → its Pending; bundled subject → its BundleParts
         # raw key → its sensor (per-sensor key), its subject (bundle key: the batches are routed one by one), or
         # None when not this replica's
         self._routes: dict[str, SensorKey | str | None] = {}
@@ -302,7 +302,7 @@ class Fusion:
 
     # --- gathering a tick (main thread)
 
-    def _gather(self, timeout: float) -> dict[SensorKey, list[Pending]]:
+    def _gather(self, timeout: float) -> dict[SensorKey | str, list]:
         """The pending messages of a tick: once one arrived, wait up to ``batch_wait_ms`` for every
         recently active sensor to have one too (so that one filter call serves all of them)."""
         with self._cond:
@@ -320,11 +320,11 @@ class Fusion:
                 self._cond.wait(wait_until - now)
             return self._take_pending()
 
-    def _drain(self) -> dict[SensorKey, list[Pending]]:
+    def _drain(self) -> dict[SensorKey | str, list]:
         with self._cond:
             return self._take_pending()
 
-    def _take_pending(self) -> dict[SensorKey, list[Pending]]:
+    def _take_pending(self) -> dict[SensorKey | str, list]:
         out = {k: list(q) for k, q in self._pending.items() if q}
         self._pending = {}
         self._first_pending = None
