@@ -165,25 +165,28 @@ def decode_imu_bundle(payload: bytes, *, extras: bool = True) -> list[ImuSamples
 
     When every batch is in layout 2 with all its arrays present and whole (what ingest writes), each array is
     decoded once for the whole bundle and each batch's arrays are views of its rows (about half the CPU of
-    decoding batch by batch); otherwise batch by batch, which also says what is wrong."""
-    batches = ImuBundle.FromString(bytes(payload)).batches
-    joined = _imu_joined(batches, _JOINED_ALL if extras else _JOINED_FUSED) if len(batches) > 1 else None
-    return joined.samples() if joined is not None else [_imu_samples(b, extras) for b in batches]
+    decoding batch by batch); otherwise batch by batch, which also says what is wrong. The protobuf runtime
+    reads it: the compiled scan of :func:`decode_imu_columns` is for the fusion service's live path, and
+    would cost every other reader (``imocap echo``, the store, tests) its load at start-up."""
+    got = _imu_by_runtime(payload, extras)
+    return got.samples() if isinstance(got, ImuColumns) else got
 
 
 def decode_imu_columns(payload: bytes, *, extras: bool = True) -> ImuColumns | list[ImuSamples]:
     """An ImuBundle payload as :class:`ImuColumns` when it can be decoded joined (see
     :func:`decode_imu_bundle`), else as its batches one by one.
 
-    A live bundle is read by one compiled scan of its bytes (imocap.bus.wire_scan, ~5x less CPU than the
+    A live bundle is read by one compiled scan of its bytes (imocap.bus.wire_scan, ~2x less CPU than the
     protobuf runtime); anything the scan does not take (layout 0, a missing or short array, damage) is decoded
     by the protobuf runtime, which gives the same columns or says what is wrong."""
-    fields = _JOINED_ALL if extras else _JOINED_FUSED
-    scanned = _imu_scanned(payload, fields)
-    if scanned is not None:
-        return scanned
+    scanned = _imu_scanned(payload, _JOINED_ALL if extras else _JOINED_FUSED)
+    return scanned if scanned is not None else _imu_by_runtime(payload, extras)
+
+
+def _imu_by_runtime(payload: bytes, extras: bool) -> ImuColumns | list[ImuSamples]:
+    """The protobuf runtime's decode of an ImuBundle: joined when it can be, else batch by batch."""
     batches = ImuBundle.FromString(bytes(payload)).batches
-    joined = _imu_joined(batches, fields)
+    joined = _imu_joined(batches, _JOINED_ALL if extras else _JOINED_FUSED)
     return joined if joined is not None else [_imu_samples(b, extras) for b in batches]
 
 

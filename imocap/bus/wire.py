@@ -22,12 +22,6 @@ VARINT, LEN = 0, 2
 
 def varint(n: int) -> bytes:
     """``n`` ≥ 0 as a base-128 varint (low groups first, high bit set on all but the last byte)."""
-    if 0 <= n < len(_SMALL):
-        return _SMALL[n]
-    return _varint(n)
-
-
-def _varint(n: int) -> bytes:
     if n < 0:
         raise ValueError(f"varint: {n} is negative (the live path writes only unsigned fields)")
     out = bytearray()
@@ -36,9 +30,6 @@ def _varint(n: int) -> bytes:
         n >>= 7
     out.append(n)
     return bytes(out)
-
-
-_SMALL = [bytes([n]) for n in range(128)] + [bytes([n & 0x7F | 0x80, n >> 7]) for n in range(128, 1 << 14)]
 
 
 def key(number: int, wire_type: int) -> bytes:
