@@ -176,9 +176,10 @@ def decode_imu_columns(payload: bytes, *, extras: bool = True) -> ImuColumns | l
     """An ImuBundle payload as :class:`ImuColumns` when it can be decoded joined (see
     :func:`decode_imu_bundle`), else as its batches one by one.
 
-    A live bundle is read by one compiled scan of its bytes (imocap.bus.wire_scan, ~2x less CPU than the
-    protobuf runtime); anything the scan does not take (layout 0, a missing or short array, damage) is decoded
-    by the protobuf runtime, which gives the same columns or says what is wrong."""
+    A live bundle is read by one compiled scan of its bytes (imocap.bus.wire_scan, about half the CPU of the
+    protobuf runtime: bench/bundle_codec_cost.py); anything the scan does not take (layout 0, a missing or
+    short array, damage) is decoded by the protobuf runtime, which gives the same columns or says what is
+    wrong."""
     scanned = _imu_scanned(payload, _JOINED_ALL if extras else _JOINED_FUSED)
     return scanned if scanned is not None else _imu_by_runtime(payload, extras)
 

@@ -2,10 +2,10 @@
 
 A bundle is a subject and B batches; each batch is a few scalar fields that stay the same for a sensor (its
 *head*: subject, sensor, ids, layout) and packed array fields (layout 2: ``bytes`` of little-endian values).
-Building B protobuf objects and serializing them costs ~8 µs a batch in Python; writing the same bytes from
-one array per field, placed into a template of the bundle made once per shape (:func:`bundle`), ~3 µs. The
-bytes are exactly what ``SerializeToString`` writes (fields in number order, proto3 defaults left out), which
-the tests hold equal on random messages; any protobuf reader decodes them.
+Building B protobuf objects and serializing them costs twice or more the CPU of writing the same bytes from
+one array per field, placed into a template of the bundle made once per shape (:func:`bundle`;
+bench/bundle_codec_cost.py). The bytes are exactly what ``SerializeToString`` writes (fields in number order,
+proto3 defaults left out), which the tests hold equal on random messages; any protobuf reader decodes them.
 
 Wire format (protobuf encoding guide): a field is its key ``number << 3 | wire_type`` as a varint, then a
 varint (type 0) or a varint length and that many bytes (type 2).

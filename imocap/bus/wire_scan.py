@@ -5,7 +5,7 @@ fields (``bytes``). Reading it with the protobuf runtime costs a copy and a Pyth
 ~50–100 µs for the 12 ten-sample batches of a live tick, most of the fusion service's receive work.
 :func:`packed_columns` walks the bytes once (numba: per batch and field number, where the field's bytes are,
 or its varint value), checks that every batch has the array layout and whole arrays, and copies each field of
-every batch into one array; ~23 against ~53 µs for such a tick. Anything else (layout 0, a short array,
+every batch into one array, in about half the CPU (bench/bundle_codec_cost.py). Anything else (layout 0, a short array,
 damage) is left to the protobuf runtime (imocap.bus.codec falls back to it), and tests/bus/test_wire_scan.py
 holds the two equal on random and damaged payloads.
 
